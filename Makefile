@@ -1,0 +1,35 @@
+# The README's two commands: `make demo` (set up, plan a bundled part) and `make test` (set up, run
+# the suite). Everything is installed into .venv from the package registries.
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+OUT ?= out/demo
+SAMPLE ?= samples/domed_star.stl
+
+# Network rule: every ROS process started from here keeps DDS discovery on loopback.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_LOG_DIR ?= $(CURDIR)/log/ros
+
+.PHONY: setup demo test bench clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt setup.py setup.cfg package.xml
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(STAMP)
+
+demo: setup
+	$(VENV)/bin/curved-deposition plan $(SAMPLE) --out $(OUT)
+
+test: setup
+	$(PY) -m pytest -q -p no:cacheprovider test
+
+bench: setup
+	$(PY) bench/run_all.py
+
+clean:
+	rm -rf out build install log

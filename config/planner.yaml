@@ -1,0 +1,28 @@
+# The one home of the planner's parameters and their defaults.
+# The ROS node declares each of these once; the library and the CLI read the same file.
+# Geometry is in millimetres (the part file's units); the ROS boundary converts to metres.
+planner:
+  ros__parameters:
+    # --- mesh loading ---
+    up_axis: z                  # z | y: the axis that points up in the part file
+    max_faces: 2000000          # refuse parts larger than this (faces)
+    max_file_mb: 200.0          # refuse files larger than this (MiB)
+    hole_fill_max_edges: 8      # holes bounded by at most this many edges are filled as a repair
+    # --- layers ---
+    layer_height_mm: 0.4        # distance between consecutive layers along their normal
+    layer_method: level_set     # level_set | propagation (Eq. 1) | flat
+    upward_normal_z: 0.05       # faces whose unit normal has z above this form the upper surface
+    horizontal_normal_z: 0.999  # faces above this count as flat (no curvature) for mixed layers
+    area_tolerance_mm2: 1.0e-6  # faces under this area are dropped (the paper's area tolerance)
+    grid_cells_max: 3000000     # cap on distance-field samples for level-set layers
+    # --- flattening ---
+    flatten_method: arap        # arap | lscm | isomap | landmark_isomap | smacof
+    landmarks: 200              # landmarks for landmark_isomap
+    isomap_max_vertices: 3000   # full Isomap above this size switches to landmark_isomap
+    # --- fill ---
+    nozzle_diameter_mm: 0.4     # bead width; also the paper's bead cross-section diameter
+    spacing_mm: 0.4             # distance between adjacent rings (nozzle width at 100 % fill)
+    fill_percent: 100.0         # below 100 widens the spacing: spacing / (fill_percent / 100)
+    ring_method: offset         # offset (flat-domain polygon offsets) | geodesic (heat method)
+    # --- path ---
+    max_tilt_deg: 60.0          # nozzle axis is limited to this angle from +Z

@@ -1,0 +1,95 @@
+"""Typed planner configuration read from ``config/planner.yaml`` (its one home) and named tolerances."""
+
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+import sys
+from typing import Any, Optional
+
+import yaml
+
+PACKAGE = 'curved_deposition'
+
+
+def config_dir() -> Path:
+    """Return the folder holding the YAML configs: the source tree's, else the installed share."""
+    source = Path(__file__).resolve().parents[1] / 'config'
+    if (source / 'planner.yaml').is_file():
+        return source
+    installed = Path(sys.prefix) / 'share' / PACKAGE / 'config'
+    if (installed / 'planner.yaml').is_file():
+        return installed
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory(PACKAGE)) / 'config'
+    except Exception as exc:  # ament index absent or package not registered
+        raise FileNotFoundError(f'cannot find {PACKAGE} config/planner.yaml') from exc
+
+
+def read_ros_parameters(path: Path, node: str) -> dict:
+    """Read the ``node: ros__parameters:`` mapping of a ROS 2 parameter YAML file."""
+    with open(path, encoding='utf-8') as stream:
+        data = yaml.safe_load(stream) or {}
+    return dict(data.get(node, {}).get('ros__parameters', {}))
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Every planner parameter; values come from ``config/planner.yaml``, never from code."""
+
+    up_axis: str
+    max_faces: int
+    max_file_mb: float
+    hole_fill_max_edges: int
+    layer_height_mm: float
+    layer_method: str
+    upward_normal_z: float
+    horizontal_normal_z: float
+    area_tolerance_mm2: float
+    grid_cells_max: int
+    flatten_method: str
+    landmarks: int
+    isomap_max_vertices: int
+    nozzle_diameter_mm: float
+    spacing_mm: float
+    fill_percent: float
+    ring_method: str
+    max_tilt_deg: float
+
+    @classmethod
+    def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':
+        """Build the config from the YAML file (default: the package's), then apply overrides."""
+        values = read_ros_parameters(path or config_dir() / 'planner.yaml', 'planner')
+        names = {f.name for f in fields(cls)}
+        missing = names - values.keys()
+        if missing:
+            raise ValueError(f'planner.yaml lacks parameters: {sorted(missing)}')
+        config = cls(**{name: values[name] for name in names})
+        return config.with_overrides(**overrides)
+
+    def with_overrides(self, **overrides: Any) -> 'PlannerConfig':
+        """Return a copy with the given fields replaced (None values are ignored), type-checked."""
+        chosen = {k: v for k, v in overrides.items() if v is not None}
+        unknown = set(chosen) - {f.name for f in fields(self)}
+        if unknown:
+            raise ValueError(f'unknown planner parameters: {sorted(unknown)}')
+        typed = {k: type(getattr(self, k))(v) for k, v in chosen.items()}
+        return replace(self, **typed)
+
+    @property
+    def path_spacing_mm(self) -> float:
+        """Ring spacing after the fill percentage: lower fill widens the spacing."""
+        return self.spacing_mm / (self.fill_percent / 100.0)
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Named geometric tolerances (mm unless stated) used across the core."""
+
+    merge_digits: int = 6           # vertex merge precision when repairing meshes (1e-6 mm)
+    snap_fraction: float = 1e-3     # clip: scalar values within this fraction of an edge snap to 0
+    clean_polygon_mm: float = 1e-3  # pyclipper CleanPolygons distance for offset rings
+    clipper_scale: float = 1e5      # integer scale for pyclipper (10 nm resolution)
+    barycentric_eps: float = 1e-9   # point-in-triangle slack for flat -> 3D point location
+
+
+TOL = Tolerances()
