@@ -23,7 +23,6 @@ setup(
     maintainer_email='maintainers@curved-deposition.invalid',
     description='Curved-layer continuous deposition paths for 6-DOF printing robots.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'curved-deposition = curved_deposition.cli:main',
