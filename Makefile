@@ -6,6 +6,11 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out/demo
 SAMPLE ?= samples/domed_star.stl
+ABS_VENV := $(abspath $(VENV))
+# The ROS interface package is built with CMake into the venv, which the ROS wheels make a ROS prefix.
+INTERFACES := $(wildcard interfaces/CMakeLists.txt interfaces/package.xml interfaces/*/*.msg \
+	interfaces/*/*.srv interfaces/*/*.action)
+ROS_BUILD_ENV := PATH=$(ABS_VENV)/bin:$$PATH AMENT_PREFIX_PATH=$(ABS_VENV) CMAKE_PREFIX_PATH=$(ABS_VENV)
 
 # Network rule: every ROS process started from here keeps DDS discovery on loopback.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -15,11 +20,15 @@ export ROS_LOG_DIR ?= $(CURDIR)/log/ros
 
 setup: $(STAMP)
 
-$(STAMP): requirements.txt setup.py setup.cfg package.xml
+$(STAMP): requirements.txt setup.py setup.cfg package.xml $(INTERFACES)
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(ROS_BUILD_ENV) cmake -S interfaces -B build/interfaces -DCMAKE_INSTALL_PREFIX=$(ABS_VENV) \
+		-DPython3_EXECUTABLE=$(ABS_VENV)/bin/python -DBUILD_TESTING=OFF --log-level=WARNING >/dev/null
+	$(ROS_BUILD_ENV) cmake --build build/interfaces -j2 >/dev/null
+	cmake --install build/interfaces >/dev/null
 	touch $(STAMP)
 
 demo: setup
