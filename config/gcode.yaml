@@ -1,6 +1,6 @@
 # The one home of the 5-axis G-code machine: its kinematic, axis limits, filament and speeds.
-# Kinematic `table_table_ac` (see curved_deposition/gcode.py): the nozzle is fixed and points down
-# (its axis, from the tip into the nozzle, is machine +Z); the part sits on a C rotary table that is
+# Kinematic `table_table_ac` (see curved_deposition/gcode.py): the nozzle is fixed and points
+# down (its axis, from the tip into the nozzle, is machine +Z); the part sits on a C rotary table
 # carried by an A tilting cradle. A rotates the cradle about the machine X axis through pivot_mm;
 # C rotates the table about its own Z axis. A point p of the part frame (mm) is at machine position
 #   X,Y,Z = pivot_mm + Rx(A) (c_axis_offset_mm + Rz(C) (p + part_offset_mm))
@@ -9,7 +9,7 @@
 gcode:
   ros__parameters:
     kinematic: table_table_ac
-    pivot_mm: [0.0, 0.0, 50.0]          # machine XYZ of the A axis point that the C axis passes through
+    pivot_mm: [0.0, 0.0, 50.0]          # machine XYZ of the A axis point the C axis passes through
     c_axis_offset_mm: [0.0, 0.0, 0.0]   # C table centre (table surface) from the pivot, at A = 0
     part_offset_mm: [0.0, 0.0, 0.0]     # part frame origin on the C table, in the table frame
     x_limits_mm: [-150.0, 150.0]        # linear travel limits, machine frame
@@ -26,7 +26,7 @@ gcode:
     bead: rectangle                     # rectangle: spacing x layer height (the volume_ratio bead)
                                         # round: pi (nozzle / 2)^2 (the paper's Table II bead)
     print_speed_mm_s: 20.0              # nozzle speed relative to the part while depositing
-    travel_speed_mm_s: 60.0             # nozzle speed relative to the part for non-depositing moves
+    travel_speed_mm_s: 60.0             # nozzle speed relative to the part, non-depositing moves
     max_rotary_speed_deg_s: 90.0        # A and C moves are slowed to at most this
     feed_mode: inverse_time             # inverse_time (G93: F = 1/minutes per move, exact speed)
                                         # units_per_minute (G94: F over the machine XYZ distance)

@@ -1,6 +1,7 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""5-axis G-code for a table-table A/C printer, with its inverse and forward kinematic.
+"""
+5-axis G-code for a table-table A/C printer, with its inverse and forward kinematic.
 
 The machine (``config/gcode.yaml``, kinematic ``table_table_ac``): the nozzle is fixed and points
 down, its axis (from the tip into the nozzle) is machine +Z; the part lies on a C rotary table
@@ -118,7 +119,8 @@ class MachineConfig:
 
 @dataclass(frozen=True)
 class GcodeMoves:
-    """G0/G1 moves read back from a G-code file.
+    """
+    G0/G1 moves read back from a G-code file.
 
     xyzac : (m, 5) float, machine axes after each move (mm, deg)
     e : (m,) float, filament pushed during each move (relative E), mm
@@ -189,7 +191,8 @@ def _first_outside(values: np.ndarray, low_high: np.ndarray) -> int:
 
 
 def _commanded_rotary(axes: np.ndarray, machine: MachineConfig) -> np.ndarray:
-    """Commanded (A, C) in degrees: a branch that fits the A limits, C shifted by whole turns.
+    """
+    Commanded (A, C) in degrees: a branch that fits the A limits, C shifted by whole turns.
 
     C starts within 180 deg of zero when the limits allow, else its range is centred in them.
     """
@@ -225,7 +228,8 @@ def _commanded_rotary(axes: np.ndarray, machine: MachineConfig) -> np.ndarray:
 
 def inverse_kinematics(points: np.ndarray, axes: np.ndarray,
                        machine: MachineConfig) -> np.ndarray:
-    """Machine axes that put each part point under the nozzle with its axis along the nozzle.
+    """
+    Machine axes that put each part point under the nozzle with its axis along the nozzle.
 
     points : (n, 3) float, mm, part frame
     axes : (n, 3) float, nozzle axis (normalised here), part frame
@@ -251,7 +255,8 @@ def inverse_kinematics(points: np.ndarray, axes: np.ndarray,
 
 
 def forward_kinematics(xyzac: np.ndarray, machine: MachineConfig) -> tuple:
-    """Part-frame nozzle tip and axis for machine axes: the inverse of ``inverse_kinematics``.
+    """
+    Part-frame nozzle tip and axis for machine axes: the inverse of ``inverse_kinematics``.
 
     xyzac : (n, 5) float, X Y Z (mm) A C (deg, controller signs)
     returns : points (n, 3) mm and unit axes (n, 3), part frame
@@ -317,7 +322,8 @@ def _move_lines(toolpath: Toolpath, xyzac: np.ndarray, e: np.ndarray, feeds: np.
 
 def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig] = None,
                 planner: Optional[PlannerConfig] = None) -> GcodeStats:
-    """Write the toolpath as 5-axis G-code for the machine; return what the file holds.
+    """
+    Write the toolpath as 5-axis G-code for the machine; return what the file holds.
 
     E per depositing move = bead cross-section x part-frame move length / filament
     cross-section (relative E). ``planner`` gives the bead (spacing, layer height, nozzle);

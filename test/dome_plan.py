@@ -31,7 +31,8 @@ def _cap_spiral(radius: float, outward: bool) -> np.ndarray:
 
 
 def dome_toolpath(layers: int = 4) -> Toolpath:
-    """A continuous path over `layers` caps, axes = outward normals (tilt <= 40 deg), mm.
+    """
+    Build a continuous path over `layers` caps, axes = outward normals (tilt <= 40 deg), mm.
 
     The hop from one cap to the next does not deposit (extrude 0), so E=0 moves are covered.
     """
@@ -50,7 +51,7 @@ def dome_toolpath(layers: int = 4) -> Toolpath:
 
 
 def dome_mesh(layers: int = 4) -> trimesh.Trimesh:
-    """The part the path fills: the cap of the outermost sphere above z = 0, watertight, mm."""
+    """Build the part the path fills: the outermost sphere's cap above z = 0, watertight, mm."""
     outer = RADIUS + layers * LAYER
     base = RADIUS * np.cos(MAX_POLAR)
     polar = np.linspace(0.0, np.arccos(base / outer), 24)
@@ -63,8 +64,8 @@ def write_plan_folder(folder: Path, toolpath: Toolpath, trajectory: bool = False
     """Write toolpath.csv and summary.json as the CLI does (issue 2), and a trajectory.csv."""
     folder.mkdir(parents=True, exist_ok=True)
     table = np.column_stack([toolpath.points, toolpath.axes, toolpath.layer, toolpath.extrude])
-    np.savetxt(folder / 'toolpath.csv', table, delimiter=',', header='x,y,z,ax,ay,az,layer,extrude',
-               comments='', fmt=['%.6f'] * 6 + ['%d', '%d'])
+    np.savetxt(folder / 'toolpath.csv', table, delimiter=',',
+               header='x,y,z,ax,ay,az,layer,extrude', comments='', fmt=['%.6f'] * 6 + ['%d', '%d'])
     layers = int(toolpath.layer.max()) + 1
     summary = {
         'faces': 1280, 'part_volume_mm3': 1000.0, 'layers': layers, 'curved_layers': layers,

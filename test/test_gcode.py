@@ -17,7 +17,7 @@ PLANNER = PlannerConfig.load()
 
 @pytest.fixture(scope='module')
 def toolpath():
-    """A 4-layer spiral on stacked caps, nozzle axes tilted up to 40 deg."""
+    """Plan a 4-layer spiral on stacked caps, nozzle axes tilted up to 40 deg."""
     return dome_toolpath()
 
 
