@@ -1,3 +1,5 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
 """Install the curved_deposition ament_python package (library, CLI and ROS nodes)."""
 
 from glob import glob
@@ -26,6 +28,8 @@ setup(
     entry_points={
         'console_scripts': [
             'curved-deposition = curved_deposition.cli:main',
+            'planner = curved_deposition.planner_node:main',
+            'executor = curved_deposition.executor_node:main',
         ],
     },
 )
