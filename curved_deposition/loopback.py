@@ -1,0 +1,83 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Simulated loopback execution: sample a timed joint trajectory and measure path tracking.
+
+Pure numpy (no rclpy), used by the executor node.
+"""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+class TrajectorySampler:
+    """Joint states between the points of a timed trajectory, by cubic Hermite interpolation.
+
+    times : (k,) float, s, non-decreasing, first usually 0
+    positions, velocities : (k, j) float, rad and rad/s (m, m/s for prismatic joints)
+    """
+
+    def __init__(self, times: np.ndarray, positions: np.ndarray, velocities: np.ndarray):
+        self.times = np.asarray(times, dtype=float)
+        self.positions = np.asarray(positions, dtype=float)
+        self.velocities = np.asarray(velocities, dtype=float)
+        if len(self.times) == 0 or self.positions.shape != self.velocities.shape or \
+                len(self.positions) != len(self.times):
+            raise ValueError('trajectory needs k >= 1 times and (k, j) positions and velocities')
+        if np.any(np.diff(self.times) < 0):
+            raise ValueError('trajectory times must not decrease')
+
+    @property
+    def duration(self) -> float:
+        """Return the time of the last point, s."""
+        return float(self.times[-1])
+
+    def sample(self, t: float) -> tuple:
+        """Return positions (j,) and velocities (j,) at time t (clamped to the trajectory)."""
+        times = self.times
+        if t <= times[0]:
+            return self.positions[0].copy(), self.velocities[0].copy()
+        if t >= times[-1]:
+            return self.positions[-1].copy(), self.velocities[-1].copy()
+        i = int(np.searchsorted(times, t, side='right')) - 1
+        h = times[i + 1] - times[i]
+        if h <= 0.0:
+            return self.positions[i + 1].copy(), self.velocities[i + 1].copy()
+        s = (t - times[i]) / h
+        p0, p1 = self.positions[i], self.positions[i + 1]
+        m0, m1 = self.velocities[i] * h, self.velocities[i + 1] * h
+        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, \
+            -2 * s**3 + 3 * s**2, s**3 - s**2
+        q = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1
+        dq = ((6 * s**2 - 6 * s) * p0 + (3 * s**2 - 4 * s + 1) * m0 +
+              (-6 * s**2 + 6 * s) * p1 + (3 * s**2 - 2 * s) * m1) / h
+        return q, dq
+
+    def knots_between(self, t0: float, t1: float) -> np.ndarray:
+        """Return the indices of the trajectory points with t0 < time <= t1."""
+        return np.flatnonzero((self.times > t0) & (self.times <= t1))
+
+
+def polyline_distances(points: np.ndarray, polyline: np.ndarray,
+                       neighbours: int = 4) -> np.ndarray:
+    """Return the distance of each point to a polyline (segments between its vertices).
+
+    points : (n, 3) float
+    polyline : (m, 3) float, m >= 1
+    neighbours : segments adjacent to this many nearest vertices are tested per point
+    returns : (n,) float, same unit as the inputs
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    polyline = np.asarray(polyline, dtype=float).reshape(-1, 3)
+    if len(polyline) == 1:
+        return np.linalg.norm(points - polyline[0], axis=1)
+    k = min(neighbours, len(polyline))
+    _, nearest = cKDTree(polyline).query(points, k=k)
+    nearest = np.asarray(nearest).reshape(len(points), k)
+    starts = np.clip(np.concatenate([nearest - 1, nearest], axis=1), 0, len(polyline) - 2)
+    a = polyline[starts]                       # (n, 2k, 3)
+    ab = polyline[starts + 1] - a
+    ap = points[:, None, :] - a
+    length2 = np.maximum((ab * ab).sum(axis=2), 1e-300)
+    s = np.clip((ap * ab).sum(axis=2) / length2, 0.0, 1.0)
+    gaps = np.linalg.norm(ap - s[..., None] * ab, axis=2)
+    return gaps.min(axis=1)
