@@ -26,3 +26,14 @@ planner:
     ring_method: offset         # offset (flat-domain polygon offsets) | geodesic (heat method)
     # --- path ---
     max_tilt_deg: 60.0          # nozzle axis is limited to this angle from +Z
+    # --- ROS planner node only (the library and the CLI ignore these) ---
+    robot: ur5                  # robot of a request that names none (config/<robot>.yaml)
+    frame_id: ''                # frame of /deposition_path and markers; '' = the robot's base frame
+    allowed_directories: ['~', '/tmp']  # part files must lie inside one of these folders
+    output_directory: '~/.ros/curved_deposition'  # each plan's files go to a new folder here
+# The simulated loopback executor (ROS node `executor`).
+executor:
+  ros__parameters:
+    robot: ur5                  # robot model for forward kinematics of the executed nozzle path
+    time_scale: 1.0             # trajectory seconds per wall-clock second (10 = ten times faster)
+    publish_rate_hz: 50.0       # rate of /joint_states, the nozzle pose and progress
