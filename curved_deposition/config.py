@@ -86,7 +86,7 @@ class Tolerances:
     """Named geometric tolerances (mm unless stated) used across the core."""
 
     merge_digits: int = 6           # vertex merge precision when repairing meshes (1e-6 mm)
-    snap_fraction: float = 1e-3     # clip: scalar values within this fraction of an edge snap to 0
+    snap_fraction: float = 0.05     # clip: |field| under this fraction of the mean edge snaps to 0
     clean_polygon_mm: float = 1e-3  # pyclipper CleanPolygons distance for offset rings
     clipper_scale: float = 1e5      # integer scale for pyclipper (10 nm resolution)
     barycentric_eps: float = 1e-9   # point-in-triangle slack for flat -> 3D point location

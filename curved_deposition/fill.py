@@ -1,0 +1,251 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Stage 4: fill a flat layer with contour-parallel rings and join them into one path.
+
+Rings are inward offsets of the outline at (k + 1/2)·spacing, computed with pyclipper (Clipper's
+integer offsetting, each ring from the previous one, cleaned so round joins do not pile up
+vertices).  Each ring is cut open at one nozzle width and linked to the adjacent inner ring at the
+point nearest to where the previous ring stopped, as in the paper; rings nest as a tree, walked
+depth first, so a ring with holes returns outward along its hole rings.
+"""
+
+from dataclasses import dataclass
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+import pyclipper
+from shapely.geometry import LineString, MultiLineString, Polygon
+from shapely.ops import unary_union
+
+from .config import TOL
+
+SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
+LEAF_GAP = 0.05  # the last ring of a chain closes to within this fraction of the spacing
+
+
+@dataclass(eq=False)
+class Ring:
+    """A closed offset ring: ``points`` (k, 2) mm, not repeating the first point."""
+
+    points: np.ndarray
+    depth: int
+    hole: bool
+    children: List['Ring']
+
+
+@dataclass(frozen=True)
+class LayerPath2D:
+    """One layer's path in its flat domain.
+
+    points : (n, 2) float, mm
+    travel : (n,) bool, True where the move into point i does not deposit (a jump between
+        islands or between rings that are not adjacent)
+    ring : (n,) int, depth of the ring each point lies on (0 = outermost)
+    """
+
+    points: np.ndarray
+    travel: np.ndarray
+    ring: np.ndarray
+
+
+def _to_clipper(points: np.ndarray) -> List[List[int]]:
+    return np.round(np.asarray(points) * TOL.clipper_scale).astype(np.int64).tolist()
+
+
+def _from_clipper(path: Sequence[Sequence[int]]) -> np.ndarray:
+    return np.asarray(path, dtype=float) / TOL.clipper_scale
+
+
+def _polygon_paths(polygons: Sequence[Polygon]) -> List[List[List[int]]]:
+    paths = []
+    for poly in polygons:
+        paths.append(_to_clipper(np.asarray(poly.exterior.coords)[:-1]))
+        paths.extend(_to_clipper(np.asarray(r.coords)[:-1]) for r in poly.interiors)
+    return paths
+
+
+def _offset(paths: List[List[List[int]]], distance: float) -> List[List[List[int]]]:
+    """Inward offset of closed paths by ``distance`` mm, cleaned of near-duplicate vertices."""
+    if not paths:
+        return []
+    offset = pyclipper.PyclipperOffset()
+    offset.ArcTolerance = 0.005 * TOL.clipper_scale
+    offset.AddPaths(paths, pyclipper.JT_ROUND, pyclipper.ET_CLOSEDPOLYGON)
+    result = offset.Execute(-distance * TOL.clipper_scale)
+    result = pyclipper.CleanPolygons(result, TOL.clean_polygon_mm * TOL.clipper_scale)
+    return [p for p in result if len(p) >= 3 and _width(p) > SLIVER_WIDTH * distance]
+
+
+def _width(path: Sequence[Sequence[int]]) -> float:
+    """Mean width 2·|area| / perimeter of a clipper path, mm (tiny for degenerate slivers)."""
+    points = _from_clipper(path)
+    perimeter = float(np.linalg.norm(points - np.roll(points, -1, axis=0), axis=1).sum())
+    return 2.0 * abs(_signed_area(points)) / max(perimeter, 1e-12)
+
+
+def offset_rings(polygons: Sequence[Polygon], spacing: float) -> List[List[np.ndarray]]:
+    """Rings at insets (k + 1/2)·spacing, level by level; a last ring covers a thin core.
+
+    When the next full step empties the region but a core narrower than one spacing is left,
+    one more ring at a quarter spacing past the last band covers it.
+    """
+    paths = _polygon_paths(polygons)
+    levels = []
+    current = _offset(paths, 0.5 * spacing)
+    while current:
+        levels.append([_from_clipper(p) for p in current])
+        following = _offset(current, spacing)
+        if not following:
+            core = [p for p in _offset(current, 0.75 * spacing) if pyclipper.Orientation(p)]
+            if core:
+                levels.append([_from_clipper(p) for p in core])
+            break
+        current = following
+    return levels
+
+
+def _signed_area(points: np.ndarray) -> float:
+    x, y = points[:, 0], points[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def ring_tree(levels: List[List[np.ndarray]]) -> List[Ring]:
+    """Nest rings: each ring of level k+1 becomes a child of the level-k ring it lies next to."""
+    roots: List[Ring] = []
+    previous: List[Ring] = []
+    for depth, level in enumerate(levels):
+        current = [Ring(points=p, depth=depth, hole=_signed_area(p) < 0, children=[])
+                   for p in level]
+        for ring in current:
+            parent = _nearest_ring(previous, ring.points[0]) if previous else None
+            (parent.children if parent else roots).append(ring)
+        previous = current
+    return roots
+
+
+def _nearest_ring(rings: List[Ring], point: np.ndarray) -> Ring:
+    return min(rings, key=lambda r: np.min(np.linalg.norm(r.points - point, axis=1)))
+
+
+def _closest_on_ring(points: np.ndarray, target: np.ndarray) -> Tuple[int, np.ndarray]:
+    """Index of the segment start and the point on the closed ring nearest to ``target``."""
+    a = points
+    b = np.roll(points, -1, axis=0)
+    ab = b - a
+    t = np.clip(np.einsum('ij,ij->i', target - a, ab) / np.maximum(
+        np.einsum('ij,ij->i', ab, ab), 1e-18), 0.0, 1.0)
+    closest = a + t[:, None] * ab
+    i = int(np.argmin(np.linalg.norm(closest - target, axis=1)))
+    return i, closest[i]
+
+
+def cut_ring(points: np.ndarray, start_near: np.ndarray, gap: float) -> np.ndarray:
+    """Open a closed ring at the point nearest ``start_near``; leave a ``gap`` before closing.
+
+    Returns the open polyline (k, 2) from the start point along the ring's orientation.
+    """
+    i, start = _closest_on_ring(points, start_near)
+    order = np.concatenate([points[i + 1:], points[:i + 1]])
+    line = np.concatenate([start[None], order, start[None]])
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    length = float(seg.sum())
+    keep = length - min(gap, 0.25 * length)
+    if keep >= length:
+        return line
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    j = int(np.searchsorted(cum, keep, side='right'))
+    t = (keep - cum[j - 1]) / max(seg[j - 1], 1e-18)
+    end = line[j - 1] + t * (line[j] - line[j - 1])
+    return np.concatenate([line[:j], end[None]])
+
+
+def _walk(ring: Ring, position: np.ndarray, gap: float,
+          out: List[Tuple[np.ndarray, int]]) -> np.ndarray:
+    """Depth-first walk: this ring, its children nearest first, then back out."""
+    line = cut_ring(ring.points, position, gap if ring.children else LEAF_GAP * gap)
+    out.append((line, ring.depth))
+    position = line[-1]
+    children = list(ring.children)
+    while children:
+        child = _nearest_ring(children, position)
+        children.remove(child)
+        position = _walk(child, position, gap, out)
+    return position
+
+
+def _chain(ring: Ring) -> Optional[List[Ring]]:
+    """The rings of a subtree that is a simple chain (no branching), root first, else None."""
+    chain = [ring]
+    while len(chain[-1].children) == 1:
+        chain.append(chain[-1].children[0])
+    return chain if not chain[-1].children else None
+
+
+def _ring_distance(ring: Ring, point: np.ndarray) -> float:
+    return float(np.min(np.linalg.norm(ring.points - point, axis=1)))
+
+
+def _next_root(roots: List[Ring], position: np.ndarray) -> Tuple[Ring, bool]:
+    """The root to walk next and whether to walk its chain innermost first.
+
+    Only chains that start at a hole may be walked innermost first: they lead back out to the
+    hole, which keeps an outside-in walk of the outer rings continuous.
+    """
+    best = (np.inf, roots[0], False)
+    for root in roots:
+        forward = _ring_distance(root, position)
+        if forward < best[0]:
+            best = (forward, root, False)
+        chain = _chain(root) if root.hole else None
+        if chain and len(chain) > 1:
+            backward = _ring_distance(chain[-1], position)
+            if backward < best[0]:
+                best = (backward, root, True)
+    return best[1], best[2]
+
+
+def fill_polygons(polygons: Sequence[Polygon], spacing: float,
+                  start_near: Optional[np.ndarray] = None) -> Optional[LayerPath2D]:
+    """One continuous contour-parallel path over the polygons, or None if nothing fits.
+
+    A move between consecutive rings is a deposit when they are adjacent (at most ~1.5 spacing
+    apart); anything longer (a jump between islands) is flagged as travel.
+    """
+    levels = offset_rings(polygons, spacing)
+    if not levels:
+        return None
+    roots = ring_tree(levels)
+    position = np.asarray(start_near if start_near is not None else roots[0].points[0], float)
+    lines: List[Tuple[np.ndarray, int]] = []
+    remaining = list(roots)
+    while remaining:
+        root, reverse = _next_root(remaining, position)
+        remaining.remove(root)
+        if reverse:
+            chain = _chain(root)[::-1]
+            for i, ring in enumerate(chain):
+                gap = spacing if i < len(chain) - 1 else LEAF_GAP * spacing
+                lines.append((cut_ring(ring.points, position, gap), ring.depth))
+                position = lines[-1][0][-1]
+        else:
+            position = _walk(root, position, spacing, lines)
+    region = unary_union(list(polygons)).buffer(1e-6)
+    rings = MultiLineString([line for line, _ in lines if len(line) > 1])
+    points, travel, depth = [], [], []
+    for line, ring_depth in lines:
+        flags = np.zeros(len(line), dtype=bool)
+        if points:
+            flags[0] = _is_travel(points[-1][-1], line[0], spacing, region, rings)
+        points.append(line)
+        travel.append(flags)
+        depth.append(np.full(len(line), ring_depth))
+    return LayerPath2D(points=np.concatenate(points), travel=np.concatenate(travel),
+                       ring=np.concatenate(depth))
+
+
+def _is_travel(a: np.ndarray, b: np.ndarray, spacing: float, region, rings) -> bool:
+    """A hop deposits if it is short, or stays in the region without crossing other rings."""
+    if np.linalg.norm(b - a) <= 1.5 * spacing:
+        return False
+    hop = LineString([a, b])
+    return not region.contains(hop) or hop.crosses(rings)

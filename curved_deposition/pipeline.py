@@ -1,0 +1,246 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""The planner: mesh -> layers -> flat -> fill -> map back -> one path, with a summary.
+
+Each stage lives in its own module; this one only sequences them, times them and reports.
+"""
+
+from collections import defaultdict
+from dataclasses import dataclass, field
+import logging
+import math
+from pathlib import Path
+import time
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+from scipy.spatial import cKDTree
+import trimesh
+
+from .config import PlannerConfig
+from .errors import PlanError
+from .fill import fill_polygons, LayerPath2D
+from .flatten import flatten, perimeter_distortion
+from .layers import build_layers, Layer
+from .mapping import densify, FlatMap
+from .mesh import load_part, validate_mesh
+from .path import join_layers, LayerPath, orientations, Toolpath
+
+LOG = logging.getLogger(__name__)
+Progress = Callable[[str, float], None]
+
+
+@dataclass
+class Plan:
+    """A planned part: the continuous toolpath, its layers and the summary.json content."""
+
+    toolpath: Toolpath
+    layers: List[Layer]
+    summary: dict
+    part: trimesh.Trimesh
+    layer_stats: List[dict] = field(default_factory=list)
+
+
+class _Clock:
+    """Accumulates wall time per stage."""
+
+    def __init__(self) -> None:
+        self.seconds: Dict[str, float] = defaultdict(float)
+
+    def run(self, stage: str, fn, *args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            self.seconds[stage] += time.perf_counter() - start
+
+
+def plan_file(path, config: PlannerConfig, progress: Optional[Progress] = None) -> Plan:
+    """Load, validate and repair a part file, then plan it."""
+    clock = _Clock()
+    loaded = clock.run('load', load_part, Path(path), config)
+    return plan_mesh(loaded.mesh, config, progress, repairs=loaded.repairs, clock=clock)
+
+
+def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
+              progress: Optional[Progress] = None, repairs: Sequence[str] = (),
+              clock: Optional[_Clock] = None) -> Plan:
+    """Plan one continuous curved-layer path for a watertight part mesh in mm."""
+    clock = clock or _Clock()
+    notify = progress or (lambda stage, fraction: None)
+    if 'load' not in clock.seconds:
+        mesh, more = clock.run('load', validate_mesh, mesh, config, 'part')
+        repairs = list(repairs) + list(more)
+    notify('layers', 0.0)
+    layers, layer_info = clock.run('layers', build_layers, mesh, config, notify)
+    domains, stats = [], []
+    for i, layer in enumerate(layers):
+        notify('flatten', i / len(layers))
+        layer_domains, info = _domains(layer, config, clock)
+        domains.append(layer_domains)
+        stats.append(info)
+    paths = _fill_all(layers, domains, config, clock, notify)
+    if not paths:
+        raise PlanError('no layer is wide enough for one bead: the part is smaller than the '
+                        f'nozzle ({config.path_spacing_mm} mm spacing)')
+    notify('path', 0.0)
+    toolpath = clock.run('path', join_layers, paths, config)
+    notify('path', 1.0)
+    summary = summarise(mesh, config, layers, toolpath, stats, layer_info, clock, repairs)
+    return Plan(toolpath=toolpath, layers=layers, summary=summary, part=mesh, layer_stats=stats)
+
+
+@dataclass(frozen=True)
+class _Domain:
+    """One connected piece of a layer ready to fill: flat outline and the lift back to 3D."""
+
+    polygons: list
+    lift: Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray]]
+    vertices: Optional[np.ndarray] = None
+    uv: Optional[np.ndarray] = None
+
+    def flat_hint(self, point: Optional[np.ndarray]) -> Optional[np.ndarray]:
+        """A 3D point expressed in this domain's flat coordinates (nearest vertex for curved)."""
+        if point is None:
+            return None
+        if self.uv is None:
+            return np.asarray(point[:2], dtype=float)
+        return self.uv[int(cKDTree(self.vertices).query(point)[1])]
+
+    def distance(self, point: Optional[np.ndarray]) -> float:
+        """Distance from a 3D point to the piece (0 for flat layers, which are one domain)."""
+        if point is None or self.vertices is None:
+            return 0.0
+        return float(cKDTree(self.vertices).query(point)[0])
+
+
+def _domains(layer: Layer, config: PlannerConfig, clock: _Clock) -> Tuple[List[_Domain], dict]:
+    """Flatten a layer's pieces (curved layers) and score them with Eq. 2."""
+    info = {'index': layer.index, 'kind': layer.kind, 'level_mm': float(layer.level_mm),
+            'area_mm2': layer.area_mm2, 'method': layer.method}
+    if layer.kind == 'flat':
+        z = float(layer.level_mm)
+
+        def lift(points):
+            return (np.column_stack([points, np.full(len(points), z)]),
+                    np.tile([0.0, 0.0, 1.0], (len(points), 1)))
+        return [_Domain(polygons=list(layer.polygons), lift=lift)], info
+    domains, distortion, faces = [], 0.0, 0
+    for vertices, tri, normals in _components(layer):
+        uv = clock.run('flatten', flatten, vertices, tri, config.flatten_method,
+                       config.landmarks, config.isomap_max_vertices)
+        distortion += perimeter_distortion(vertices, tri, uv)[0]
+        faces += len(tri)
+        fmap = FlatMap(uv=uv, vertices=vertices, faces=tri, normals=normals)
+        domains.append(_Domain(polygons=_outline(uv, tri), lift=fmap.to_3d,
+                               vertices=vertices, uv=uv))
+    info.update({'eq2_total': distortion, 'eq2_mean': distortion / max(faces, 1),
+                 'components': len(domains)})
+    return domains, info
+
+
+def _fill_layer(domains: List[_Domain], index: int, config: PlannerConfig,
+                position: Optional[np.ndarray], clock: _Clock) -> Optional[LayerPath]:
+    """Fill every piece of a layer outside-in, nearest piece first, starting near ``position``."""
+    spacing = config.path_spacing_mm
+    pieces: List[LayerPath] = []
+    todo = list(domains)
+    while todo:
+        domain = todo.pop(int(np.argmin([d.distance(position) for d in todo])))
+        flat = clock.run('fill', fill_polygons, domain.polygons, spacing,
+                         domain.flat_hint(position))
+        if flat is None:
+            continue
+        labels = np.column_stack([flat.travel, flat.ring]).astype(np.int64)
+        xyz, axes, labels = clock.run('map', densify, flat.points, labels, spacing, domain.lift)
+        pieces.append(LayerPath(xyz, axes, labels[:, 0].astype(bool), labels[:, 1], index))
+        position = xyz[-1]
+    return LayerPath.concatenate(pieces, spacing) if pieces else None
+
+
+def _fill_all(layers: List[Layer], domains: List[List[_Domain]], config: PlannerConfig,
+              clock: _Clock, notify: Progress) -> List[LayerPath]:
+    """Fill all layers, choose their walking directions, then refill with the final start hints."""
+    first, kept = [], []
+    position = None
+    for i, (layer, layer_domains) in enumerate(zip(layers, domains)):
+        notify('fill', 0.5 * i / len(layers))
+        path = _fill_layer(layer_domains, layer.index, config, position, clock)
+        if path is not None:
+            first.append(path)
+            kept.append(i)
+            position = path.points[-1]
+    if not first:
+        return []
+    reverse, ends = orientations(first)
+    paths, position = [], None
+    for n, i in enumerate(kept):
+        notify('fill', 0.5 + 0.5 * n / len(kept))
+        hint = ends[n] if reverse[n] and ends[n] is not None else position
+        path = _fill_layer(domains[i], layers[i].index, config, hint, clock)
+        path = path.reversed() if reverse[n] else path
+        paths.append(path)
+        position = path.points[-1]
+    return paths
+
+
+def _components(layer: Layer):
+    """Connected pieces of a curved layer as (vertices, faces, normals), re-indexed."""
+    labels = trimesh.graph.connected_component_labels(
+        trimesh.Trimesh(layer.vertices, layer.faces, process=False).face_adjacency,
+        node_count=len(layer.faces))
+    for label in np.unique(labels):
+        tri = layer.faces[labels == label]
+        used, inverse = np.unique(tri, return_inverse=True)
+        yield layer.vertices[used], inverse.reshape(-1, 3), layer.normals[used]
+
+
+def _nearest_vertex(vertices: np.ndarray, point: np.ndarray) -> int:
+    return int(cKDTree(vertices).query(point)[1])
+
+
+def _outline(uv: np.ndarray, faces: np.ndarray):
+    """The flat layer's outline as shapely polygons (union of its flat triangles)."""
+    import shapely
+    triangles = shapely.polygons(uv[faces])
+    merged = shapely.union_all(triangles[shapely.area(triangles) > 0], grid_size=None)
+    merged = merged.buffer(0)
+    return [g for g in getattr(merged, 'geoms', [merged]) if g.area > 0]
+
+
+def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
+              toolpath: Toolpath, stats: List[dict], layer_info: dict, clock: _Clock,
+              repairs: Sequence[str]) -> dict:
+    """The summary.json content: sizes, the volume check, path quality and stage timings."""
+    volume = float(mesh.volume)
+    length = toolpath.length_mm
+    spacing, height = config.path_spacing_mm, config.layer_height_mm
+    bead = math.pi * (config.nozzle_diameter_mm / 2.0) ** 2
+    tilt = np.degrees(np.arccos(np.clip(toolpath.axes[:, 2], -1.0, 1.0)))
+    curved = [s for s in stats if s['kind'] == 'curved']
+    return {
+        'faces': int(len(mesh.faces)),
+        'part_volume_mm3': volume,
+        'bbox_mm': (mesh.bounds[1] - mesh.bounds[0]).tolist(),
+        'layers': len(layers),
+        'curved_layers': sum(1 for layer in layers if layer.kind == 'curved'),
+        'flat_layers': sum(1 for layer in layers if layer.kind == 'flat'),
+        'split_height_mm': layer_info.get('split_height_mm'),
+        'layer_method': config.layer_method,
+        'flatten_method': config.flatten_method,
+        'path_points': int(len(toolpath.points)),
+        'path_length_mm': length,
+        'spacing_mm': spacing,
+        'layer_height_mm': height,
+        'nozzle_diameter_mm': config.nozzle_diameter_mm,
+        'volume_ratio': length * spacing * height / volume,
+        'paper_volume_ratio': length * bead / volume,
+        'travel_moves': toolpath.travel_moves,
+        'max_step_mm': float(toolpath.steps.max()) if len(toolpath.points) > 1 else 0.0,
+        'max_tilt_deg': float(tilt.max()),
+        'eq2_mean_per_face': (float(np.mean([s['eq2_mean'] for s in curved]))
+                              if curved else 0.0),
+        'stage_seconds': {k: round(v, 4) for k, v in clock.seconds.items()},
+        'repairs': list(repairs),
+        'layer_stats': stats,
+    }
