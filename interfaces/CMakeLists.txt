@@ -9,6 +9,7 @@ find_package(trajectory_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   msg/DepositionSummary.msg
+  msg/ExecutionStatus.msg
   srv/PlanDeposition.srv
   action/PlanDeposition.action
   DEPENDENCIES geometry_msgs nav_msgs trajectory_msgs
