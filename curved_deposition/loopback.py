@@ -57,27 +57,34 @@ class TrajectorySampler:
         return np.flatnonzero((self.times > t0) & (self.times <= t1))
 
 
-def polyline_distances(points: np.ndarray, polyline: np.ndarray,
-                       neighbours: int = 4) -> np.ndarray:
-    """Return the distance of each point to a polyline (segments between its vertices).
+class Polyline:
+    """Distances from points to a polyline (the segments between its consecutive vertices).
 
-    points : (n, 3) float
-    polyline : (m, 3) float, m >= 1
-    neighbours : segments adjacent to this many nearest vertices are tested per point
-    returns : (n,) float, same unit as the inputs
+    vertices : (m, 3) float, m >= 1; the nearest vertices are found with a KD-tree built once
     """
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    polyline = np.asarray(polyline, dtype=float).reshape(-1, 3)
-    if len(polyline) == 1:
-        return np.linalg.norm(points - polyline[0], axis=1)
-    k = min(neighbours, len(polyline))
-    _, nearest = cKDTree(polyline).query(points, k=k)
-    nearest = np.asarray(nearest).reshape(len(points), k)
-    starts = np.clip(np.concatenate([nearest - 1, nearest], axis=1), 0, len(polyline) - 2)
-    a = polyline[starts]                       # (n, 2k, 3)
-    ab = polyline[starts + 1] - a
-    ap = points[:, None, :] - a
-    length2 = np.maximum((ab * ab).sum(axis=2), 1e-300)
-    s = np.clip((ap * ab).sum(axis=2) / length2, 0.0, 1.0)
-    gaps = np.linalg.norm(ap - s[..., None] * ab, axis=2)
-    return gaps.min(axis=1)
+
+    def __init__(self, vertices: np.ndarray, neighbours: int = 4):
+        self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
+        if len(self.vertices) == 0:
+            raise ValueError('a polyline needs at least one vertex')
+        self.k = min(neighbours, len(self.vertices))
+        self.tree = cKDTree(self.vertices)
+
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """Return the distance (n,) of each point (n, 3) to the polyline, in the input unit.
+
+        Segments adjacent to the k nearest vertices are tested.
+        """
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        vertices = self.vertices
+        if len(vertices) == 1 or len(points) == 0:
+            return np.linalg.norm(points - vertices[0], axis=1)
+        _, nearest = self.tree.query(points, k=self.k)
+        nearest = np.asarray(nearest).reshape(len(points), self.k)
+        starts = np.clip(np.concatenate([nearest - 1, nearest], axis=1), 0, len(vertices) - 2)
+        a = vertices[starts]                       # (n, 2k, 3)
+        ab = vertices[starts + 1] - a
+        ap = points[:, None, :] - a
+        length2 = np.maximum((ab * ab).sum(axis=2), 1e-300)
+        s = np.clip((ap * ab).sum(axis=2) / length2, 0.0, 1.0)
+        return np.linalg.norm(ap - s[..., None] * ab, axis=2).min(axis=1)

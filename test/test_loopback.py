@@ -5,7 +5,7 @@
 import numpy as np
 import pytest
 
-from curved_deposition.loopback import polyline_distances, TrajectorySampler
+from curved_deposition.loopback import Polyline, TrajectorySampler
 
 
 def test_sampler_is_exact_for_cubics_and_hits_the_knots():
@@ -39,7 +39,7 @@ def test_polyline_distances_measure_to_segments_not_vertices():
                        [5.0, 0.0, -2.0],
                        [12.0, 5.0, 0.0],    # beside the second segment
                        [-3.0, 4.0, 0.0]])   # beyond the start
-    assert polyline_distances(points, polyline) == pytest.approx([1.0, 2.0, 2.0, 5.0])
+    assert Polyline(polyline).distances(points) == pytest.approx([1.0, 2.0, 2.0, 5.0])
 
 
 def test_polyline_distances_match_brute_force_on_a_helix():
@@ -51,4 +51,10 @@ def test_polyline_distances_match_brute_force_on_a_helix():
     ab = b - a
     s = np.clip(np.einsum('nmk,mk->nm', points[:, None] - a[None], ab) / (ab * ab).sum(1), 0, 1)
     brute = np.linalg.norm(points[:, None] - (a[None] + s[..., None] * ab[None]), axis=2).min(1)
-    assert polyline_distances(points, polyline) == pytest.approx(brute, abs=1e-12)
+    assert Polyline(polyline).distances(points) == pytest.approx(brute, abs=1e-12)
+
+
+def test_polyline_of_one_vertex_and_no_points():
+    single = Polyline(np.array([[1.0, 2.0, 2.0]]))
+    assert single.distances(np.zeros((1, 3))) == pytest.approx([3.0])
+    assert Polyline(np.eye(3)).distances(np.zeros((0, 3))).shape == (0,)
