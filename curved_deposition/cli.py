@@ -1,0 +1,110 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Command line: ``curved-deposition plan PART [--out DIR] ...`` writes a plan folder."""
+
+import argparse
+import json
+import logging
+from pathlib import Path
+import sys
+from typing import List, Optional
+
+from tqdm import tqdm
+
+from .config import PlannerConfig
+from .errors import PlanError
+from .outputs import write_preview, write_summary, write_toolpath_csv
+from .pipeline import plan_file
+
+
+class StageBars:
+    """One progress bar per stage on stderr, driven by the pipeline's progress callback."""
+
+    def __init__(self) -> None:
+        self.stage, self.bar = None, None
+
+    def __call__(self, stage: str, fraction: float) -> None:
+        """Advance the bar of ``stage`` to ``fraction``, opening a new bar on a stage change."""
+        if stage != self.stage:
+            self.close()
+            self.stage = stage
+            self.bar = tqdm(total=100, desc=f'{stage:>8}', file=sys.stderr, leave=True,
+                            bar_format='{desc} |{bar}| {percentage:3.0f}% {elapsed}')
+        self.bar.n = int(round(100 * min(max(fraction, 0.0), 1.0)))
+        self.bar.refresh()
+
+    def close(self) -> None:
+        """Finish the current bar."""
+        if self.bar is not None:
+            self.bar.n = 100
+            self.bar.close()
+            self.bar = None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser for all subcommands."""
+    parser = argparse.ArgumentParser(prog='curved-deposition', description=__doc__)
+    commands = parser.add_subparsers(dest='command', required=True)
+    plan = commands.add_parser('plan', help='plan one continuous curved-layer path for a part')
+    plan.add_argument('part', type=Path, help='STL, OBJ, PLY or 3MF file, millimetres')
+    plan.add_argument('--out', type=Path, default=Path('out'), help='output folder')
+    plan.add_argument('--layer-height', type=float, metavar='MM', help='layer height, mm')
+    plan.add_argument('--spacing', type=float, metavar='MM', help='ring spacing, mm')
+    plan.add_argument('--up', choices=('z', 'y'), help='the part file\'s up axis')
+    plan.add_argument('--config', type=Path, help='planner YAML (default: config/planner.yaml)')
+    plan.add_argument('--no-preview', action='store_true', help='skip preview.png')
+    plan.add_argument('--robot', help='also solve joints for this robot (config/<robot>.yaml)')
+    return parser
+
+
+def run_plan(args: argparse.Namespace) -> dict:
+    """Plan the part and write the plan folder; returns the summary."""
+    config = PlannerConfig.load(args.config, layer_height_mm=args.layer_height,
+                                spacing_mm=args.spacing, up_axis=args.up)
+    bars = StageBars()
+    try:
+        plan = plan_file(args.part, config, progress=bars)
+        joints = None
+        if args.robot:
+            from .joints import plan_joints
+            joints = plan_joints(plan.toolpath, args.robot, progress=bars)
+    finally:
+        bars.close()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = dict(plan.summary)
+    write_toolpath_csv(plan.toolpath, out / 'toolpath.csv')
+    if joints is not None:
+        joints.write_csv(out / 'trajectory.csv')
+        summary['robot'] = joints.summary()
+    if not args.no_preview:
+        write_preview(plan.toolpath, out / 'preview.png', title=Path(args.part).name)
+    write_summary(summary, out / 'summary.json')
+    return summary
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Entry point: exit 0 on success; on bad input a one-line reason on stderr and exit 2."""
+    logging.basicConfig(level=logging.WARNING, format='%(levelname)s %(name)s: %(message)s')
+    args = build_parser().parse_args(argv)
+    try:
+        summary = run_plan(args)
+    except (PlanError, OSError) as exc:
+        print(f'curved-deposition: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('curved-deposition: interrupted', file=sys.stderr)
+        return 130
+    keys = ('faces', 'part_volume_mm3', 'layers', 'curved_layers', 'flat_layers', 'path_points',
+            'path_length_mm', 'volume_ratio', 'paper_volume_ratio', 'travel_moves',
+            'max_step_mm', 'max_tilt_deg', 'stage_seconds', 'repairs')
+    shown = {k: summary[k] for k in keys}
+    if 'robot' in summary:
+        shown['robot'] = summary['robot']
+    print(json.dumps(shown, indent=2, default=float))
+    print(f'plan written to {Path(args.out).resolve()}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
