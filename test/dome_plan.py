@@ -75,7 +75,10 @@ def write_plan_folder(folder: Path, toolpath: Toolpath, trajectory: bool = False
         'max_step_mm': float(toolpath.steps.max()), 'max_tilt_deg': 40.0,
         'stage_seconds': {'load': 0.1, 'layers': 0.5, 'flatten': 1.0, 'fill': 0.3},
         'repairs': [],
-        'layer_distortion': [0.01 + 0.002 * k for k in range(layers)],
+        'nozzle_diameter_mm': 0.4,
+        'layer_stats': [{'index': k, 'kind': 'curved', 'level_mm': k * LAYER,
+                         'area_mm2': 200.0, 'method': 'level_set', 'eq2_total': 12.0 + k,
+                         'eq2_mean': 0.01 + 0.002 * k, 'components': 1} for k in range(layers)],
     }
     if trajectory:
         summary['robot'] = _write_trajectory(folder, toolpath)
