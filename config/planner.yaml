@@ -36,4 +36,5 @@ executor:
   ros__parameters:
     robot: ur5                  # robot model for forward kinematics of the executed nozzle path
     time_scale: 1.0             # trajectory seconds per wall-clock second (10 = ten times faster)
+    max_run_s: 0.0              # > 0: run faster than time_scale when needed to end within this
     publish_rate_hz: 50.0       # rate of /joint_states, the nozzle pose and progress
