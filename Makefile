@@ -16,7 +16,7 @@ ROS_BUILD_ENV := PATH=$(ABS_VENV)/bin:$$PATH AMENT_PREFIX_PATH=$(ABS_VENV) CMAKE
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_LOG_DIR ?= $(CURDIR)/log/ros
 
-.PHONY: setup demo test bench clean
+.PHONY: setup browser demo test bench clean
 
 setup: $(STAMP)
 
@@ -34,7 +34,12 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml $(INTERFACES)
 demo: setup
 	$(VENV)/bin/curved-deposition plan $(SAMPLE) --out $(OUT)
 
-test: setup
+# Headless Chromium for the HTML viewer test: Debian packages, installed only when missing (root).
+browser:
+	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || { apt-get update -qq \
+		&& DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null; }
+
+test: setup browser
 	$(PY) -m pytest -q -p no:cacheprovider test
 
 bench: setup
