@@ -28,7 +28,6 @@ from typing import Callable, Dict, Tuple
 import igl
 import numpy as np
 import potpourri3d as pp3d
-import scipy.linalg
 import scipy.sparse
 import scipy.sparse.csgraph
 import scipy.sparse.linalg
@@ -182,7 +181,9 @@ def heat_solver(vertices: np.ndarray, faces: np.ndarray) -> pp3d.MeshHeatMethodD
 def all_pairs_geodesics(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Symmetrised heat-method geodesic distances between all vertices -> (n, n) float, mm."""
     solver = heat_solver(vertices, faces)
-    dist = np.stack([solver.compute_distance(i) for i in range(len(vertices))])
+    dist = np.empty((len(vertices), len(vertices)))
+    for i in range(len(vertices)):
+        dist[i] = solver.compute_distance(i)
     dist += dist.T
     dist *= 0.5
     return dist
@@ -208,18 +209,24 @@ def landmark_geodesics(vertices: np.ndarray, faces: np.ndarray,
     return np.array(chosen), np.stack(rows)
 
 
-def classical_mds(dist: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+def classical_mds(dist: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     Classical (Torgerson) MDS in 2D.
 
     dist : (k, k) float, mm, symmetric. Returns (x : (k, 2) float, mm, eigvecs : (k, 2) float,
-    eigvals : (2,) float, mm^2) of the double-centred squared distances, largest first.
+    eigvals : (2,) float, mm^2) of the double-centred squared distances, largest first. The two
+    eigenpairs come from Lanczos iteration (a full eigendecomposition is O(k^3)).
     """
-    sq = dist ** 2
-    gram = -0.5 * (sq - sq.mean(axis=0) - sq.mean(axis=1)[:, None] + sq.mean())
-    k = len(dist)
-    values, vectors = scipy.linalg.eigh(gram, subset_by_index=[k - 2, k - 1])
-    values, vectors = values[::-1], vectors[:, ::-1]
+    gram = dist ** 2
+    row_mean = gram.mean(axis=1)
+    gram -= row_mean[:, None]
+    gram -= row_mean[None, :]
+    gram += row_mean.mean()
+    gram *= -0.5
+    start = np.random.default_rng(0).standard_normal(len(dist))
+    values, vectors = scipy.sparse.linalg.eigsh(gram, k=2, which='LA', v0=start)
+    order = np.argsort(values)[::-1]
+    values, vectors = values[order], vectors[:, order]
     if values[1] <= 0.0:
         raise PlanError('geodesic distances have no 2D structure (layer degenerates to a line)')
     return vectors * np.sqrt(values), vectors, values
