@@ -54,7 +54,33 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument('--config', type=Path, help='planner YAML (default: config/planner.yaml)')
     plan.add_argument('--no-preview', action='store_true', help='skip preview.png')
     plan.add_argument('--robot', help='also solve joints for this robot (config/<robot>.yaml)')
+    plan.add_argument('--gcode', type=Path, metavar='FILE',
+                      help='also write 5-axis G-code (machine: config/gcode.yaml)')
+    plan.add_argument('--poses', type=Path, metavar='FILE', help='also write the pose list CSV')
+    plan.add_argument('--mcap', type=Path, metavar='DIR', help='also record an MCAP bag folder')
+    report = commands.add_parser('report', help='write report.md and plots for a plan folder')
+    report.add_argument('dir', type=Path, help='plan folder written by `plan`')
     return parser
+
+
+def write_extras(args: argparse.Namespace, plan, joints, summary: dict,
+                 config: PlannerConfig) -> None:
+    """Write the optional outputs: viewer.html (with the preview), G-code, poses, MCAP."""
+    from .gcode import write_gcode
+    from .poses import write_poses
+    from .recording import write_mcap
+    from .viewer import write_viewer
+    out = Path(args.out)
+    placement = (summary.get('robot') or {}).get('part_pose')
+    if not args.no_preview:
+        write_viewer(plan.part, plan.toolpath, out / 'viewer.html', title=Path(args.part).name)
+    if args.poses:
+        write_poses(plan.toolpath, args.poses, placement)
+    if args.mcap:
+        write_mcap(plan.toolpath, args.mcap, joints=joints, part_pose=placement,
+                   bead_width_mm=config.nozzle_diameter_mm)
+    if args.gcode:
+        summary['gcode'] = vars(write_gcode(plan.toolpath, args.gcode, planner=config))
 
 
 def run_plan(args: argparse.Namespace) -> dict:
@@ -79,6 +105,7 @@ def run_plan(args: argparse.Namespace) -> dict:
         summary['robot'] = joints.summary()
     if not args.no_preview:
         write_preview(plan.toolpath, out / 'preview.png', title=Path(args.part).name)
+    write_extras(args, plan, joints, summary, config)
     write_summary(summary, out / 'summary.json')
     return summary
 
@@ -88,6 +115,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     logging.basicConfig(level=logging.WARNING, format='%(levelname)s %(name)s: %(message)s')
     args = build_parser().parse_args(argv)
     try:
+        if args.command == 'report':
+            from .report import write_report
+            print(f'report written to {write_report(args.dir).resolve()}')
+            return 0
         summary = run_plan(args)
     except (PlanError, OSError) as exc:
         print(f'curved-deposition: error: {exc}', file=sys.stderr)

@@ -6,9 +6,14 @@ import json
 
 from dome_plan import dome_toolpath, write_plan_folder
 from matplotlib import image
+import numpy as np
 import pytest
 
+from curved_deposition import parts
+from curved_deposition.cli import main
 from curved_deposition.errors import PlanError
+from curved_deposition.gcode import forward_kinematics, MachineConfig, read_gcode
+from curved_deposition.plan_folder import read_toolpath
 from curved_deposition.report import write_report
 
 
@@ -55,3 +60,27 @@ def test_report_with_robot_checks_limits(toolpath, tmp_path):
 def test_report_refuses_a_folder_that_is_not_a_plan(tmp_path):
     with pytest.raises(PlanError, match='toolpath.csv is missing'):
         write_report(tmp_path)
+
+
+def test_cli_writes_every_output_then_the_report(tmp_path):
+    sphere = tmp_path / 'sphere.stl'
+    parts.sphere().export(sphere)
+    out = tmp_path / 'plan'
+    code = main(['plan', str(sphere), '--out', str(out), '--gcode', str(out / 'part.gcode'),
+                 '--poses', str(out / 'poses.csv'), '--mcap', str(out / 'recording')])
+    assert code == 0
+    for name in ('viewer.html', 'poses.csv', 'recording/recording.mcap', 'part.gcode'):
+        assert (out / name).is_file(), name
+    toolpath = read_toolpath(out / 'toolpath.csv')
+    points, _ = forward_kinematics(read_gcode(out / 'part.gcode').xyzac, MachineConfig.load())
+    assert np.abs(points - toolpath.points).max() < 0.01
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['gcode']['moves'] == len(toolpath.points) - 1
+    assert main(['report', str(out)]) == 0
+    assert '5-axis G-code time' in (out / 'report.md').read_text()
+
+
+def test_cli_report_of_a_non_plan_is_one_line(tmp_path, capsys):
+    assert main(['report', str(tmp_path)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.count('\n') == 0 and 'toolpath.csv is missing' in error
