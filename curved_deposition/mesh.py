@@ -97,6 +97,8 @@ def check_file(path: Path, config: PlannerConfig) -> None:
 def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Read vertices (n, 3) mm and faces (m, 3) int with trimesh, without any processing."""
     file_type = FORMATS[path.suffix.lower()]
+    if file_type == 'stl':
+        check_stl_layout(path)
     try:
         loaded = trimesh.load(str(path), file_type=file_type, force='mesh', process=False)
     except Exception as exc:  # trimesh's readers raise many exception types on malformed files
@@ -112,6 +114,27 @@ def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
         vertices = vertices * trimesh.units.unit_conversion(units, 'millimeters')
         repairs.append(f'converted the declared unit {units!r} to millimetres')
     return vertices, np.asarray(loaded.faces, dtype=np.int64), repairs
+
+
+def check_stl_layout(path: Path) -> None:
+    """Refuse an STL that is neither binary of the announced size nor text (e.g. truncated).
+
+    A binary STL is 84 + 50 n bytes for the n triangles its header announces, whatever its
+    80-byte header says (it may start with 'solid'); anything else must be text (UTF-8).
+    """
+    data = path.read_bytes()
+    if len(data) >= 84:
+        count = int(np.frombuffer(data[80:84], dtype='<u4')[0])
+        if len(data) == 84 + 50 * count:
+            return
+    try:
+        data.decode('utf-8')
+    except UnicodeDecodeError:
+        announced = (f'its header announces {count} triangles ({84 + 50 * count} bytes)'
+                     if len(data) >= 84 else 'it is shorter than a binary header')
+        raise MeshError(f'{path.name}: not a valid STL: {announced} but the file has '
+                        f'{len(data)} bytes, and it is not ASCII text; the file is probably '
+                        'truncated, export it again') from None
 
 
 def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
