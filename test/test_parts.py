@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from curved_deposition import parts
+from curved_deposition.config import PlannerConfig
+from curved_deposition.mesh import validate_mesh
 
 # bounding box (dx, dy, dz) mm each default part is named for
 SIZES = {
@@ -51,9 +53,17 @@ def test_part_is_a_closed_outward_solid_on_the_bed(named_part):
     assert mesh.is_watertight, name
     assert mesh.is_winding_consistent, name
     assert mesh.body_count == 1, name
+    assert mesh.euler_number == 2, name  # a topological sphere: no pinched vertex, no handle
     assert mesh.volume > 0, name
     assert mesh.bounds[0, 2] == pytest.approx(0.0, abs=1e-12), name
     assert 500 <= len(mesh.faces) <= 10000, (name, len(mesh.faces))
+
+
+def test_part_passes_stage_1_without_repairs(named_part):
+    name, mesh = named_part
+    checked, repairs = validate_mesh(mesh, PlannerConfig.load(), name)
+    assert repairs == [], name
+    assert len(checked.faces) == len(mesh.faces), name
 
 
 def test_part_triangles_are_not_slivers(named_part):
