@@ -14,7 +14,7 @@ planner:
     upward_normal_z: 0.05       # faces whose unit normal has z above this form the upper surface
     horizontal_normal_z: 0.999  # faces above this count as flat (no curvature) for mixed layers
     area_tolerance_mm2: 1.0e-6  # faces under this area are dropped (the paper's area tolerance)
-    grid_cells_max: 3000000     # cap on distance-field samples for level-set layers
+    grid_cells_max: 200000      # distance-field samples for level-set layers (step h/4..h)
     # --- flattening ---
     flatten_method: arap        # arap | lscm | isomap | landmark_isomap | smacof
     landmarks: 200              # landmarks for landmark_isomap

@@ -217,18 +217,28 @@ def _distance_to(surface: trimesh.Trimesh, points: np.ndarray,
 
 
 def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
-                    z_f: float, depth: float,
-                    config: PlannerConfig) -> Tuple[np.ndarray, np.ndarray]:
+                    z_f: float, config: PlannerConfig) -> Tuple[np.ndarray, np.ndarray]:
     """Clip a layer surface to the solid and to z > z_f; drop faces under the area tolerance."""
     vertices, faces = clip_mesh(vertices, faces, vertices[:, 2] - z_f)
     if len(faces) == 0:
         return vertices, faces
-    vertices, faces = clip_mesh(vertices, faces, _signed_inside(mesh, vertices))
+    vertices, faces = clip_mesh(vertices, faces, _inside_field(mesh, vertices, faces))
     if len(faces) == 0:
         return vertices, faces
     tri = vertices[faces]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     return vertices, faces[area > config.area_tolerance_mm2]
+
+
+def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """A field positive inside the solid: exact signed distance on faces that cross the
+    boundary (where the clip interpolates it), the winding-number sign elsewhere."""
+    inside = _inside(mesh, vertices)
+    field = np.where(inside, 1.0, -1.0)
+    crossing = inside[faces].any(axis=1) & ~inside[faces].all(axis=1)
+    near = np.unique(faces[crossing])
+    field[near] = _signed_inside(mesh, vertices[near])
+    return field
 
 
 def curved_levels(phi_max: float, h: float) -> np.ndarray:
@@ -298,6 +308,26 @@ class DistanceGrid:
     step: float
     values: np.ndarray
 
+    def slope(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """Sign of the field's change along ``directions`` at ``points`` (central differences
+        of the nearest grid cell), for orienting iso-surfaces."""
+        index = np.clip(np.round((points - self.origin) / self.step).astype(int), 1,
+                        np.array(self.values.shape) - 2)
+        gradient = _gradient_at(self.values, index)
+        return np.sign(np.einsum('ij,ij->i', gradient, directions))
+
+
+def _gradient_at(values: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Central-difference gradient (k, 3) of a 3D array at integer indices (k, 3)."""
+    columns = []
+    for axis in range(3):
+        step = np.zeros(3, dtype=int)
+        step[axis] = 1
+        ahead, behind = index + step, index - step
+        columns.append(values[ahead[:, 0], ahead[:, 1], ahead[:, 2]]
+                       - values[behind[:, 0], behind[:, 1], behind[:, 2]])
+    return np.stack(columns, axis=1)
+
 
 def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi_max: float,
                   config: PlannerConfig) -> DistanceGrid:
@@ -305,8 +335,8 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     lo, hi = mesh.bounds.copy()
     lo[2] = max(lo[2], z_f)
     extent = hi - lo
-    step = max(config.layer_height_mm / 4.0,
-               (float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0))
+    step = float(np.clip((float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0),
+                         config.layer_height_mm / 4.0, config.layer_height_mm))
     lo = lo - 2 * step
     shape = np.ceil((extent + 4 * step) / step).astype(int) + 1
     axes = [lo[i] + step * np.arange(shape[i]) for i in range(3)]
@@ -328,14 +358,14 @@ def _nudge_off_levels(values: np.ndarray, levels: np.ndarray, step: float) -> np
 
 
 def orient_layer(vertices: np.ndarray, faces: np.ndarray,
-                 upper: trimesh.Trimesh) -> Tuple[np.ndarray, np.ndarray]:
-    """Orient a layer's faces towards the upper surface; return (faces, unit vertex normals)."""
+                 grid: Optional['DistanceGrid']) -> Tuple[np.ndarray, np.ndarray]:
+    """Orient a layer's faces towards the upper surface; return (faces, unit vertex normals).
+
+    Level-set faces are flipped if their normals mostly climb the sampled distance field;
+    propagated faces keep the upper surface's outward orientation.
+    """
     mesh = trimesh.Trimesh(vertices, faces, process=False)
-    probe = mesh.triangles_center
-    step = 1e-3 * max(float(np.sqrt(mesh.area_faces.mean())), 1e-6)
-    ahead = _distance_to(upper, probe + step * mesh.face_normals)
-    behind = _distance_to(upper, probe - step * mesh.face_normals)
-    if np.mean(ahead < behind) < 0.5:
+    if grid is not None and np.mean(grid.slope(mesh.triangles_center, mesh.face_normals)) > 0:
         faces = faces[:, ::-1]
         mesh = trimesh.Trimesh(vertices, faces, process=False)
     return faces, np.asarray(mesh.vertex_normals, dtype=float)
@@ -361,7 +391,7 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
         method = config.layer_method
         if method == 'propagation':
             verts, faces, folded = propagated_surface(upper, directions, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces[~folded], z_f, depth, config)
+            verts, faces = _clip_to_region(mesh, verts, faces[~folded], z_f, config)
             if folded.any():
                 folded_layers += 1
         else:
@@ -369,10 +399,10 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
             if grid is None:
                 grid = distance_grid(mesh, upper, z_f, phi_max, config)
             verts, faces = level_set_surface(upper, grid, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces, z_f, depth, config)
+            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config)
         if len(faces) == 0:
             continue
-        faces, normals = orient_layer(verts, faces, upper)
+        faces, normals = orient_layer(verts, faces, grid if method == 'level_set' else None)
         layers.append(Layer(index=first_index + len(layers), kind='curved', level_mm=float(depth),
                             vertices=verts, faces=faces, normals=normals, method=method))
     return layers, {'curved_method': config.layer_method, 'folded_layers': folded_layers,

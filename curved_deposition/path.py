@@ -40,7 +40,9 @@ class Toolpath:
         return int((~self.extrude[1:]).sum())
 
 HOP_ADJACENT = 1.5   # moves up to this × spacing between pieces deposit (adjacent beads)
-LAYER_HOP = 3.0      # a hop between layers up to this × max(spacing, layer height) deposits
+LAYER_HOP = 10.0     # a hop between layers up to this × max(spacing, layer height) deposits:
+#                      where shallow curved layers meet the flat ones their rims lie a few beads
+#                      apart on the split plane, and the hop runs over the last flat layer
 
 
 @dataclass(frozen=True)
@@ -101,18 +103,20 @@ def _hop(start: np.ndarray, end: np.ndarray, axis_start: np.ndarray, axis_end: n
     return start + t * (end - start), axes / np.linalg.norm(axes, axis=1, keepdims=True)
 
 
-def join_layers(paths: List[LayerPath], config) -> Toolpath:
+def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     """Join layer paths bottom to top into one Toolpath with short depositing hops.
 
     Consecutive points end up at most one spacing apart; a layer hop longer than LAYER_HOP ×
-    max(spacing, layer height) is marked as travel rather than deposited.
+    max(spacing, layer height) is marked as travel rather than deposited.  Also returns the
+    length of each hop between layers, mm.
     """
     spacing = config.path_spacing_mm
     far = LAYER_HOP * max(spacing, config.layer_height_mm)
-    points, axes, layer, travel = [], [], [], []
+    points, axes, layer, travel, hops = [], [], [], [], []
     for path in paths:
         if points:
             start, end = points[-1][-1], path.points[0]
+            hops.append(float(np.linalg.norm(end - start)))
             hop_points, hop_axes = _hop(start, end, axes[-1][-1], path.axes[0], spacing)
             is_travel = bool(np.linalg.norm(end - start) > far)
             points.append(hop_points)
@@ -132,7 +136,7 @@ def join_layers(paths: List[LayerPath], config) -> Toolpath:
     return Toolpath(points=np.concatenate(points),
                     axes=limit_tilt(np.concatenate(axes), config.max_tilt_deg),
                     layer=np.concatenate(layer).astype(np.int64),
-                    extrude=~all_travel)
+                    extrude=~all_travel), hops
 
 
 def orientations(paths: List[LayerPath]) -> Tuple[List[bool], List[np.ndarray]]:

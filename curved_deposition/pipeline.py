@@ -28,6 +28,7 @@ from .path import join_layers, LayerPath, orientations, Toolpath
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
+REVERSE_TRIES = 6  # outer-ring start points tried for an inside-out layer
 
 
 @dataclass
@@ -84,9 +85,10 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
         raise PlanError('no layer is wide enough for one bead: the part is smaller than the '
                         f'nozzle ({config.path_spacing_mm} mm spacing)')
     notify('path', 0.0)
-    toolpath = clock.run('path', join_layers, paths, config)
+    toolpath, hops = clock.run('path', join_layers, paths, config)
     notify('path', 1.0)
     summary = summarise(mesh, config, layers, toolpath, stats, layer_info, clock, repairs)
+    summary['max_layer_hop_mm'] = max(hops, default=0.0)
     return Plan(toolpath=toolpath, layers=layers, summary=summary, part=mesh, layer_stats=stats)
 
 
@@ -176,12 +178,36 @@ def _fill_all(layers: List[Layer], domains: List[List[_Domain]], config: Planner
     paths, position = [], None
     for n, i in enumerate(kept):
         notify('fill', 0.5 + 0.5 * n / len(kept))
-        hint = ends[n] if reverse[n] and ends[n] is not None else position
-        path = _fill_layer(domains[i], layers[i].index, config, hint, clock)
-        path = path.reversed() if reverse[n] else path
+        if reverse[n]:
+            path = _reversed_layer(domains[i], layers[i].index, config, position, ends[n],
+                                   first[n], clock)
+        else:
+            path = _fill_layer(domains[i], layers[i].index, config, position, clock)
         paths.append(path)
         position = path.points[-1]
     return paths
+
+
+def _reversed_layer(domains: List[_Domain], index: int, config: PlannerConfig,
+                    position: Optional[np.ndarray], end_hint: Optional[np.ndarray],
+                    forward: LayerPath, clock: _Clock) -> LayerPath:
+    """A layer walked inside-out whose inner start lies as close as possible to ``position``.
+
+    Where the outside-in walk starts decides where it ends, so a few start points around the
+    outer ring (and the planned end hint) are tried and the best reversed walk is kept.
+    """
+    outer = forward.points[forward.ring == forward.ring.min()]
+    candidates = [end_hint] if end_hint is not None else []
+    candidates += list(outer[np.linspace(0, len(outer) - 1, REVERSE_TRIES, dtype=int)])
+    best = None
+    for hint in candidates:
+        path = _fill_layer(domains, index, config, hint, clock).reversed()
+        gap = 0.0 if position is None else float(np.linalg.norm(path.points[0] - position))
+        if best is None or gap < best[0] - 1e-9:
+            best = (gap, path)
+        if gap <= config.layer_height_mm * 1.5:
+            break
+    return best[1]
 
 
 def _components(layer: Layer):
