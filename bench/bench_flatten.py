@@ -8,7 +8,8 @@ and ~20k vertices, plus the open surfaces of ../shared/meshes when that folder e
 Eq. 2 (total, mean and p95 per face) it reports what the fill needs: pairs of points 0.4 mm
 apart in the flat map, mapped back through their triangles; p1/p50/p99 of their 3D distance,
 and the share of flat points whose mapping back is ambiguous because the flat map overlaps
-itself (``ambig``). ``flip`` counts faces whose flat signed area is not positive.
+itself (``ambig``). ``flip`` counts faces whose flat signed area is not positive; ``1:1`` is
+flatten.is_injective (no flips and a boundary that does not cross itself).
 
 Each method runs in its own process (a fresh peak RSS, a time cap). Full Isomap is skipped
 above FULL_ISOMAP_MAX vertices with a note; SMACOF there uses the sparse stress.
@@ -26,7 +27,8 @@ import numpy as np
 import trimesh
 
 from curved_deposition.errors import PlanError
-from curved_deposition.flatten import check_disk, flatten, perimeter_distortion, signed_areas
+from curved_deposition.flatten import (
+    check_disk, flatten, is_injective, perimeter_distortion, signed_areas)
 from curved_deposition.mapping import FlatMap
 
 METHODS = ('isomap', 'landmark_isomap', 'smacof', 'arap', 'lscm')
@@ -127,7 +129,8 @@ def measure(vertices: np.ndarray, faces: np.ndarray, method: str, landmarks: int
     spacing, ambiguous = flat_pair_spacing(vertices, faces, uv)
     return {'total': total, 'mean': per_face.mean(), 'p95': np.percentile(per_face, 95),
             'flipped': int((signed_areas(uv, faces) <= 0).sum()), 'seconds': seconds,
-            'peak_mb': peak_mb, 'spacing': spacing, 'ambiguous': ambiguous}
+            'peak_mb': peak_mb, 'spacing': spacing, 'ambiguous': ambiguous,
+            'injective': is_injective(uv, faces)}
 
 
 def _child(conn, *args) -> None:
@@ -153,7 +156,7 @@ def run_capped(vertices: np.ndarray, faces: np.ndarray, method: str,
 
 
 HEADER = (f'{"surface":34s} {"verts":>6s} {"method":17s} {"Eq2 total":>10s} {"mean":>7s} '
-          f'{"p95":>7s} {"flip":>5s} {"s":>7s} {"peak MB":>8s} {"ambig":>6s}  '
+          f'{"p95":>7s} {"flip":>5s} {"s":>7s} {"peak MB":>8s} {"1:1":>3s} {"ambig":>6s}  '
           '3D dist of 0.4 mm flat pairs p1 / p50 / p99')
 
 
@@ -162,7 +165,8 @@ def row(name: str, n: int, method: str, result: Dict[str, object]) -> str:
     p1, p50, p99 = result['spacing']
     return (f'{name:34s} {n:6d} {method:17s} {result["total"]:10.2f} {result["mean"]:7.4f} '
             f'{result["p95"]:7.4f} {result["flipped"]:5d} {result["seconds"]:7.2f} '
-            f'{result["peak_mb"]:8.0f} {result["ambiguous"]:6.1%}  '
+            f'{result["peak_mb"]:8.0f} {"yes" if result["injective"] else "no":>3s} '
+            f'{result["ambiguous"]:6.1%}  '
             f'{p1:.3f} / {p50:.3f} / {p99:.3f}')
 
 

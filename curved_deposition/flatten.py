@@ -31,6 +31,7 @@ import potpourri3d as pp3d
 import scipy.sparse
 import scipy.sparse.csgraph
 import scipy.sparse.linalg
+from shapely.geometry import Polygon
 from sklearn.manifold import smacof as sklearn_smacof
 
 from curved_deposition.errors import PlanError
@@ -61,7 +62,12 @@ def flatten(vertices: np.ndarray, faces: np.ndarray, method: str = 'arap',
     uv = METHODS[method](vertices, faces, landmarks, isomap_max_vertices)
     if not np.isfinite(uv).all():
         raise PlanError(f'flattening by {method} gave non-finite coordinates')
-    return orient(uv, faces)
+    uv = orient(uv, faces)
+    if not is_injective(uv, faces):
+        LOG.warning('flattening by %s overlaps itself (%d of %d faces flipped or the boundary '
+                    'crosses itself): mapping back is ambiguous there', method,
+                    int((signed_areas(uv, faces) <= 0).sum()), len(faces))
+    return uv
 
 
 def perimeter_distortion(vertices: np.ndarray, faces: np.ndarray,
@@ -94,6 +100,21 @@ def orient(uv: np.ndarray, faces: np.ndarray) -> np.ndarray:
     if signed_areas(uv, faces).sum() < 0.0:
         uv = uv * np.array([-1.0, 1.0])
     return uv
+
+
+def is_injective(uv: np.ndarray, faces: np.ndarray) -> bool:
+    """
+    Tell whether the flat map is one-to-one, so every flat point maps back to one 3D point.
+
+    uv : (n, 2) float, mm; faces : (m, 3) int, a disk with holes. True when no face is flipped
+    and the boundary loops bound a valid polygon (no loop crosses itself or another): a locally
+    injective map with a simple boundary is globally injective.
+    """
+    if (signed_areas(uv, faces) <= 0.0).any():
+        return False
+    rings = sorted((uv[loop] for loop in igl.boundary_loop_all(faces)),
+                   key=lambda ring: -abs(Polygon(ring).area))
+    return Polygon(rings[0], rings[1:]).is_valid
 
 
 def check_disk(vertices: np.ndarray, faces: np.ndarray) -> None:

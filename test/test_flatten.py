@@ -9,7 +9,8 @@ import pytest
 import trimesh
 
 from curved_deposition.errors import PlanError
-from curved_deposition.flatten import flatten, METHODS, perimeter_distortion, signed_areas
+from curved_deposition.flatten import (
+    flatten, is_injective, METHODS, perimeter_distortion, signed_areas)
 
 GEODESIC_METHODS = ('isomap', 'landmark_isomap', 'smacof')
 
@@ -67,6 +68,18 @@ def test_perimeter_distortion_of_a_scaled_copy():
     assert total == pytest.approx(0.1 * len(faces))
 
 
+def test_injective_only_without_flips_and_self_overlap():
+    vertices, faces = flat_sheet(n=10)
+    assert is_injective(vertices[:, :2], faces)
+    assert not is_injective(vertices[:, :2] * [-1.0, 1.0], faces)
+    # An annular strip wound 1.2 turns: no face flipped, but the strip lies over itself.
+    r, t = np.meshgrid(np.linspace(5.0, 6.0, 3), np.linspace(0.0, 2.4 * np.pi, 80), indexing='ij')
+    wound = np.stack([r * np.cos(t), r * np.sin(t)], axis=-1).reshape(-1, 2)
+    strip = grid_faces(3, 80)
+    assert (signed_areas(wound, strip) > 0).all()
+    assert not is_injective(wound, strip)
+
+
 @pytest.mark.parametrize('method', ['arap', 'lscm'])
 def test_cylinder_patch_is_exact_for_arap_and_lscm(method):
     vertices, faces = cylinder_patch()
@@ -102,6 +115,7 @@ def test_spherical_cap_is_finite_not_mirrored_and_bounded(method, reverse):
     assert uv.shape == (len(vertices), 2)
     assert np.isfinite(uv).all()
     assert (signed_areas(uv, faces) > 0).all()
+    assert is_injective(uv, faces)
     _, per_face = perimeter_distortion(vertices, faces, uv)
     assert per_face.mean() < CAP_MEAN_BOUND[method]
 
