@@ -38,7 +38,7 @@ from curved_deposition.errors import PlanError
 
 LOG = logging.getLogger(__name__)
 
-ARAP_ITERATIONS = 100     # FINDINGS: converged on 20k-vertex caps; more iterations changed < 1e-3
+ARAP_ITERATIONS = 100     # Eq. 2 on 20k caps/wavy patches moved < 1e-5 from 25 to 400; margin
 SMACOF_ITERATIONS = 300   # cap on Guttman transforms (scikit-learn's default)
 SMACOF_EPS = 1e-6         # relative stress change at which SMACOF stops
 PAIR_CHUNK = 1 << 18      # stress pairs processed at once (bounds temporaries to ~20 MB)
@@ -139,14 +139,13 @@ def check_disk(vertices: np.ndarray, faces: np.ndarray) -> None:
 
 def check_topology(n: int, faces: np.ndarray) -> None:
     """Raise PlanError unless faces (m, 3) on n vertices form one oriented disk with holes."""
-    directed = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    edges, counts = np.unique(directed, axis=0, return_counts=True)
+    halfedges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    edges, counts = np.unique(np.sort(halfedges, axis=1), axis=0, return_counts=True)
     if (counts > 2).any():
         raise PlanError(f'layer is non-manifold: {int((counts > 2).sum())} edges are shared by '
                         'more than two faces')
     if not igl.is_vertex_manifold(faces).all():
         raise PlanError('layer is non-manifold: some vertices join separate fans of faces')
-    halfedges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     if len(np.unique(halfedges, axis=0)) != len(halfedges):
         raise PlanError('layer winding is inconsistent (neighbouring faces disagree); '
                         'orient the faces first')

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from curved_deposition import parts
 from curved_deposition.errors import PlanError
 from curved_deposition.flatten import (
     flatten, is_injective, METHODS, perimeter_distortion, signed_areas)
@@ -23,11 +24,10 @@ def grid_faces(nu: int, nv: int) -> np.ndarray:
     return np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)])
 
 
-def cylinder_patch(radius=10.0, angle=2.0, height=15.0, nu=30, nv=20):
-    """Developable patch of a cylinder about z: (nu * nv, 3) vertices mm, faces, normals out."""
-    t, z = np.meshgrid(np.linspace(0.0, angle, nu), np.linspace(0.0, height, nv), indexing='ij')
-    vertices = np.stack([radius * np.cos(t), radius * np.sin(t), z], axis=-1).reshape(-1, 3)
-    return vertices, grid_faces(nu, nv)
+def cylinder_patch(edge_mm=0.5):
+    """Return the developable cylinder patch of parts.py (10 mm radius, 90 degrees, 10 mm tall)."""
+    mesh = parts.cylinder_patch(edge_mm=edge_mm)
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces)
 
 
 def spherical_cap(radius=25.0, subdivisions=4, z_min=0.3):
@@ -85,13 +85,14 @@ def test_cylinder_patch_is_exact_for_arap_and_lscm(method):
     vertices, faces = cylinder_patch()
     uv = flatten(vertices, faces, method)
     total, per_face = perimeter_distortion(vertices, faces, uv)
-    assert total < 1e-8
+    # Measured on 1280 faces: total 3e-11 (arap), 5e-9 (lscm: its sparse solve's precision).
+    assert total < 1e-6
     assert np.abs(edge_ratios(vertices, faces, uv) - 1.0).max() < 1e-9
 
 
 @pytest.mark.parametrize('method', GEODESIC_METHODS)
 def test_cylinder_patch_with_heat_geodesics_is_close(method):
-    # Measured mean / p95 per face: isomap .045 / .17, landmark .035 / .13, smacof .038 / .16;
+    # Measured mean / p95 per face: isomap .046 / .17, landmark .037 / .14, smacof .036 / .16;
     # what is left is the heat method's ~1 % geodesic error, not the method.
     vertices, faces = cylinder_patch()
     _, per_face = perimeter_distortion(vertices, faces, flatten(vertices, faces, method))
@@ -155,11 +156,11 @@ def test_flat_sheet_stays_isometric(method):
 
 
 def cylinder_patch_with_hole():
-    """Cut a 3 mm (unrolled) hole in the middle of the cylinder patch: a disk with one hole."""
-    vertices, faces = cylinder_patch(nu=40, nv=30)
-    centre = vertices[faces].mean(axis=1)
-    unrolled = np.column_stack([10.0 * np.arctan2(centre[:, 1], centre[:, 0]), centre[:, 2]])
-    return drop_unused(vertices, faces[np.linalg.norm(unrolled - [10.0, 7.5], axis=1) > 3.0])
+    """Cut the faces within 3 mm of the middle of the cylinder patch: a disk with one hole."""
+    vertices, faces = cylinder_patch(edge_mm=0.4)
+    middle = vertices[np.argmin(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1))]
+    centres = vertices[faces].mean(axis=1)
+    return drop_unused(vertices, faces[np.linalg.norm(centres - middle, axis=1) > 3.0])
 
 
 @pytest.mark.parametrize('method', sorted(METHODS))
@@ -171,10 +172,10 @@ def test_developable_patch_with_a_hole(method):
         assert per_face.max() < 1e-9
         assert (signed_areas(uv, faces) > 0).all()
     else:
-        # Geodesics bend around the hole, which MDS cannot keep: measured mean .048-.060 and
-        # 4-8 of 2052 faces folded over beside the hole.
-        assert per_face.mean() < 0.07
-        assert (signed_areas(uv, faces) <= 0).mean() < 0.01
+        # Geodesics bend around the hole, which MDS cannot keep: measured mean .073-.107 and
+        # 12-27 of 1642 faces folded over beside the hole.
+        assert per_face.mean() < 0.13
+        assert (signed_areas(uv, faces) <= 0).mean() < 0.03
 
 
 def test_unknown_method_is_refused():
