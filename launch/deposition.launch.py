@@ -1,0 +1,46 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Launch the planner, the loopback executor and robot_state_publisher (ROS 2 Jazzy install).
+
+    ros2 launch curved_deposition deposition.launch.py robot:=ur5 params_file:=/path/planner.yaml
+
+Both nodes read their parameters from one params file (default: the installed
+config/planner.yaml); robot_state_publisher gets the URDF of the robot's config/<robot>.yaml, the
+same file the planner solves the joints with, and turns the executor's /joint_states into TF.
+"""
+
+from pathlib import Path
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from curved_deposition.robot import resolve_urdf, RobotConfig
+
+
+def robot_state_publisher(context) -> list:
+    """Return robot_state_publisher with the URDF text of the chosen robot."""
+    robot = LaunchConfiguration('robot').perform(context)
+    urdf = resolve_urdf(RobotConfig.load(robot).urdf).read_text(encoding='utf-8')
+    return [Node(package='robot_state_publisher', executable='robot_state_publisher',
+                 parameters=[{'robot_description': urdf}], output='screen')]
+
+
+def generate_launch_description() -> LaunchDescription:
+    """Declare the arguments and the three nodes."""
+    share = Path(get_package_share_directory('curved_deposition'))
+    params = LaunchConfiguration('params_file')
+    robot = LaunchConfiguration('robot')
+    return LaunchDescription([
+        DeclareLaunchArgument('params_file', default_value=str(share / 'config' / 'planner.yaml'),
+                              description='ROS params file with planner and executor sections'),
+        DeclareLaunchArgument('robot', default_value='ur5',
+                              description='robot of config/<robot>.yaml: ur5, ur10 or hexapod'),
+        Node(package='curved_deposition', executable='planner', name='planner',
+             parameters=[params, {'robot': robot}], output='screen'),
+        Node(package='curved_deposition', executable='executor', name='executor',
+             parameters=[params, {'robot': robot}], output='screen'),
+        OpaqueFunction(function=robot_state_publisher),
+    ])
