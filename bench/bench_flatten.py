@@ -18,6 +18,7 @@ Run: .venv/bin/python bench/bench_flatten.py [--quick]
 """
 
 import argparse
+import logging
 import multiprocessing
 from pathlib import Path
 import time
@@ -134,6 +135,7 @@ def measure(vertices: np.ndarray, faces: np.ndarray, method: str, landmarks: int
 
 
 def _child(conn, *args) -> None:
+    logging.disable(logging.WARNING)  # overlap warnings: the table's 1:1 column says it
     try:
         conn.send(measure(*args))
     except PlanError as exc:
@@ -148,7 +150,12 @@ def run_capped(vertices: np.ndarray, faces: np.ndarray, method: str,
     process = context.Process(target=_child, args=(child, vertices, faces, method, landmarks,
                                                    FULL_ISOMAP_MAX))
     process.start()
-    result = parent.recv() if parent.poll(TIME_CAP_S) else None
+    child.close()  # so a child that dies shows up as end of file, not as a wait for the cap
+    try:
+        result = parent.recv() if parent.poll(TIME_CAP_S) else None
+    except EOFError:
+        process.join()
+        return {'error': f'the process died (exit code {process.exitcode})'}
     if result is None:
         process.kill()
     process.join()
