@@ -1,0 +1,47 @@
+# Hexapod (Stewart-Gough) deposition platform of urdf/hexapod.urdf: the base hangs from an overhead
+# frame, the platform carries the nozzle pointing down at a fixed bed (nozzle-on-platform).
+# The IK solves the six platform pose coordinates; the actuated joints are the six legs (m).
+# Joint values in m (legs) and rad, times in s; lengths in mm unless a name ends in _m.
+name: hexapod
+kind: hexapod
+urdf: curved_deposition:urdf/hexapod.urdf
+base_frame: base_link
+joints: [leg1, leg2, leg3, leg4, leg5, leg6]
+ik_joints: [platform_x, platform_y, platform_z, platform_roll, platform_pitch, platform_yaw]
+seed: [0.0, 0.0, -0.5, 0.0, 0.0, 0.0]    # home: platform level 0.5 m below the base
+hexapod:
+  platform_frame: platform
+  base_anchors: [base_anchor1, base_anchor2, base_anchor3, base_anchor4, base_anchor5,
+                 base_anchor6]
+  platform_anchors: [platform_anchor1, platform_anchor2, platform_anchor3, platform_anchor4,
+                     platform_anchor5, platform_anchor6]
+tool:
+  parent_frame: platform
+  offset_mm: [0.0, 0.0, -50.0]    # nozzle tip 50 mm below the platform centre
+  rpy_deg: [180.0, 0.0, 0.0]      # nozzle z axis points down, out of the nozzle
+limits:                           # per leg: stroke (URDF range 0.45 .. 0.72 m) and dynamics
+  position_lower: [0.45, 0.45, 0.45, 0.45, 0.45, 0.45]
+  position_upper: [0.72, 0.72, 0.72, 0.72, 0.72, 0.72]
+  velocity: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]    # m/s
+  acceleration: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]      # m/s^2
+  jerk: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0]              # m/s^3
+placement:                        # pose of the part frame in base_link: bed 0.57 m below the base
+  xyz_m: [0.0, 0.0, -0.57]
+  rpy_deg: [0.0, 0.0, 0.0]
+  search: false
+  search_radius_m: 0.05
+  search_step_m: 0.01
+print_speed_mm_s: 20.0
+ik:
+  max_iterations: 60
+  position_tolerance_mm: 0.001
+  axis_tolerance_deg: 0.01
+  damping: 1.0e-3
+  null_gain: 0.05                 # keeps the platform yaw (rotation about the nozzle) near home
+  stride: 32
+  max_joint_step_rad: 1.0
+  max_joint_step_m: 0.05          # platform travel per point (a 50 mm nozzle swings it)
+timing:
+  path_tolerance_mm: 0.1
+  sample_rate_hz: 250.0
+  limit_margin: 0.95

@@ -1,0 +1,41 @@
+# UR10 printing with a straight 120 mm nozzle on tool0: everything the joint stage reads about it.
+# Joint values in rad, times in s; lengths in mm unless a name ends in _m (the part placement is
+# in metres, like every part_pose on the robot side).
+name: ur10
+kind: serial
+urdf: example-robot-data:robots/ur_description/urdf/ur10_robot.urdf
+base_frame: base_link
+joints: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint,
+         wrist_3_joint]
+seed: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]   # IK start and rest posture: tool down
+tool:
+  parent_frame: tool0
+  offset_mm: [0.0, 0.0, 120.0]    # nozzle tip in tool0
+  rpy_deg: [0.0, 0.0, 0.0]        # nozzle z axis = tool0 z (out of the nozzle, to the bead)
+limits:                           # per joint, in the order of `joints`
+  position_lower: [-6.2831, -6.2831, -3.1415, -6.2831, -6.2831, -6.2831]
+  position_upper: [6.2831, 6.2831, 3.1415, 6.2831, 6.2831, 6.2831]
+  velocity: [1.0, 1.0, 1.0, 1.5, 1.5, 1.5]          # rad/s (URDF allows 3.15)
+  acceleration: [2.0, 2.0, 2.0, 4.0, 4.0, 4.0]      # rad/s^2
+  jerk: [20.0, 20.0, 20.0, 40.0, 40.0, 40.0]        # rad/s^3
+placement:                        # pose of the part frame in base_link (part origin on the table)
+  xyz_m: [0.65, 0.17, 0.0]
+  rpy_deg: [0.0, 0.0, 0.0]
+  search: false                   # true: if the default is out of reach, search a placement
+  search_radius_m: 0.3            # ... within this distance of the default (x, y, z)
+  search_step_m: 0.05             # ... on a grid of this step, nearest first
+print_speed_mm_s: 20.0            # nozzle speed along the path where the joint limits allow
+ik:
+  max_iterations: 60              # damped least squares iterations per point
+  position_tolerance_mm: 0.001    # converged when the tip is this close ...
+  axis_tolerance_deg: 0.01        # ... and the nozzle axis this close
+  damping: 1.0e-3                 # DLS damping (m, rad scale)
+  null_gain: 0.05                 # pull of the free rotation about the nozzle axis to the seed
+  stride: 32                      # solve every 32nd point (closer where the path turns),
+  #                                 interpolate between and solve those as one batch
+  max_joint_step_rad: 1.0         # larger joint jumps between points are branch flips: fail
+  max_joint_step_m: 0.01          # the same for prismatic joints
+timing:
+  path_tolerance_mm: 0.1          # nozzle within this of the path at every sample
+  sample_rate_hz: 250.0           # trajectory.csv sample rate
+  limit_margin: 0.95              # plan to this fraction of the v/a/j limits
