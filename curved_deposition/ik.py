@@ -33,8 +33,8 @@ BISECTIONS = 4             # continuation depth: targets are split into up to 2^
 FAILURES_WITH_CONTINUATION = 3  # after this many unreachable points, solve the rest directly
 SOLVE_TIGHTER = 0.01       # solves stop at this fraction of the tolerances, so that the
 #                            interpolation between strided solutions starts from exact values
-ANCHOR_SPAN_M = 0.004      # anchors at least every 4 mm of tip travel ...
-ANCHOR_SPAN_RAD = math.radians(5.0)   # ... or 5 deg of nozzle axis turn
+ANCHOR_SPAN_M = 0.012      # anchors at least every 12 mm of tip travel ...
+ANCHOR_SPAN_RAD = math.radians(10.0)  # ... or 10 deg of nozzle axis turn
 APPROACH_STEP_M = 0.01     # continuation step from the seed pose to the first point
 APPROACH_STEP_RAD = math.radians(5.0)
 

@@ -144,13 +144,22 @@ def flatten_sections(data: dict, prefix: str = '') -> dict:
     return flat
 
 
+def robot_names() -> List[str]:
+    """Return the robots configured in config/: the YAML files with a top-level ``urdf``."""
+    names = []
+    for path in sorted(config_dir().glob('*.yaml')):
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream)
+        if isinstance(data, dict) and 'urdf' in data:
+            names.append(path.stem)
+    return names
+
+
 def robot_config_path(robot: str) -> Path:
     """Return ``config/<robot>.yaml``, or raise PlanError naming the robots that exist."""
-    path = config_dir() / f'{robot}.yaml'
-    if not path.is_file():
-        known = sorted(p.stem for p in config_dir().glob('*.yaml') if p.stem != 'planner')
-        raise PlanError(f'unknown robot {robot!r}: no {path}; known: {", ".join(known)}')
-    return path
+    if robot not in robot_names():
+        raise PlanError(f'unknown robot {robot!r}: choose one of {", ".join(robot_names())}')
+    return config_dir() / f'{robot}.yaml'
 
 
 def pose_matrix(xyz: Sequence[float], rpy: Sequence[float]) -> np.ndarray:
@@ -219,10 +228,14 @@ class Robot:
         self.base_frame = config.base_frame
         self.world_from_base = self._frame_pose(config.base_frame)
         self.seed = np.asarray(config.seed, dtype=float)
-        self.ik_lower = self.model.lowerPositionLimit.copy()
-        self.ik_upper = self.model.upperPositionLimit.copy()
         self.ik_revolute = np.array([_is_revolute(self.model, n) for n in config.ik_joints])
         self.limits = self._limits()
+        self.ik_lower = self.model.lowerPositionLimit.copy()
+        self.ik_upper = self.model.upperPositionLimit.copy()
+        for k, name in enumerate(config.ik_joints):   # actuated IK joints: the YAML limits
+            if name in self.joint_names:
+                self.ik_lower[k] = self.limits.lower[self.joint_names.index(name)]
+                self.ik_upper[k] = self.limits.upper[self.joint_names.index(name)]
         if len(self.seed) != self.model.nq:
             raise PlanError(f'{self.name}: seed has {len(self.seed)} values for '
                             f'{self.model.nq} IK joints')

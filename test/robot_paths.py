@@ -1,0 +1,30 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Synthetic toolpaths for the robot tests: a continuous spiral over a spherical cap."""
+
+import numpy as np
+
+from curved_deposition.path import Toolpath
+
+
+def cap_spiral(radius: float = 15.0, max_tilt_deg: float = 45.0, spacing: float = 0.4,
+               step: float = 0.4) -> Toolpath:
+    """Return a spiral from the pole of a sphere cap to its rim, points ``step`` mm apart.
+
+    Axes are the outward surface normals, so the nozzle tilts from 0 up to ``max_tilt_deg``;
+    the cap rests on z = 0 (part frame, mm) and the path is one layer, all depositing.
+    """
+    polar_max = np.radians(max_tilt_deg)
+    turns = radius * polar_max / spacing
+    phi = np.linspace(0.0, 2 * np.pi * turns, 400000)
+    polar = phi / (2 * np.pi * turns) * polar_max
+    dense = radius * np.column_stack([np.sin(polar) * np.cos(phi), np.sin(polar) * np.sin(phi),
+                                      np.cos(polar)])
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    keep = np.searchsorted(along, np.arange(0.0, along[-1], step))
+    points = dense[keep]
+    axes = points / radius
+    points = points - [0.0, 0.0, radius * np.cos(polar_max)]
+    n = len(points)
+    return Toolpath(points=points, axes=axes, layer=np.zeros(n, dtype=int),
+                    extrude=np.concatenate([[False], np.ones(n - 1, dtype=bool)]))
