@@ -174,7 +174,7 @@ def check_finite(vertices: np.ndarray, faces: np.ndarray, name: str) -> None:
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise MeshError(f'{name}: faces refer to vertices that do not exist; '
                         'export the part again')
-    used = np.unique(faces)
+    used = used_vertices(faces, len(vertices))
     bad = ~np.isfinite(vertices[used]).all(axis=1)
     if bad.any():
         count = plural(int(bad.sum()), 'vertex', 'vertices')
@@ -189,17 +189,44 @@ def merge_close_vertices(vertices: np.ndarray, faces: np.ndarray,
     Exact duplicates (every STL corner is stored once per triangle) are welded silently; only
     welds between distinct positions are reported.
     """
-    used = np.unique(faces)
-    exact = len(np.unique(vertices[used], axis=0))
-    rounded = np.round(vertices[used], TOL.merge_digits) + 0.0  # + 0.0 turns -0.0 into 0.0
-    _, first, inverse = np.unique(rounded, axis=0, return_index=True, return_inverse=True)
+    used = used_vertices(faces, len(vertices))
+    exact, _ = unique_rows((vertices[used] + 0.0).view(np.int64))  # + 0.0 turns -0.0 into 0.0
+    grid = np.round(vertices[used] * 10.0 ** TOL.merge_digits).astype(np.int64)
+    first, inverse = unique_rows(grid)
     remap = np.empty(len(vertices), dtype=np.int64)
-    remap[used] = inverse.ravel()
-    welded = exact - len(first)
+    remap[used] = inverse
+    welded = len(exact) - len(first)
     if welded:
         count = plural(welded, 'vertex', 'vertices')
         repairs.append(f'merged {count} closer than {10.0 ** -TOL.merge_digits:g} mm to another')
     return vertices[used[first]], remap[faces]
+
+
+def used_vertices(faces: np.ndarray, vertex_count: int) -> np.ndarray:
+    """Return the sorted indices of the vertices that faces refer to."""
+    used = np.zeros(vertex_count, dtype=bool)
+    used[faces.ravel()] = True
+    return np.flatnonzero(used)
+
+
+def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group equal rows of an (n, k) int array.
+
+    Returns first : (u,) int, the lowest index of each distinct row, in ascending order, and
+    inverse : (n,) int, each row's group as an index into first.
+    """
+    order = np.lexsort(rows.T[::-1])  # stable: equal rows stay in index order
+    ordered = rows[order]
+    starts = np.ones(len(rows), dtype=bool)
+    starts[1:] = (ordered[1:] != ordered[:-1]).any(axis=1)
+    group = np.cumsum(starts) - 1
+    lowest = order[starts]
+    rank = np.argsort(lowest)
+    relabel = np.empty_like(rank)
+    relabel[rank] = np.arange(len(rank))
+    inverse = np.empty(len(rows), dtype=np.int64)
+    inverse[order] = relabel[group]
+    return lowest[rank], inverse
 
 
 def drop_repeated_vertex_faces(faces: np.ndarray, repairs: list[str]) -> np.ndarray:
@@ -214,10 +241,10 @@ def drop_repeated_vertex_faces(faces: np.ndarray, repairs: list[str]) -> np.ndar
 
 def drop_duplicate_faces(faces: np.ndarray, repairs: list[str]) -> np.ndarray:
     """Keep the first of faces that use the same three vertices."""
-    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+    first, _ = unique_rows(np.sort(faces, axis=1))
     if len(first) < len(faces):
         repairs.append(f'dropped {plural(len(faces) - len(first), "duplicate face")}')
-    return faces[np.sort(first)]
+    return faces[first]
 
 
 def face_heights(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -345,19 +372,14 @@ def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
     for start, end in open_edges.tolist():
         outgoing.setdefault(start, []).append(end)
     loops = []
-    while outgoing:
-        start = next(iter(outgoing))
-        loop = [start]
-        vertex = outgoing[start].pop()
-        while vertex != start and vertex in outgoing:
-            loop.append(vertex)
-            following = outgoing[vertex].pop()
-            if not outgoing[vertex]:
-                del outgoing[vertex]
-            vertex = following
-        if start in outgoing and not outgoing[start]:
-            del outgoing[start]
-        loops.append(np.array(loop, dtype=np.int64))
+    for start in list(outgoing):
+        while outgoing[start]:
+            loop = [start]
+            vertex = outgoing[start].pop()
+            while vertex != start and outgoing.get(vertex):
+                loop.append(vertex)
+                vertex = outgoing[vertex].pop()
+            loops.append(np.array(loop, dtype=np.int64))
     return loops
 
 
@@ -366,38 +388,42 @@ def fill_small_holes(vertices: np.ndarray, faces: np.ndarray, max_edges: int, na
     """Close holes of at most ``max_edges`` edges; refuse the mesh if any other hole remains.
 
     A triangular hole gets one triangle; a larger one a fan around a new vertex at the mean of
-    its corners. A hole is left open (and the mesh refused) when its loop touches another loop,
-    the patch would be degenerate, or the patch would just double an existing face (a lone
+    its corners. Holes are filled only when all of them can be: none is larger, none touches
+    another loop, no patch is degenerate and no patch just doubles an existing face (a lone
     triangle or sheet is not a solid with a hole).
     """
     loops = boundary_loops(faces)
     if not loops:
         return vertices, faces
+    sizes = [len(loop) for loop in loops]
     counts = np.bincount(np.concatenate(loops), minlength=len(vertices))
-    eps = 10.0 ** -TOL.merge_digits
-    new_vertices, patches, filled, left = [], [], [], []
+    if max(sizes) > max_edges or (counts > 1).any():
+        refuse_open(name, sizes, max_edges)
+    new_vertices, patches = [], []
     for loop in loops:
-        if len(loop) <= max_edges and (counts[loop] == 1).all():
-            corners, local = hole_patch(vertices, loop)
-            index = np.append(loop, len(vertices) + len(new_vertices))
-            patch = index[local]
-            if (face_heights(corners, local)[0] >= eps).all() and not doubles_a_face(faces, patch):
-                new_vertices.append(corners[len(loop):])
-                patches.append(patch)
-                filled.append(len(loop))
-                continue
-        left.append(len(loop))
-    if left:
-        advice = (f'close the holes in your CAD tool (holes of up to {max_edges} edges are '
-                  'filled automatically)' if max(left) > max_edges else
-                  'they border loose triangles or sheets, not holes in a solid; rebuild the '
-                  'part as a closed solid')
-        raise MeshError(f'{name}: mesh is not watertight after repair: '
-                        f'{plural(len(left), "open boundary loop")} (largest {max(left)} edges); '
-                        f'{advice}')
-    sizes = ', '.join(str(n) for n in sorted(filled))
-    repairs.append(f'filled {plural(len(filled), "small hole")} ({sizes} edges)')
-    return np.vstack([vertices] + new_vertices), np.vstack([faces] + patches)
+        corners, local = hole_patch(vertices, loop)
+        patches.append(np.append(loop, len(vertices) + len(new_vertices))[local])
+        new_vertices.extend(corners[len(loop):])
+    patched = np.vstack(patches)
+    grown = np.vstack([vertices, np.reshape(new_vertices, (-1, 3))])
+    both, _ = unique_rows(np.sort(np.vstack([faces, patched]), axis=1))
+    if ((face_heights(grown, patched)[0] < 10.0 ** -TOL.merge_digits).any()
+            or len(both) < len(faces) + len(patched)):
+        refuse_open(name, sizes, max_edges)
+    listed = ', '.join(str(size) for size in sorted(sizes))
+    repairs.append(f'filled {plural(len(loops), "small hole")} ({listed} edges)')
+    return grown, np.vstack([faces, patched])
+
+
+def refuse_open(name: str, sizes: list[int], max_edges: int) -> None:
+    """Raise the MeshError for a mesh whose open boundary loops (sizes in edges) stay open."""
+    advice = (f'close the holes in your CAD tool (holes of up to {max_edges} edges are filled '
+              'automatically)' if max(sizes) > max_edges else
+              'they border loose triangles or sheets, not holes in a solid; rebuild the part as '
+              'a closed solid')
+    raise MeshError(f'{name}: mesh is not watertight after repair: '
+                    f'{plural(len(sizes), "open boundary loop")} (largest {max(sizes)} edges); '
+                    f'{advice}')
 
 
 def hole_patch(vertices: np.ndarray, loop: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -412,13 +438,6 @@ def hole_patch(vertices: np.ndarray, loop: np.ndarray) -> tuple[np.ndarray, np.n
     ring = np.arange(len(loop))
     local = np.stack([np.roll(ring, -1), ring, np.full(len(loop), len(loop))], axis=1)
     return np.vstack([corners, corners.mean(axis=0)]), local
-
-
-def doubles_a_face(faces: np.ndarray, patch: np.ndarray) -> bool:
-    """Tell whether a patch face uses the same three vertices as an existing face."""
-    if len(patch) != 1:
-        return False
-    return bool((np.sort(faces, axis=1) == np.sort(patch[0])).all(axis=1).any())
 
 
 def signed_volumes(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -116,6 +116,17 @@ def test_3mf_in_inches_is_converted_to_millimetres(tmp_path):
     assert any('unit' in line for line in part.repairs)
 
 
+def test_3mf_objects_are_placed_by_their_build_transforms(tmp_path):
+    scene = trimesh.Scene()
+    for offset in ([0.0, 0.0, 0.0], [10.0, 0.0, 0.0]):
+        scene.add_geometry(trimesh.creation.box(),
+                           transform=trimesh.transformations.translation_matrix(offset))
+    (tmp_path / 'plate.3mf').write_bytes(scene.export(file_type='3mf'))
+    part = load_part(tmp_path / 'plate.3mf', CONFIG)
+    assert part.mesh.bounds == pytest.approx(np.array([[-0.5, -0.5, -0.5], [10.5, 0.5, 0.5]]))
+    assert part.mesh.body_count == 2 and part.mesh.volume == pytest.approx(2.0)
+
+
 def test_part_keeps_its_own_frame(tmp_path):
     box = trimesh.creation.box(extents=(1.0, 2.0, 3.0))
     box.apply_translation([5.0, 6.0, 7.0])
