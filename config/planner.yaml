@@ -23,7 +23,7 @@ planner:
     nozzle_diameter_mm: 0.4     # bead width; also the paper's bead cross-section diameter
     spacing_mm: 0.4             # distance between adjacent rings (nozzle width at 100 % fill)
     fill_percent: 100.0         # below 100 widens the spacing: spacing / (fill_percent / 100)
-    ring_method: offset         # offset (flat-domain polygon offsets) | geodesic (heat method)
+    ring_method: geodesic       # geodesic (heat-method iso-lines on the layer) | offset (flat polygon offsets)
     # --- path ---
     max_tilt_deg: 60.0          # nozzle axis is limited to this angle from +Z
     # --- ROS planner node only (the library and the CLI ignore these) ---

@@ -148,8 +148,8 @@ class ExecutorNode(Node):
                    f'{run.sampler.duration:.2f} s, max tracking error '
                    + (f'{cv.m_to_mm(run.max_error):.4f} mm' if run.max_error >= 0 else
                       'unknown (no /deposition_path received)'))
-        self._publish_status(run, ExecutionStatus.DONE, message)
         self.get_logger().info(message)
+        self._publish_status(run, ExecutionStatus.DONE, message)
         self._run = None
 
     def _publish_status(self, run: Run, state: int, message: str) -> None:

@@ -18,8 +18,10 @@ from shapely.geometry import LineString, MultiLineString, Polygon
 from shapely.ops import unary_union
 
 from .config import TOL
+from .flatten import heat_solver
 
 SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
+CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
 LEAF_GAP = 0.05  # the last ring of a chain closes to within this fraction of the spacing
 
 
@@ -206,18 +208,30 @@ def _next_root(roots: List[Ring], position: np.ndarray) -> Tuple[Ring, bool]:
 
 def fill_polygons(polygons: Sequence[Polygon], spacing: float,
                   start_near: Optional[np.ndarray] = None) -> Optional[LayerPath2D]:
-    """One continuous contour-parallel path over the polygons, or None if nothing fits.
+    """One continuous contour-parallel path of offset rings over the polygons, or None."""
+    return fill_rings(offset_rings(polygons, spacing), polygons, spacing, start_near)
 
-    A move between consecutive rings is a deposit when they are adjacent (at most ~1.5 spacing
-    apart); anything longer (a jump between islands) is flagged as travel.
+
+def fill_rings(levels: List[List[np.ndarray]], polygons: Sequence[Polygon], spacing: float,
+               start_near: Optional[np.ndarray] = None) -> Optional[LayerPath2D]:
+    """Cut and join rings (level by level, outer rings counter-clockwise, holes clockwise) into
+    one path, or None if there are none.
+
+    The walk starts on the outer ring nearest ``start_near``.  A move between consecutive rings
+    deposits when they are adjacent (at most ~1.5 spacing apart) or when it stays inside the
+    region without crossing other rings; anything else (a jump between islands) is travel.
     """
-    levels = offset_rings(polygons, spacing)
     if not levels:
         return None
     roots = ring_tree(levels)
-    position = np.asarray(start_near if start_near is not None else roots[0].points[0], float)
+    outer_roots = [r for r in roots if not r.hole] or roots
+    position = np.asarray(start_near if start_near is not None else outer_roots[0].points[0],
+                          dtype=float)
     lines: List[Tuple[np.ndarray, int]] = []
     remaining = list(roots)
+    first = _nearest_ring(outer_roots, position)
+    remaining.remove(first)
+    position = _walk(first, position, spacing, lines)
     while remaining:
         root, reverse = _next_root(remaining, position)
         remaining.remove(root)
@@ -241,6 +255,109 @@ def fill_polygons(polygons: Sequence[Polygon], spacing: float,
         depth.append(np.full(len(line), ring_depth))
     return LayerPath2D(points=np.concatenate(points), travel=np.concatenate(travel),
                        ring=np.concatenate(depth))
+
+
+def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spacing: float,
+                   vertices: np.ndarray) -> List[List[np.ndarray]]:
+    """Rings as iso-lines of the geodesic distance from the layer's boundary.
+
+    ``distance`` (n,) is measured on the curved layer itself (heat method), so the rings are
+    evenly spaced in 3D whatever the flattening stretched; they are traced on the flat mesh
+    (uv (n, 2), faces (m, 3)) because the per-triangle map carries iso-lines to iso-lines.
+    Each ring is oriented with the farther region on its left (outer rings counter-clockwise),
+    judged on the curved layer (``vertices`` (n, 3)) so a locally flipped flat face cannot break
+    a ring.
+    """
+    top = float(distance.max())
+    count = int(np.floor(top / spacing - 0.5 + 1e-9)) + 1 if top > 0.5 * spacing else 0
+    values = [(k + 0.5) * spacing for k in range(count)]
+    if top - count * spacing > CORE_BAND * spacing:
+        values.append(0.5 * (count * spacing + top))
+    levels = []
+    for value in values:
+        loops = iso_loops(uv, faces, distance, value, vertices)
+        loops = [loop for loop in loops if len(loop) >= 3]
+        if loops:
+            levels.append(loops)
+    return levels
+
+
+def boundary_distance(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Geodesic distance (n,) mm from the mesh boundary, on the curved surface (heat method)."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    sources = np.unique(unique[counts == 1])
+    if len(sources) == 0:
+        return np.zeros(len(vertices))
+    return heat_solver(vertices, faces).compute_distance_multisource(sources.tolist())
+
+
+def iso_loops(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float,
+              vertices: Optional[np.ndarray] = None) -> List[np.ndarray]:
+    """Closed iso-lines field = value on a flat triangle mesh (marching triangles).
+
+    Segments are directed so that the region above ``value`` lies on their left (seen from the
+    face normal of ``vertices`` (n, 3) when given, else in the flat map), then chained through
+    the mesh edges they cross.
+    """
+    f = field - value
+    f = np.where(np.abs(f) < 1e-12, 1e-12, f)
+    above = f[faces] > 0
+    tri = faces[above.any(axis=1) & ~above.all(axis=1)]
+    if len(tri) == 0:
+        return []
+    a, b = tri, np.roll(tri, -1, axis=1)                    # the three edges of each face
+    crosses = (f[a] > 0) != (f[b] > 0)                      # exactly two per face
+    t = f[a] / np.where(crosses, f[a] - f[b], 1.0)
+    points = uv[a] + t[..., None] * (uv[b] - uv[a])         # (k, 3, 2)
+    keys = np.minimum(a, b) * len(uv) + np.maximum(a, b)
+    order = np.argsort(~crosses, axis=1, kind='stable')[:, :2]
+    rows = np.arange(len(tri))[:, None]
+    p0, p1 = points[rows, order[:, :1]][:, 0], points[rows, order[:, 1:]][:, 0]
+    k0, k1 = keys[rows, order[:, :1]][:, 0], keys[rows, order[:, 1:]][:, 0]
+    flip = _right_of_gradient(uv if vertices is None else vertices, tri, f, t, order, rows)
+    p0[flip], p1[flip] = p1[flip], p0[flip].copy()
+    k0[flip], k1[flip] = k1[flip], k0[flip].copy()
+    following = dict(zip(k0.tolist(), range(len(k0))))
+    used = np.zeros(len(k0), dtype=bool)
+    loops = []
+    for start in range(len(k0)):
+        if used[start]:
+            continue
+        loop, i = [], start
+        while i is not None and not used[i]:
+            used[i] = True
+            loop.append(i)
+            i = following.get(int(k1[i]))
+        loops.append(p0[loop])
+    return loops
+
+
+def _right_of_gradient(points: np.ndarray, tri: np.ndarray, f: np.ndarray, t: np.ndarray,
+                       order: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """True where the segment (first crossing -> second) has the higher field on its right."""
+    a, b = tri, np.roll(tri, -1, axis=1)
+    crossing = points[a] + t[..., None] * (points[b] - points[a])
+    q0, q1 = crossing[rows, order[:, :1]][:, 0], crossing[rows, order[:, 1:]][:, 0]
+    direction = q1 - q0
+    if points.shape[1] == 2:
+        gradient = _face_gradients(points[tri], f[tri])
+        return direction[:, 0] * gradient[:, 1] - direction[:, 1] * gradient[:, 0] < 0
+    corners = points[tri]
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    high = corners[np.arange(len(tri)), np.argmax(f[tri], axis=1)]
+    return np.einsum('ij,ij->i', np.cross(normal, direction), high - q0) < 0
+
+
+def _face_gradients(corners: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Gradients (k, 2) of the linear interpolants of values (k, 3) over flat triangles."""
+    edges = corners[:, 1:] - corners[:, :1]                 # (k, 2, 2)
+    rhs = values[:, 1:] - values[:, :1]                     # (k, 2)
+    det = edges[:, 0, 0] * edges[:, 1, 1] - edges[:, 0, 1] * edges[:, 1, 0]
+    det = np.where(np.abs(det) < 1e-18, 1e-18, det)
+    gx = (rhs[:, 0] * edges[:, 1, 1] - rhs[:, 1] * edges[:, 0, 1]) / det
+    gy = (edges[:, 0, 0] * rhs[:, 1] - edges[:, 1, 0] * rhs[:, 0]) / det
+    return np.column_stack([gx, gy])
 
 
 def _is_travel(a: np.ndarray, b: np.ndarray, spacing: float, region, rings) -> bool:

@@ -71,17 +71,38 @@ def upper_surface(mesh: trimesh.Trimesh, config: PlannerConfig) -> np.ndarray:
 
 
 def split_height(mesh: trimesh.Trimesh, up: np.ndarray, config: PlannerConfig) -> float:
-    """Height z_f below which layers are flat: the lowest point of the curved upper surface.
+    """Height z_f below which layers are flat: the lowest point of the top cap.
 
-    Rounded down to a whole number of layers above the bed so the flat layers tile exactly.
+    The top cap is the connected patch of the upper surface that holds the part's highest
+    point; below its lowest curved face the part has nothing for curved layers to follow
+    (ledges lower down print flat).  Rounded down to whole layers above the bed.
     """
     z0, z1 = mesh.bounds[:, 2]
     curved = up & (mesh.face_normals[:, 2] < config.horizontal_normal_z)
     if config.layer_method == 'flat' or not curved.any():
         return float(z1)
-    z_low = mesh.vertices[mesh.faces[curved]][:, :, 2].min()
+    cap = top_cap(mesh, up)
+    cap_curved = curved & cap
+    if not cap_curved.any():
+        return float(z1)
+    z_low = mesh.vertices[mesh.faces[cap_curved]][:, :, 2].min()
     return float(z0 + math.floor((z_low - z0) / config.layer_height_mm + 1e-6)
                  * config.layer_height_mm)
+
+
+def top_cap(mesh: trimesh.Trimesh, up: np.ndarray) -> np.ndarray:
+    """Mask (m,) of the connected upper-surface patch that contains the highest face."""
+    index = np.flatnonzero(up)
+    adjacency = mesh.face_adjacency
+    keep = up[adjacency[:, 0]] & up[adjacency[:, 1]]
+    remap = np.full(len(mesh.faces), -1)
+    remap[index] = np.arange(len(index))
+    labels = trimesh.graph.connected_component_labels(remap[adjacency[keep]],
+                                                      node_count=len(index))
+    highest = np.argmax(mesh.vertices[mesh.faces[index]][:, :, 2].max(axis=1))
+    mask = np.zeros(len(mesh.faces), dtype=bool)
+    mask[index[labels == labels[highest]]] = True
+    return mask
 
 
 def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> List[Layer]:
@@ -185,6 +206,50 @@ def clip_mesh(vertices: np.ndarray, faces: np.ndarray,
     remap = np.full(len(all_v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return all_v[used], remap[all_f]
+
+
+def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray
+                           ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Give each fan of faces around a pinched (non-manifold) vertex its own copy of it.
+
+    Clipped iso-surfaces can touch themselves at single vertices; flattening needs a manifold.
+    """
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    rim_degree = np.bincount(unique[counts == 1].ravel(), minlength=len(vertices))
+    pinched = np.flatnonzero(rim_degree > 2)
+    if len(pinched) == 0:
+        return vertices, faces, normals
+    faces = faces.copy()
+    extra_v, extra_n = [], []
+    for v in pinched:
+        around = np.flatnonzero((faces == v).any(axis=1))
+        fans = _fans(faces[around], v)
+        for fan in fans[1:]:
+            index = len(vertices) + len(extra_v)
+            extra_v.append(vertices[v])
+            extra_n.append(normals[v])
+            rows = around[fan]
+            faces[rows] = np.where(faces[rows] == v, index, faces[rows])
+    return (np.concatenate([vertices, np.asarray(extra_v)]), faces,
+            np.concatenate([normals, np.asarray(extra_n)]))
+
+
+def _fans(around: np.ndarray, v: int) -> List[np.ndarray]:
+    """Group faces around vertex v into fans connected through edges that contain v."""
+    label = np.arange(len(around))
+    for _ in range(len(around)):
+        changed = False
+        for i in range(len(around)):
+            for j in range(i + 1, len(around)):
+                shared = set(around[i]) & set(around[j])
+                if v in shared and len(shared) == 2 and label[i] != label[j]:
+                    low = min(label[i], label[j])
+                    label[label == max(label[i], label[j])] = low
+                    changed = True
+        if not changed:
+            break
+    return [np.flatnonzero(label == k) for k in np.unique(label)]
 
 
 def _signed_inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
@@ -376,6 +441,7 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
                   first_index: int = 0) -> Tuple[List[Layer], dict]:
     """Curved layers above z_f, deepest first (print order); plus build statistics."""
     up = upper_surface(mesh, config)
+    up &= mesh.vertices[mesh.faces][:, :, 2].max(axis=1) > z_f
     upper = trimesh.Trimesh(mesh.vertices, mesh.faces[up], process=False)
     upper.remove_unreferenced_vertices()
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
@@ -402,12 +468,34 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
             verts, faces = _clip_to_region(mesh, verts, faces, z_f, config)
         if len(faces) == 0:
             continue
+        if i == 0 and grid is not None and _thin_remainder(mesh, grid, z_f, depths, verts, faces,
+                                                           config.layer_height_mm):
+            LOG.info('deepest curved layer at %.3f mm dropped: too little material below it',
+                     depth)
+            continue
         faces, normals = orient_layer(verts, faces, grid if method == 'level_set' else None)
         layers.append(Layer(index=first_index + len(layers), kind='curved', level_mm=float(depth),
                             vertices=verts, faces=faces, normals=normals, method=method))
     return layers, {'curved_method': config.layer_method, 'folded_layers': folded_layers,
                     'max_depth_mm': phi_max,
                     'grid_step_mm': None if grid is None else grid.step}
+
+
+def _thin_remainder(mesh: trimesh.Trimesh, grid: DistanceGrid, z_f: float, depths: np.ndarray,
+                    vertices: np.ndarray, faces: np.ndarray, h: float) -> bool:
+    """True when the slab of the deepest layer holds under half the material the layer would
+    lay down (area × h): a sliver of depth left near a rim, not a layer's worth."""
+    if len(depths) < 2:
+        return False
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                axis=1).sum()
+    axes = [grid.origin[i] + grid.step * np.arange(grid.values.shape[i]) for i in range(3)]
+    deep = grid.values > (len(depths) - 1) * h
+    points = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1)[deep]
+    points = points[points[:, 2] > z_f]
+    volume = float(_inside(mesh, points).sum()) * grid.step ** 3 if len(points) else 0.0
+    return volume < 0.5 * area * h
 
 
 def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,

@@ -334,7 +334,7 @@ def edge_keys(faces: np.ndarray, vertex_count: int) -> np.ndarray:
 def check_manifold(vertices: np.ndarray, faces: np.ndarray, name: str) -> None:
     """Refuse edges shared by more than two faces."""
     keys = edge_keys(faces, len(vertices))
-    unique, first, counts = np.unique(keys, return_index=True, return_counts=True)
+    _, first, counts = np.unique(keys, return_index=True, return_counts=True)
     bad = counts > 2
     if bad.any():
         face, corner = divmod(int(first[bad][0]), 3)
@@ -452,12 +452,13 @@ def orient_bodies(vertices: np.ndarray, faces: np.ndarray, name: str,
     adjacency = trimesh.graph.face_adjacency(faces=faces)
     labels = trimesh.graph.connected_component_labels(adjacency, node_count=len(faces))
     volumes = np.bincount(labels, weights=signed_volumes(vertices, faces))
-    diagonal = np.linalg.norm(np.ptp(vertices[faces].reshape(-1, 3), axis=0))
-    flat = np.flatnonzero(np.abs(volumes) <= FLAT_VOLUME_RATIO * diagonal ** 3)
+    low, high = body_bounds(vertices, faces, labels, len(volumes))
+    diagonals = np.linalg.norm(high - low, axis=1)
+    flat = np.flatnonzero(np.abs(volumes) <= FLAT_VOLUME_RATIO * diagonals ** 3)
     if len(flat):
         raise MeshError(f'{name}: {len(flat)} of {len(volumes)} bodies enclose no volume (flat '
                         'or double-sided sheets); give them thickness in your CAD tool')
-    depth = nesting_depths(vertices, faces, labels, name)
+    depth = nesting_depths(vertices, faces, labels, volumes, name)
     wanted = np.where(depth % 2 == 0, 1.0, -1.0)
     flip = np.sign(volumes) != wanted
     if len(volumes) > 1:
@@ -470,23 +471,30 @@ def orient_bodies(vertices: np.ndarray, faces: np.ndarray, name: str,
     return faces
 
 
+def body_bounds(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
+                count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return the lower and upper corners (count, 3) mm of each body's bounding box."""
+    corners = vertices[faces]
+    low = np.full((count, 3), np.inf)
+    high = np.full((count, 3), -np.inf)
+    np.minimum.at(low, labels, corners.min(axis=1))
+    np.maximum.at(high, labels, corners.max(axis=1))
+    return low, high
+
+
 def nesting_depths(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
-                   name: str) -> np.ndarray:
+                   volumes: np.ndarray, name: str) -> np.ndarray:
     """Return how many other bodies enclose each body; refuse overlaps and ambiguous shells.
 
     Containment is decided by generalised winding numbers of up to BODY_SAMPLES face centroids
     per body, only for pairs whose bounding boxes overlap. A nested shell must face the other
     way from the body directly around it (a cavity), else it is refused as ambiguous.
     """
-    count = int(labels.max()) + 1
-    depth = np.zeros(count, dtype=np.int64)
+    count = len(volumes)
     if count == 1:
-        return depth
+        return np.zeros(1, dtype=np.int64)
     centroids = vertices[faces].mean(axis=1)
-    low = np.full((count, 3), np.inf)
-    high = np.full((count, 3), -np.inf)
-    np.minimum.at(low, labels, vertices[faces].min(axis=1))
-    np.maximum.at(high, labels, vertices[faces].max(axis=1))
+    low, high = body_bounds(vertices, faces, labels, count)
     touching = (low[:, None] <= high[None]).all(axis=2) & (low[None] <= high[:, None]).all(axis=2)
     members = [np.flatnonzero(labels == body) for body in range(count)]
     inside: dict[int, list[int]] = {body: [] for body in range(count)}
@@ -503,7 +511,6 @@ def nesting_depths(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
             raise MeshError(f'{name}: bodies {min(body, other) + 1} and {max(body, other) + 1} '
                             'overlap; merge them into one solid (boolean union) in your CAD tool')
     depth = np.array([len(inside[body]) for body in range(count)])
-    volumes = np.bincount(labels, weights=signed_volumes(vertices, faces))
     for body in range(count):
         if inside[body]:
             parent = max(inside[body], key=lambda other: depth[other])

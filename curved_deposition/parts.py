@@ -89,7 +89,9 @@ def spinning_top(diameter: float = 3.3, height: float = 3.8, edge_mm: float = 0.
 
 
 def queen(diameter: float = 3.3, height: float = 3.9, edge_mm: float = 0.15) -> trimesh.Trimesh:
-    """Return a revolved chess-queen-like part: base, slim stem, collar, crown, ball on top.
+    """Return a revolved chess-queen-like part: base, waisted stem, crown bulge, domed top.
+
+    Its undercuts are no finer than a bead (0.4 mm), so 0.4 mm layers can fill it.
 
     Above the flat base the whole side is one smooth clamped cubic spline through the control
     points, vertical at the base edge and horizontal at the top pole.
@@ -97,9 +99,8 @@ def queen(diameter: float = 3.3, height: float = 3.9, edge_mm: float = 0.15) -> 
     radius = diameter / 2.0
     # (r, z) control points as fractions of (radius, height), from the base edge to the pole
     control = np.array([
-        [1.00, 0.00], [1.00, 0.05], [0.88, 0.11], [0.64, 0.16], [0.48, 0.25], [0.38, 0.40],
-        [0.34, 0.55], [0.38, 0.64], [0.52, 0.68], [0.42, 0.72], [0.48, 0.79], [0.58, 0.84],
-        [0.40, 0.87], [0.15, 0.86], [0.20, 0.92], [0.16, 0.975], [0.00, 1.00]])
+        [1.00, 0.00], [1.00, 0.07], [0.78, 0.18], [0.56, 0.30], [0.46, 0.45], [0.48, 0.58],
+        [0.58, 0.70], [0.66, 0.80], [0.60, 0.88], [0.40, 0.95], [0.00, 1.00]])
     points = control * [radius, height]
     chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
     spline = CubicSpline(chord, points, bc_type=((1, [0.0, 1.0]), (1, [-1.0, 0.0])))

@@ -19,16 +19,17 @@ import trimesh
 
 from .config import PlannerConfig
 from .errors import PlanError
-from .fill import fill_polygons, LayerPath2D
-from .flatten import flatten, perimeter_distortion
-from .layers import build_layers, Layer
+from .fill import boundary_distance, fill_rings, geodesic_rings, offset_rings
+from .flatten import flatten, is_injective, perimeter_distortion
+from .layers import build_layers, clip_mesh, Layer, split_pinched_vertices
 from .mapping import densify, FlatMap
 from .mesh import load_part, validate_mesh
 from .path import join_layers, LayerPath, orientations, Toolpath
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
-REVERSE_TRIES = 6  # outer-ring start points tried for an inside-out layer
+REVERSE_TRIES = 4  # start points tried so an inside-out layer begins near the previous end
+FALLBACK_FLATTENING = 'lscm'  # used when the configured flattening overlaps itself
 
 
 @dataclass
@@ -100,6 +101,15 @@ class _Domain:
     lift: Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray]]
     vertices: Optional[np.ndarray] = None
     uv: Optional[np.ndarray] = None
+    faces: Optional[np.ndarray] = None
+    boundary_distance: Optional[np.ndarray] = None
+
+    def rings(self, spacing: float) -> List[List[np.ndarray]]:
+        """Ring levels: geodesic iso-lines where a boundary distance is known, else offsets."""
+        if self.boundary_distance is not None:
+            return geodesic_rings(self.uv, self.faces, self.boundary_distance, spacing,
+                                  self.vertices)
+        return offset_rings(self.polygons, spacing)
 
     def flat_hint(self, point: Optional[np.ndarray]) -> Optional[np.ndarray]:
         """A 3D point expressed in this domain's flat coordinates (nearest vertex for curved)."""
@@ -127,18 +137,33 @@ def _domains(layer: Layer, config: PlannerConfig, clock: _Clock) -> Tuple[List[_
             return (np.column_stack([points, np.full(len(points), z)]),
                     np.tile([0.0, 0.0, 1.0], (len(points), 1)))
         return [_Domain(polygons=list(layer.polygons), lift=lift)], info
-    domains, distortion, faces = [], 0.0, 0
+    domains, distortion, faces, methods = [], 0.0, 0, []
     for vertices, tri, normals in _components(layer):
-        uv = clock.run('flatten', flatten, vertices, tri, config.flatten_method,
-                       config.landmarks, config.isomap_max_vertices)
+        uv, method = clock.run('flatten', _flatten_injective, vertices, tri, config)
+        methods.append(method)
         distortion += perimeter_distortion(vertices, tri, uv)[0]
         faces += len(tri)
         fmap = FlatMap(uv=uv, vertices=vertices, faces=tri, normals=normals)
-        domains.append(_Domain(polygons=_outline(uv, tri), lift=fmap.to_3d,
-                               vertices=vertices, uv=uv))
+        distance = (boundary_distance(vertices, tri) if config.ring_method == 'geodesic'
+                    else None)
+        domains.append(_Domain(polygons=_outline(uv, tri), lift=fmap.to_3d, vertices=vertices,
+                               uv=uv, faces=tri, boundary_distance=distance))
     info.update({'eq2_total': distortion, 'eq2_mean': distortion / max(faces, 1),
-                 'components': len(domains)})
+                 'components': len(domains), 'flatten_methods': methods})
     return domains, info
+
+
+def _flatten_injective(vertices: np.ndarray, faces: np.ndarray,
+                       config: PlannerConfig) -> Tuple[np.ndarray, str]:
+    """Flatten with the configured method; if the result overlaps itself, fall back to LSCM
+    (mapping back needs a one-to-one map).  Returns the uv and the method used."""
+    uv = flatten(vertices, faces, config.flatten_method, config.landmarks,
+                 config.isomap_max_vertices)
+    if config.flatten_method == FALLBACK_FLATTENING or is_injective(uv, faces):
+        return uv, config.flatten_method
+    LOG.info('%s flattening overlaps itself; using %s', config.flatten_method,
+             FALLBACK_FLATTENING)
+    return flatten(vertices, faces, FALLBACK_FLATTENING), FALLBACK_FLATTENING
 
 
 def _fill_layer(domains: List[_Domain], index: int, config: PlannerConfig,
@@ -149,8 +174,8 @@ def _fill_layer(domains: List[_Domain], index: int, config: PlannerConfig,
     todo = list(domains)
     while todo:
         domain = todo.pop(int(np.argmin([d.distance(position) for d in todo])))
-        flat = clock.run('fill', fill_polygons, domain.polygons, spacing,
-                         domain.flat_hint(position))
+        flat = clock.run('fill', lambda: fill_rings(domain.rings(spacing), domain.polygons,
+                                                     spacing, domain.flat_hint(position)))
         if flat is None:
             continue
         labels = np.column_stack([flat.travel, flat.ring]).astype(np.int64)
@@ -193,32 +218,60 @@ def _reversed_layer(domains: List[_Domain], index: int, config: PlannerConfig,
                     forward: LayerPath, clock: _Clock) -> LayerPath:
     """A layer walked inside-out whose inner start lies as close as possible to ``position``.
 
-    Where the outside-in walk starts decides where it ends, so a few start points around the
-    outer ring (and the planned end hint) are tried and the best reversed walk is kept.
+    Where the outside-in walk starts on the outer ring decides where it ends, so the start is
+    moved along the outer ring by the arc length that the end missed by, a few times.
     """
-    outer = forward.points[forward.ring == forward.ring.min()]
-    candidates = [end_hint] if end_hint is not None else []
-    candidates += list(outer[np.linspace(0, len(outer) - 1, REVERSE_TRIES, dtype=int)])
+    ring = forward.points[forward.ring == forward.ring.min()]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
+    tree = cKDTree(ring)
+
+    def arc_of(point: np.ndarray) -> float:
+        return float(arc[tree.query(point)[1]])
+
+    hint = end_hint if end_hint is not None else position
     best = None
-    for hint in candidates:
+    for _ in range(REVERSE_TRIES):
         path = _fill_layer(domains, index, config, hint, clock).reversed()
         gap = 0.0 if position is None else float(np.linalg.norm(path.points[0] - position))
-        if best is None or gap < best[0] - 1e-9:
+        if best is None or gap < best[0]:
             best = (gap, path)
-        if gap <= config.layer_height_mm * 1.5:
+        if gap <= 1.5 * config.layer_height_mm or arc[-1] <= 0:
             break
+        target = (arc_of(hint) + arc_of(position) - arc_of(path.points[0])) % arc[-1]
+        hint = ring[int(np.searchsorted(arc, target).clip(0, len(ring) - 1))]
     return best[1]
 
 
 def _components(layer: Layer):
-    """Connected pieces of a curved layer as (vertices, faces, normals), re-indexed."""
+    """Connected pieces of a curved layer as (vertices, faces, normals), re-indexed.
+
+    A closed piece (a layer bubble around a local maximum of depth) cannot be flattened, so it
+    is cut in two at its mid height.
+    """
     labels = trimesh.graph.connected_component_labels(
         trimesh.Trimesh(layer.vertices, layer.faces, process=False).face_adjacency,
         node_count=len(layer.faces))
     for label in np.unique(labels):
         tri = layer.faces[labels == label]
         used, inverse = np.unique(tri, return_inverse=True)
-        yield layer.vertices[used], inverse.reshape(-1, 3), layer.normals[used]
+        vertices, faces, normals = split_pinched_vertices(
+            layer.vertices[used], inverse.reshape(-1, 3), layer.normals[used])
+        if not _is_closed(faces):
+            yield vertices, faces, normals
+            continue
+        middle = float(np.median(vertices[:, 2]))
+        for sign in (1.0, -1.0):
+            part_v, part_f = clip_mesh(np.column_stack([vertices, normals]), faces,
+                                       sign * (vertices[:, 2] - middle))
+            if len(part_f):
+                n = part_v[:, 3:] / np.linalg.norm(part_v[:, 3:], axis=1, keepdims=True)
+                yield part_v[:, :3], part_f, n
+
+
+def _is_closed(faces: np.ndarray) -> bool:
+    """True when every edge of the piece is shared by two faces (no boundary)."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    return bool((np.unique(edges, axis=0, return_counts=True)[1] != 1).all())
 
 
 def _nearest_vertex(vertices: np.ndarray, point: np.ndarray) -> int:

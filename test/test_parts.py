@@ -126,11 +126,13 @@ def test_spinning_top_is_smooth_on_top_and_stands_on_a_small_flat():
     assert np.linalg.norm(highest[:2]) < 1e-9
 
 
-def test_queen_is_revolved_with_a_ball_on_top():
+def test_queen_is_revolved_with_a_domed_top_and_a_waist():
     mesh = parts.queen()
     radii = np.linalg.norm(mesh.vertices[:, :2], axis=1)
     top = mesh.vertices[:, 2] > 3.6
-    assert radii[top].max() < 0.45  # only the ball reaches this high
+    assert radii[top].max() < 0.85  # only the domed top reaches this high
+    waist = np.abs(mesh.vertices[:, 2] - 0.45 * 3.9) < 0.05
+    assert radii[waist].max() < 0.5 * radii.max()  # the stem is waisted
     assert radii.max() == pytest.approx(1.65, rel=1e-3)
     assert upper_dihedrals(mesh).max() < 45.0
 
