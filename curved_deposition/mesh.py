@@ -34,7 +34,7 @@ LOG = logging.getLogger(__name__)
 FORMATS = {'.stl': 'stl', '.obj': 'obj', '.ply': 'ply', '.3mf': '3mf'}
 BODY_SAMPLES = 256        # face centroids per body tested against the other bodies
 FLIP_PASSES = 10          # rounds of zero-area face retriangulation before dropping the rest
-FLAT_VOLUME_RATIO = 1e-9  # a body enclosing less than this x (bbox diagonal)^3 is flat
+FLAT_VOLUME_RATIO = 1e-9  # a body enclosing less than this x (its bbox diagonal)^3 is flat
 MIB = 1024.0 * 1024.0
 
 
