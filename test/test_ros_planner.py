@@ -1,0 +1,211 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""The planner and executor nodes as separate processes, driven by a real rclpy client.
+
+Each test has its own ROS domain (see conftest.py). Parts are planned with coarse layers and
+spacing so the module stays around a minute.
+"""
+
+import json
+from pathlib import Path
+import struct
+import time
+
+from action_msgs.msg import GoalStatus
+from nav_msgs.msg import Path as PathMsg
+import numpy as np
+import pytest
+from rclpy.action import ActionClient
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+import trimesh
+
+from curved_deposition import conversions as cv
+from curved_deposition import parts
+from curved_deposition.node_support import LATCHED
+from curved_deposition.plan_folder import read_plan_folder
+from curved_deposition_interfaces.action import PlanDeposition as PlanAction
+from curved_deposition_interfaces.msg import ExecutionStatus
+from curved_deposition_interfaces.srv import PlanDeposition
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / 'samples' / 'domed_star.stl'
+COARSE = {'layer_height_mm': 0.8, 'spacing_mm': 0.8}
+PLANNER = 'curved_deposition.planner_node'
+EXECUTOR = 'curved_deposition.executor_node'
+
+
+def bundled_part(tmp_path: Path) -> Path:
+    """Return the bundled sample part, or the same part generated when samples/ lacks it."""
+    if SAMPLE.is_file():
+        return SAMPLE
+    path = tmp_path / 'parts' / 'domed_star.stl'
+    path.parent.mkdir(exist_ok=True)
+    parts.domed_star().export(path)
+    return path
+
+
+def planner_args(tmp_path: Path, *allowed: Path, extra: tuple = ()) -> list:
+    """Return the --ros-args of a planner writing into tmp_path/out."""
+    folders = ', '.join(f'"{folder}"' for folder in allowed)
+    return ['-p', f'allowed_directories:=[{folders}]', '-p', f'output_directory:={tmp_path}/out',
+            *extra]
+
+
+def call(client, request, timeout: float, *nodes):
+    """Call the plan_deposition service and return the response."""
+    service = client.node.create_client(PlanDeposition, 'plan_deposition')
+    assert service.wait_for_service(timeout_sec=30.0), '\n'.join(n.tail() for n in nodes)
+    return client.wait_for(service.call_async(request), timeout, 'service reply', *nodes)
+
+
+def test_service_plans_publishes_latched_and_executor_tracks(start_node, ros_client, tmp_path):
+    part = bundled_part(tmp_path)
+    planner = start_node(PLANNER, *planner_args(tmp_path, part.parent))
+    executor = start_node(EXECUTOR, '-p', 'max_run_s:=3.0', '-p', 'publish_rate_hz:=50.0')
+    states, statuses = [], []
+    ros_client.node.create_subscription(JointState, '/joint_states', states.append, 10)
+    ros_client.node.create_subscription(ExecutionStatus, '/deposition_execution',
+                                        statuses.append, LATCHED)
+    response = call(ros_client, PlanDeposition.Request(stl_path=str(part), **COARSE), 120,
+                    planner)
+    assert response.success, response.message
+    summary = response.summary
+    folder = read_plan_folder(Path(summary.output_directory))
+    placement = np.asarray(json.loads(summary.summary_json)['robot']['part_pose'])
+
+    # The Path is the planned toolpath in metres in the robot base frame, z axis on the nozzle.
+    points, axes = cv.path_arrays(response.path)
+    assert len(points) == summary.path_points == len(folder.toolpath.points)
+    expected = cv.part_points_in_base(folder.toolpath.points, placement)
+    assert np.abs(points - expected).max() < 2e-9       # toolpath.csv keeps 1 nm
+    expected_axes = cv.part_axes_in_base(folder.toolpath.axes, placement)
+    assert np.abs(axes - expected_axes).max() < 1e-5
+    assert response.path.header.frame_id == 'base_link'
+    assert summary.path_length_m == pytest.approx(folder.toolpath.length_mm * 1e-3)
+    assert summary.travel_moves == 0
+
+    trajectory = response.trajectory
+    assert list(trajectory.joint_names) == list(folder.joints.joint_names)
+    assert len(trajectory.points) == summary.trajectory_points > 1
+    times, positions, _ = cv.trajectory_arrays(trajectory)
+    assert times[-1] == pytest.approx(summary.duration_s)
+    assert np.allclose(positions, folder.joints.positions, atol=1e-6)
+
+    # A subscriber that joins after the call still gets the latched path and trajectory.
+    late = []
+    ros_client.node.create_subscription(PathMsg, '/deposition_path', late.append, LATCHED)
+    late_trajectory = []
+    ros_client.node.create_subscription(JointTrajectory, '/deposition_trajectory',
+                                        late_trajectory.append, LATCHED)
+    ros_client.spin_until(lambda: late and late_trajectory, 20, 'late /deposition_path',
+                          planner)
+    assert len(late[0].poses) == summary.path_points
+
+    # The executor runs the trajectory, publishes joint states and reports its tracking error.
+    def done():
+        return any(s.state == ExecutionStatus.DONE for s in statuses)
+    ros_client.spin_until(done, 60, 'executor DONE status', planner, executor)
+    final = [s for s in statuses if s.state == ExecutionStatus.DONE][-1]
+    tolerance_m = json.loads(summary.summary_json)['robot']['path_tolerance_mm'] * 1e-3
+    assert 0.0 <= final.max_tracking_error_m < tolerance_m, final.message
+    assert final.trajectory_points == summary.trajectory_points
+    assert final.executed_points >= summary.trajectory_points
+    assert states and list(states[-1].name) == list(trajectory.joint_names)
+    assert np.allclose(states[-1].position, positions[-1], atol=1e-9)
+    assert 'max tracking error' in executor.output()
+
+
+def test_action_feedback_cancel_and_busy_refusal(start_node, ros_client, tmp_path):
+    part = bundled_part(tmp_path)
+    planner = start_node(PLANNER, *planner_args(tmp_path, part.parent))
+    client = ActionClient(ros_client.node, PlanAction, 'plan_deposition')
+    assert client.wait_for_server(timeout_sec=30.0), planner.tail()
+
+    feedback = []
+    goal = PlanAction.Goal(stl_path=str(part), **COARSE)
+    handle = ros_client.wait_for(client.send_goal_async(goal, feedback_callback=feedback.append),
+                                 30, 'goal acceptance', planner)
+    assert handle.accepted
+    result = ros_client.wait_for(handle.get_result_async(), 120, 'action result', planner)
+    assert result.status == GoalStatus.STATUS_SUCCEEDED, result.result.message
+    assert result.result.success and len(result.result.path.poses) > 0
+    stages = [f.feedback.stage for f in feedback]
+    assert {'layers', 'fill', 'path'} <= set(stages), stages
+    assert all(0.0 <= f.feedback.stage_progress <= 1.0 for f in feedback)
+
+    # Fine settings take seconds: cancel once planning is under way; meanwhile a service call is
+    # refused as busy.
+    feedback.clear()
+    slow = PlanAction.Goal(stl_path=str(part), layer_height_mm=0.3, spacing_mm=0.3)
+    handle = ros_client.wait_for(client.send_goal_async(slow, feedback_callback=feedback.append),
+                                 30, 'goal acceptance', planner)
+    ros_client.spin_until(lambda: feedback, 30, 'feedback', planner)
+    busy = call(ros_client, PlanDeposition.Request(stl_path=str(part), **COARSE), 30, planner)
+    assert not busy.success and busy.message.startswith('planner busy'), busy.message
+    asked = time.monotonic()
+    ros_client.wait_for(handle.cancel_goal_async(), 10, 'cancel reply', planner)
+    result = ros_client.wait_for(handle.get_result_async(), 30, 'cancelled result', planner)
+    waited = time.monotonic() - asked
+    assert result.status == GoalStatus.STATUS_CANCELED, result.result.message
+    assert not result.result.success and 'cancelled' in result.result.message
+    stopped_after = float(result.result.message.rsplit('after ', 1)[1].split(' s')[0])
+    assert stopped_after < 1.0 and waited < 3.0, (stopped_after, waited)
+
+    # The node still plans afterwards.
+    ok = call(ros_client, PlanDeposition.Request(stl_path=str(part), **COARSE), 120, planner)
+    assert ok.success, ok.message
+
+
+def write_bad_parts(folder: Path) -> dict:
+    """Write part files that must be refused; return name -> path."""
+    folder.mkdir(parents=True)
+    files = {'garbage': folder / 'garbage.stl', 'truncated': folder / 'truncated.stl',
+             'open': folder / 'open.stl', 'big': folder / 'big.stl', 'text': folder / 'notes.txt',
+             'dir': folder / 'looks_like.stl', 'good': folder / 'sphere.stl'}
+    files['garbage'].write_bytes(b'solid broken\nfacet normal 0 0 1\nouter loop\nvertex 0 0\n')
+    files['truncated'].write_bytes(bytes(80) + struct.pack('<I', 1000) + bytes(120))
+    sphere = parts.sphere()
+    trimesh.Trimesh(sphere.vertices, sphere.faces[:-40]).export(files['open'])
+    files['big'].write_bytes(b'\0' * (2 * 2**20))
+    files['text'].write_text('not a mesh\n')
+    files['dir'].mkdir()
+    parts.sphere().export(files['good'])
+    return files
+
+
+def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ros_client,
+                                                                  tmp_path):
+    files = write_bad_parts(tmp_path / 'parts')
+    outside = tmp_path / 'elsewhere' / 'sphere.stl'
+    outside.parent.mkdir()
+    parts.sphere().export(outside)
+    planner = start_node(PLANNER, *planner_args(tmp_path, files['good'].parent,
+                                                extra=('-p', 'max_file_mb:=1.0')))
+    far = cv.Pose()
+    far.position.x = 1.2                 # beyond the UR5 reach of 0.85 m
+    cases = [
+        ({'stl_path': ''}, 'stl_path is empty'),
+        ({'stl_path': 'parts/sphere.stl'}, 'must be absolute'),
+        ({'stl_path': str(outside)}, 'outside the allowed directories'),
+        ({'stl_path': str(files['good'].parent / 'missing.stl')}, 'no such file'),
+        ({'stl_path': str(files['dir'])}, 'not a regular file'),
+        ({'stl_path': str(files['text'])}, 'unsupported format'),
+        ({'stl_path': str(files['garbage'])}, 'holds no triangles'),
+        ({'stl_path': str(files['truncated'])}, 'truncated'),
+        ({'stl_path': str(files['open'])}, 'not watertight'),
+        ({'stl_path': str(files['big'])}, 'above max_file_mb'),
+        ({'stl_path': str(files['good']), 'robot': 'abb_irb'}, 'unknown robot'),
+        ({'stl_path': str(files['good']), 'use_part_pose': True, 'part_pose': far, **COARSE},
+         'ur5 cannot follow'),
+    ]
+    for fields, expected in cases:
+        response = call(ros_client, PlanDeposition.Request(**fields), 60, planner)
+        assert not response.success, fields
+        assert expected in response.message, (fields, response.message)
+        assert len(response.path.poses) == 0
+        assert planner.alive(), planner.tail()
+    good = call(ros_client, PlanDeposition.Request(stl_path=str(files['good']), **COARSE), 120,
+                planner)
+    assert good.success, good.message
+    assert len(good.path.poses) == good.summary.path_points > 0
