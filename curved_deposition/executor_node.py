@@ -8,7 +8,8 @@ publishes ``/joint_states`` (sensor_msgs/JointState), the nozzle pose from forwa
 (``/deposition_nozzle``, geometry_msgs/PoseStamped) and ``/deposition_execution``
 (curved_deposition_interfaces/ExecutionStatus, latched). Every trajectory point passed and every
 published sample is checked against the planned path; when the run ends the executed nozzle path
-goes out on ``/deposition_executed_path`` and the max tracking error is reported. A new
+(one pose per published sample) goes out on ``/deposition_executed_path`` and the max tracking
+error is reported. A new
 trajectory pre-empts the running one.
 """
 
@@ -43,8 +44,10 @@ class Run:
     started: float                      # time.monotonic() at start
     time_scale: float                   # trajectory seconds per wall second
     reached: float = -1.0               # trajectory time already executed, s
-    executed: List[np.ndarray] = field(default_factory=list)   # (i, 3) m nozzle positions
-    axes: List[np.ndarray] = field(default_factory=list)       # (i, 3) unit nozzle axes
+    positions: List[np.ndarray] = field(default_factory=list)  # (3,) m nozzle at each tick
+    axes: List[np.ndarray] = field(default_factory=list)       # (3,) unit nozzle axis at each tick
+    unchecked: List[np.ndarray] = field(default_factory=list)  # (i, 3) m, awaiting a path
+    checked: int = 0                    # nozzle positions measured against the path
     max_error: float = -1.0             # m, -1 while no path is known
     last_status: float = 0.0
 
@@ -124,30 +127,35 @@ class ExecutorNode(Node):
         knots = run.sampler.positions[run.sampler.knots_between(run.reached, t)]
         positions, axes = self._robot.nozzle(np.vstack([knots, q]))
         self._nozzle_pub.publish(cv.path_message(positions[-1:], axes[-1:], header).poses[0])
-        run.axes.append(axes)
-        self._track(run, positions)
+        run.positions.append(positions[-1])
+        run.axes.append(axes[-1])
+        run.unchecked.append(positions)
+        self._track(run)
         run.reached = t
         if t >= run.sampler.duration:
             self._finish(run, header)
         elif time.monotonic() - run.last_status >= STATUS_PERIOD_S:
             self._publish_status(run, ExecutionStatus.RUNNING, 'running')
 
-    def _track(self, run: Run, positions: np.ndarray) -> None:
-        """Record executed nozzle positions (m) and update the max distance to the path."""
-        run.executed.append(positions)
-        if self._path is not None:
-            run.max_error = max(run.max_error, float(self._path.distances(positions).max()))
+    def _track(self, run: Run) -> None:
+        """Measure the nozzle positions not yet checked against the path, once there is one."""
+        if self._path is None or not run.unchecked:
+            return
+        positions = np.vstack(run.unchecked)
+        run.max_error = max(run.max_error, float(self._path.distances(positions).max()))
+        run.checked += len(positions)
+        run.unchecked.clear()
 
     def _finish(self, run: Run, header) -> None:
-        """Publish the executed path and the final status; log the tracking error."""
-        executed = np.vstack(run.executed)
-        if self._path is not None:
-            run.max_error = float(self._path.distances(executed).max())
-        self._executed_pub.publish(cv.path_message(executed, np.vstack(run.axes), header))
+        """Publish the executed path (one pose per tick) and the final status; log the error."""
+        self._track(run)
+        self._executed_pub.publish(cv.path_message(np.array(run.positions), np.array(run.axes),
+                                                   header))
         message = (f'done: {len(run.sampler.times)} trajectory points in '
-                   f'{run.sampler.duration:.2f} s, max tracking error '
-                   + (f'{cv.m_to_mm(run.max_error):.4f} mm' if run.max_error >= 0 else
-                      'unknown (no /deposition_path received)'))
+                   f'{run.sampler.duration:.2f} s, {run.checked} nozzle positions checked, '
+                   'max tracking error ' +
+                   (f'{cv.m_to_mm(run.max_error):.4f} mm' if run.max_error >= 0 else
+                    'unknown (no /deposition_path received)'))
         self.get_logger().info(message)
         self._publish_status(run, ExecutionStatus.DONE, message)
         self._run = None
@@ -159,7 +167,7 @@ class ExecutorNode(Node):
             state=state, progress=1.0 if duration <= 0 else max(run.reached, 0.0) / duration,
             time_from_start_s=max(run.reached, 0.0), duration_s=duration,
             trajectory_points=len(run.sampler.times),
-            executed_points=sum(len(p) for p in run.executed),
+            executed_points=run.checked,
             max_tracking_error_m=run.max_error, message=message))
         run.last_status = time.monotonic()
 

@@ -9,6 +9,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from curved_deposition import conversions as cv
+from curved_deposition.loopback import Polyline
 from curved_deposition.node_support import LATCHED
 from curved_deposition.robot import load_robot
 from curved_deposition_interfaces.msg import ExecutionStatus
@@ -83,7 +84,8 @@ def test_executor_tracks_a_trajectory_and_is_preempted(start_node, ros_client, u
     node.create_subscription(Path, '/deposition_executed_path', executed.append, LATCHED)
     ros_client.spin_until(lambda: executed, 20, 'executed path', executor)
     points, z_axes = cv.path_arrays(executed[-1])
-    assert len(points) == final.executed_points
+    assert 50 <= len(points) <= 150     # one pose per 50 Hz sample over 2 s
+    assert Polyline(positions).distances(points).max() < 1e-5
     assert np.allclose(points[-1], positions[-1], atol=1e-9)
     assert np.allclose(z_axes[-1], axes[-1], atol=1e-6)
 
