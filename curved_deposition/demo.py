@@ -96,6 +96,9 @@ def call_and_watch(args: argparse.Namespace, part: Path) -> int:
             print('demo: the executor did not finish in time', file=sys.stderr)
             return 1
         print(f'demo: executor {done[0].message}')
+        tolerance_mm = json.loads(response.summary.summary_json)['robot']['path_tolerance_mm']
+        verdict = 'within' if done[0].max_tracking_error_m * 1e3 <= tolerance_mm else 'OVER'
+        print(f'demo: tracking error {verdict} the planner tolerance of {tolerance_mm} mm')
         print(f'demo: plan files in {response.summary.output_directory}')
         return 0
     finally:
