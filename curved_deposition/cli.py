@@ -14,6 +14,7 @@ from tqdm import tqdm
 from .config import PlannerConfig
 from .errors import PlanError
 from .outputs import write_preview, write_summary, write_toolpath_csv
+from .mesh import up_rotation
 from .pipeline import plan_file
 
 
@@ -42,7 +43,7 @@ class StageBars:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser for all subcommands."""
+    """Build the argument parser for all subcommands."""
     parser = argparse.ArgumentParser(prog='curved-deposition', description=__doc__)
     commands = parser.add_subparsers(dest='command', required=True)
     plan = commands.add_parser('plan', help='plan one continuous curved-layer path for a part')
@@ -50,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument('--out', type=Path, default=Path('out'), help='output folder')
     plan.add_argument('--layer-height', type=float, metavar='MM', help='layer height, mm')
     plan.add_argument('--spacing', type=float, metavar='MM', help='ring spacing, mm')
-    plan.add_argument('--up', choices=('z', 'y'), help='the part file\'s up axis')
+    plan.add_argument('--up', choices=('z', 'y'), help="the part file's up axis")
     plan.add_argument('--config', type=Path, help='planner YAML (default: config/planner.yaml)')
     plan.add_argument('--no-preview', action='store_true', help='skip preview.png')
     plan.add_argument('--robot', help='also solve joints for this robot (config/<robot>.yaml)')
@@ -99,7 +100,10 @@ def run_plan(args: argparse.Namespace) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary = dict(plan.summary)
-    write_toolpath_csv(plan.toolpath, out / 'toolpath.csv')
+    # toolpath.csv is in the part file's own frame: undo the up-axis turn of a Y-up part
+    write_toolpath_csv(plan.toolpath.rotated(up_rotation(config.up_axis).T),
+                       out / 'toolpath.csv')
+    summary['up_axis'] = config.up_axis
     if joints is not None:
         joints.write_csv(out / 'trajectory.csv')
         summary['robot'] = joints.summary()

@@ -14,6 +14,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 import pyclipper
+from scipy.spatial import cKDTree
 from shapely.geometry import LineString, MultiLineString, Polygon
 from shapely.ops import unary_union
 
@@ -22,7 +23,9 @@ from .flatten import heat_solver
 
 SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
-LEAF_GAP = 0.05  # the last ring of a chain closes to within this fraction of the spacing
+LEAF_GAP = 0.05
+SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
+NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used  # the last ring of a chain closes to within this fraction of the spacing
 
 
 @dataclass(eq=False)
@@ -275,21 +278,49 @@ def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spac
         values.append(0.5 * (count * spacing + top))
     levels = []
     for value in values:
-        loops = iso_loops(uv, faces, distance, value, vertices)
-        loops = [loop for loop in loops if len(loop) >= 3]
+        loops = _drop_satellites([loop for loop in iso_loops(uv, faces, distance, value, vertices)
+                                  if len(loop) >= 3], spacing)
         if loops:
             levels.append(loops)
     return levels
 
 
-def boundary_distance(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Geodesic distance (n,) mm from the mesh boundary, on the curved surface (heat method)."""
+def _drop_satellites(loops: List[np.ndarray], spacing: float) -> List[np.ndarray]:
+    """Drop loops shorter than a few beads when a longer loop shares their level.
+
+    Such satellites are ripples of the heat-method distance in narrow corners (star tips); the
+    bead of the ring around them already covers them.
+    """
+    lengths = [float(np.linalg.norm(np.diff(loop, axis=0, append=loop[:1]), axis=1).sum())
+               for loop in loops]
+    if len(loops) < 2 or max(lengths) < SATELLITE * spacing:
+        return loops
+    return [loop for loop, length in zip(loops, lengths) if length >= SATELLITE * spacing]
+
+
+def boundary_distance(vertices: np.ndarray, faces: np.ndarray, spacing: float) -> np.ndarray:
+    """Geodesic distance (n,) mm from the mesh boundary, on the curved surface.
+
+    The heat method gives the distance across the layer; within a few beads of the rim, where
+    it is smoothed most, the straight distance to the densely sampled rim takes over (the two
+    agree there to far below a bead), blended linearly so the field stays continuous.
+    """
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
     unique, counts = np.unique(edges, axis=0, return_counts=True)
-    sources = np.unique(unique[counts == 1])
-    if len(sources) == 0:
+    rim_edges = unique[counts == 1]
+    if len(rim_edges) == 0:
         return np.zeros(len(vertices))
-    return heat_solver(vertices, faces).compute_distance_multisource(sources.tolist())
+    heat = heat_solver(vertices, faces).compute_distance_multisource(
+        np.unique(rim_edges).tolist())
+    a, b = vertices[rim_edges[:, 0]], vertices[rim_edges[:, 1]]
+    pieces = np.maximum(np.ceil(np.linalg.norm(b - a, axis=1) / (0.05 * spacing)), 1)
+    t = np.concatenate([np.arange(k) / k for k in pieces.astype(int)])
+    start = np.repeat(np.arange(len(a)), pieces.astype(int))
+    rim = a[start] + t[:, None] * (b[start] - a[start])
+    straight = cKDTree(rim).query(vertices)[0]
+    near, far = NEAR_RIM * spacing, 2 * NEAR_RIM * spacing
+    weight = np.clip((far - straight) / (far - near), 0.0, 1.0)
+    return weight * straight + (1.0 - weight) * heat
 
 
 def iso_loops(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float,

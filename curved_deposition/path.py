@@ -34,6 +34,12 @@ class Toolpath:
         """Total length of the depositing moves, mm."""
         return float(self.steps[self.extrude[1:]].sum())
 
+    def rotated(self, rotation: np.ndarray) -> 'Toolpath':
+        """The same path with points and axes rotated by a (3, 3) matrix (e.g. back to Y-up)."""
+        rotation = np.asarray(rotation, dtype=float)
+        return Toolpath(self.points @ rotation.T, self.axes @ rotation.T, self.layer,
+                        self.extrude)
+
     @property
     def travel_moves(self) -> int:
         """Number of moves that do not deposit (0 for one continuous path)."""

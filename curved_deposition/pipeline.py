@@ -144,7 +144,8 @@ def _domains(layer: Layer, config: PlannerConfig, clock: _Clock) -> Tuple[List[_
         distortion += perimeter_distortion(vertices, tri, uv)[0]
         faces += len(tri)
         fmap = FlatMap(uv=uv, vertices=vertices, faces=tri, normals=normals)
-        distance = (boundary_distance(vertices, tri) if config.ring_method == 'geodesic'
+        distance = (boundary_distance(vertices, tri, config.path_spacing_mm)
+                    if config.ring_method == 'geodesic'
                     else None)
         domains.append(_Domain(polygons=_outline(uv, tri), lift=fmap.to_3d, vertices=vertices,
                                uv=uv, faces=tri, boundary_distance=distance))
