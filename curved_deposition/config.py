@@ -1,4 +1,6 @@
-"""Typed planner configuration read from ``config/planner.yaml`` (its one home) and named tolerances."""
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Typed planner configuration from ``config/planner.yaml`` (its one home), named tolerances."""
 
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
