@@ -12,7 +12,9 @@ from pathlib import Path
 import shutil
 import subprocess
 import sys
+import time
 
+from conftest import NodeProcess
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,31 +58,48 @@ def test_colcon_finds_the_nested_package_only_with_base_paths(workspace, tmp_pat
     assert sorted(both) == ['curved_deposition', 'curved_deposition_interfaces']
 
 
-def test_colcon_builds_both_packages(workspace, tmp_path):
+def test_colcon_builds_both_packages(workspace, tmp_path, ros_env):
     env = colcon_env(tmp_path)
     colcon(['build', '--base-paths', '.', 'interfaces', '--event-handlers', 'console_direct-',
             '--cmake-args', '-DBUILD_TESTING=OFF', f'-DPython3_EXECUTABLE={sys.executable}'],
            workspace, env, 420)
     install = workspace / 'install'
-    assert (install / 'curved_deposition' / 'lib' / 'curved_deposition' / 'planner').is_file()
-    assert (install / 'curved_deposition' / 'lib' / 'curved_deposition' / 'executor').is_file()
+    lib = install / 'curved_deposition' / 'lib' / 'curved_deposition'
+    assert (lib / 'planner').is_file() and (lib / 'executor').is_file()
     share = install / 'curved_deposition' / 'share' / 'curved_deposition'
     assert (share / 'config' / 'planner.yaml').is_file()
     assert (share / 'launch' / 'deposition.launch.py').is_file()
     interfaces = install / 'curved_deposition_interfaces'
     assert (interfaces / 'share' / 'curved_deposition_interfaces' / 'srv' /
             'PlanDeposition.srv').is_file()
-    site = next((interfaces / 'lib').glob('python3*/site-packages'))
-    check = ('from curved_deposition_interfaces.action import PlanDeposition as A\n'
+    sites = [next((install / package / 'lib').glob('python3*/site-packages'))
+             for package in ('curved_deposition', 'curved_deposition_interfaces')]
+    check = ('import curved_deposition, curved_deposition_interfaces\n'
+             'from curved_deposition_interfaces.action import PlanDeposition as A\n'
              'from curved_deposition_interfaces.srv import PlanDeposition as S\n'
              'from rclpy.type_support import check_for_type_support\n'
              'check_for_type_support(A)\ncheck_for_type_support(S)\n'
-             'print(S.Request().layer_height_mm)\n')
+             'print(curved_deposition.__file__)\nprint(curved_deposition_interfaces.__file__)\n')
     # Installed outside the venv prefix, the typesupport libraries need LD_LIBRARY_PATH.
-    run_env = dict(env, PYTHONPATH=str(site),
+    run_env = dict(ros_env, PYTHONPATH=os.pathsep.join(map(str, sites)),
+                   AMENT_PREFIX_PATH=os.pathsep.join(
+                       [str(install / 'curved_deposition'), str(interfaces), str(PREFIX)]),
                    LD_LIBRARY_PATH=f'{interfaces / "lib"}{os.pathsep}'
                                    f'{os.environ.get("LD_LIBRARY_PATH", "")}')
     result = subprocess.run([sys.executable, '-c', check], cwd=tmp_path, env=run_env,
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
-    assert result.stdout.strip() == '0.0'
+    assert result.stdout.split() == [str(site / name / '__init__.py') for site, name in
+                                     zip(sites, ('curved_deposition',
+                                                 'curved_deposition_interfaces'))]
+
+    # The installed executable (what `ros2 run curved_deposition planner` starts) comes up.
+    planner = NodeProcess('installed_planner', [str(lib / 'planner')], run_env, tmp_path)
+    try:
+        deadline = time.monotonic() + 60
+        while 'planner ready' not in planner.output() and time.monotonic() < deadline:
+            assert planner.alive(), planner.tail()
+            time.sleep(0.2)
+        assert 'planner ready' in planner.output(), planner.tail()
+    finally:
+        planner.stop()
