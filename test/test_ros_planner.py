@@ -19,6 +19,7 @@ from rclpy.action import ActionClient
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 import trimesh
+from visualization_msgs.msg import MarkerArray
 
 from curved_deposition import conversions as cv
 from curved_deposition import parts
@@ -98,9 +99,15 @@ def test_service_plans_publishes_latched_and_executor_tracks(start_node, ros_cli
     late_trajectory = []
     ros_client.node.create_subscription(JointTrajectory, '/deposition_trajectory',
                                         late_trajectory.append, LATCHED)
-    ros_client.spin_until(lambda: late and late_trajectory, 20, 'late /deposition_path',
-                          planner)
+    markers = []
+    ros_client.node.create_subscription(MarkerArray, '/deposition_markers', markers.append,
+                                        LATCHED)
+    ros_client.spin_until(lambda: late and late_trajectory and markers, 20,
+                          'late /deposition_path, trajectory and markers', planner)
     assert len(late[0].poses) == summary.path_points
+    strips = markers[0].markers[1:]          # the first one clears older markers
+    assert len(strips) == summary.layers
+    assert sum(len(m.points) for m in strips) == summary.path_points
 
     # The executor runs the trajectory, publishes joint states and reports its tracking error.
     def done():
