@@ -13,8 +13,8 @@ from tqdm import tqdm
 
 from .config import PlannerConfig
 from .errors import PlanError
-from .outputs import write_preview, write_summary, write_toolpath_csv
 from .mesh import up_rotation
+from .outputs import write_preview, write_summary, write_toolpath_csv
 from .pipeline import plan_file
 
 

@@ -23,9 +23,9 @@ from .flatten import heat_solver
 
 SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
-LEAF_GAP = 0.05
+LEAF_GAP = 0.05    # the last ring of a chain closes to within this fraction of the spacing
 SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
-NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used  # the last ring of a chain closes to within this fraction of the spacing
+NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used
 
 
 @dataclass(eq=False)
@@ -179,7 +179,7 @@ def _walk(ring: Ring, position: np.ndarray, gap: float,
 
 
 def _chain(ring: Ring) -> Optional[List[Ring]]:
-    """The rings of a subtree that is a simple chain (no branching), root first, else None."""
+    """Return the rings of a simple-chain subtree (no branching), root first, else None."""
     chain = [ring]
     while len(chain[-1].children) == 1:
         chain.append(chain[-1].children[0])
@@ -191,7 +191,7 @@ def _ring_distance(ring: Ring, point: np.ndarray) -> float:
 
 
 def _next_root(roots: List[Ring], position: np.ndarray) -> Tuple[Ring, bool]:
-    """The root to walk next and whether to walk its chain innermost first.
+    """Return the root to walk next and whether to walk its chain innermost first.
 
     Only chains that start at a hole may be walked innermost first: they lead back out to the
     hole, which keeps an outside-in walk of the outer rings continuous.
@@ -217,8 +217,9 @@ def fill_polygons(polygons: Sequence[Polygon], spacing: float,
 
 def fill_rings(levels: List[List[np.ndarray]], polygons: Sequence[Polygon], spacing: float,
                start_near: Optional[np.ndarray] = None) -> Optional[LayerPath2D]:
-    """Cut and join rings (level by level, outer rings counter-clockwise, holes clockwise) into
-    one path, or None if there are none.
+    """Cut and join rings into one path, or None if there are none.
+
+    Rings are taken level by level, outer rings counter-clockwise, holes clockwise.
 
     The walk starts on the outer ring nearest ``start_near``.  A move between consecutive rings
     deposits when they are adjacent (at most ~1.5 spacing apart) or when it stays inside the
@@ -325,7 +326,7 @@ def boundary_distance(vertices: np.ndarray, faces: np.ndarray, spacing: float) -
 
 def iso_loops(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float,
               vertices: Optional[np.ndarray] = None) -> List[np.ndarray]:
-    """Closed iso-lines field = value on a flat triangle mesh (marching triangles).
+    """Trace the closed iso-lines field = value on a flat triangle mesh (marching triangles).
 
     Segments are directed so that the region above ``value`` lies on their left (seen from the
     face normal of ``vertices`` (n, 3) when given, else in the flat map), then chained through
@@ -366,7 +367,7 @@ def iso_loops(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float
 
 def _right_of_gradient(points: np.ndarray, tri: np.ndarray, f: np.ndarray, t: np.ndarray,
                        order: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """True where the segment (first crossing -> second) has the higher field on its right."""
+    """Flag where the segment (first crossing -> second) has the higher field on its right."""
     a, b = tri, np.roll(tri, -1, axis=1)
     crossing = points[a] + t[..., None] * (points[b] - points[a])
     q0, q1 = crossing[rows, order[:, :1]][:, 0], crossing[rows, order[:, 1:]][:, 0]
@@ -392,7 +393,10 @@ def _face_gradients(corners: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 
 def _is_travel(a: np.ndarray, b: np.ndarray, spacing: float, region, rings) -> bool:
-    """A hop deposits if it is short, or stays in the region without crossing other rings."""
+    """Tell whether a hop is travel.
+
+    A hop deposits if it is short, or stays in the region without crossing other rings.
+    """
     if np.linalg.norm(b - a) <= 1.5 * spacing:
         return False
     hop = LineString([a, b])

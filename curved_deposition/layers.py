@@ -2,10 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """Stage 2: mixed curved/flat layers that fill the solid, in printable bottom-to-top order.
 
-The part's upper surface U (faces whose normal points up) is propagated into the part in steps of
-the layer height.  Curved layer k is the surface at depth (k + 1/2)·h below U, clipped to the solid
-and to the half-space above the flat/curved split height z_f; below z_f, where the upper surface has
-no curvature to follow, layers are flat sections.  Two ways to build the curved surfaces:
+The part's upper surface U (faces whose normal points up) is propagated into the part in steps
+of the layer height.  Curved layer k is the surface at depth (k + 1/2)·h below U, clipped to the
+solid and to the half-space above the flat/curved split height z_f; below z_f, where the upper
+surface has no curvature to follow, layers are flat sections.  Two ways to build the curved
+surfaces:
 
 * ``propagation`` -- the paper's Eq. 1: every vertex of U moves along d = pinv(N)·1 (N stacks the
   unit normals of its faces; boundary vertices get the extra row [0 0 -1] with right-hand side 0,
@@ -40,8 +41,9 @@ class Layer:
     """One layer to fill, in print order.
 
     kind : 'flat' (a planar section, ``polygons`` in XY at height ``level_mm``) or 'curved'
-        (a triangle mesh ``vertices`` (n, 3) mm, ``faces`` (m, 3), ``normals`` (n, 3) unit, pointing
-        away from the material deposited before; ``level_mm`` is its depth below the upper surface).
+        (a triangle mesh ``vertices`` (n, 3) mm, ``faces`` (m, 3), ``normals`` (n, 3) unit,
+        pointing away from the material deposited before; ``level_mm`` is its depth below the
+        upper surface).
     method : how a curved layer was built ('propagation' or 'level_set'); '' for flat layers.
     """
 
@@ -256,10 +258,11 @@ def _signed_inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """Signed distance that is positive inside the solid, mm."""
     if len(points) == 0:
         return np.zeros(0)
+    sign_type = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
     sdf = igl.signed_distance(np.ascontiguousarray(points, dtype=float),
                               np.ascontiguousarray(mesh.vertices, dtype=float),
                               np.ascontiguousarray(mesh.faces, dtype=np.int64),
-                              sign_type=igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
+                              sign_type=sign_type)[0]
     return -sdf
 
 
@@ -296,8 +299,11 @@ def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarr
 
 
 def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """A field positive inside the solid: exact signed distance on faces that cross the
-    boundary (where the clip interpolates it), the winding-number sign elsewhere."""
+    """Return a field that is positive inside the solid.
+
+    It is the exact signed distance on faces that cross the boundary (where the clip interpolates
+    it), the winding-number sign elsewhere.
+    """
     inside = _inside(mesh, vertices)
     field = np.where(inside, 1.0, -1.0)
     crossing = inside[faces].any(axis=1) & ~inside[faces].all(axis=1)
@@ -342,7 +348,7 @@ def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float) -> float
 
 def propagated_surface(upper: trimesh.Trimesh, directions: np.ndarray,
                        depth: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The upper surface moved ``depth`` into the part along Eq. 1 directions.
+    """Move the upper surface ``depth`` into the part along Eq. 1 directions.
 
     Returns (vertices, faces, folded) where ``folded`` (m,) marks faces whose normal flipped, i.e.
     where the offset folded over itself.
@@ -356,7 +362,7 @@ def propagated_surface(upper: trimesh.Trimesh, directions: np.ndarray,
 
 def level_set_surface(upper: trimesh.Trimesh, grid: 'DistanceGrid',
                       depth: float) -> Tuple[np.ndarray, np.ndarray]:
-    """The iso-surface at ``depth`` of the distance to the upper surface (marching cubes)."""
+    """Mesh the iso-surface at ``depth`` of the distance to the upper surface (marching cubes)."""
     values = grid.values
     if not (values.min() < depth < values.max()):
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
@@ -374,8 +380,10 @@ class DistanceGrid:
     values: np.ndarray
 
     def slope(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
-        """Sign of the field's change along ``directions`` at ``points`` (central differences
-        of the nearest grid cell), for orienting iso-surfaces."""
+        """Sign of the field's change along ``directions`` at ``points``.
+
+        Taken by central differences of the nearest grid cell; used to orient iso-surfaces.
+        """
         index = np.clip(np.round((points - self.origin) / self.step).astype(int), 1,
                         np.array(self.values.shape) - 2)
         gradient = _gradient_at(self.values, index)
@@ -483,8 +491,11 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
 
 def _thin_remainder(mesh: trimesh.Trimesh, grid: DistanceGrid, z_f: float, depths: np.ndarray,
                     vertices: np.ndarray, faces: np.ndarray, h: float) -> bool:
-    """True when the slab of the deepest layer holds under half the material the layer would
-    lay down (area × h): a sliver of depth left near a rim, not a layer's worth."""
+    """Tell whether the deepest layer's slab is thin.
+
+    True when the slab of the deepest layer holds under half the material the layer would lay
+    down (area × h): a sliver of depth left near a rim, not a layer's worth.
+    """
     if len(depths) < 2:
         return False
     tri = vertices[faces]

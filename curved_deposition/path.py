@@ -35,15 +35,16 @@ class Toolpath:
         return float(self.steps[self.extrude[1:]].sum())
 
     def rotated(self, rotation: np.ndarray) -> 'Toolpath':
-        """The same path with points and axes rotated by a (3, 3) matrix (e.g. back to Y-up)."""
+        """Return the path with points and axes rotated by a (3, 3) matrix (e.g. back to Y-up)."""
         rotation = np.asarray(rotation, dtype=float)
         return Toolpath(self.points @ rotation.T, self.axes @ rotation.T, self.layer,
                         self.extrude)
 
     @property
     def travel_moves(self) -> int:
-        """Number of moves that do not deposit (0 for one continuous path)."""
+        """Count the moves that do not deposit (0 for one continuous path)."""
         return int((~self.extrude[1:]).sum())
+
 
 HOP_ADJACENT = 1.5   # moves up to this × spacing between pieces deposit (adjacent beads)
 LAYER_HOP = 10.0     # a hop between layers up to this × max(spacing, layer height) deposits:
@@ -65,8 +66,8 @@ class LayerPath:
     ring: np.ndarray
     layer: int
 
-    def reversed(self) -> 'LayerPath':
-        """The same path walked backwards (the move flags follow their moves)."""
+    def backwards(self) -> 'LayerPath':
+        """Return the same path walked in reverse (the move flags follow their moves)."""
         travel = np.concatenate([[False], self.travel[1:][::-1]])
         return LayerPath(self.points[::-1], self.axes[::-1], travel, self.ring[::-1],
                          self.layer)

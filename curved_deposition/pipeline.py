@@ -112,7 +112,7 @@ class _Domain:
         return offset_rings(self.polygons, spacing)
 
     def flat_hint(self, point: Optional[np.ndarray]) -> Optional[np.ndarray]:
-        """A 3D point expressed in this domain's flat coordinates (nearest vertex for curved)."""
+        """Express a 3D point in this domain's flat coordinates (nearest vertex for curved)."""
         if point is None:
             return None
         if self.uv is None:
@@ -156,8 +156,10 @@ def _domains(layer: Layer, config: PlannerConfig, clock: _Clock) -> Tuple[List[_
 
 def _flatten_injective(vertices: np.ndarray, faces: np.ndarray,
                        config: PlannerConfig) -> Tuple[np.ndarray, str]:
-    """Flatten with the configured method; if the result overlaps itself, fall back to LSCM
-    (mapping back needs a one-to-one map).  Returns the uv and the method used."""
+    """Flatten with the configured method, falling back to LSCM if the result overlaps itself.
+
+    Mapping back needs a one-to-one map.  Returns the uv and the method used.
+    """
     uv = flatten(vertices, faces, config.flatten_method, config.landmarks,
                  config.isomap_max_vertices)
     if config.flatten_method == FALLBACK_FLATTENING or is_injective(uv, faces):
@@ -176,7 +178,7 @@ def _fill_layer(domains: List[_Domain], index: int, config: PlannerConfig,
     while todo:
         domain = todo.pop(int(np.argmin([d.distance(position) for d in todo])))
         flat = clock.run('fill', lambda: fill_rings(domain.rings(spacing), domain.polygons,
-                                                     spacing, domain.flat_hint(position)))
+                                                    spacing, domain.flat_hint(position)))
         if flat is None:
             continue
         labels = np.column_stack([flat.travel, flat.ring]).astype(np.int64)
@@ -217,7 +219,7 @@ def _fill_all(layers: List[Layer], domains: List[List[_Domain]], config: Planner
 def _reversed_layer(domains: List[_Domain], index: int, config: PlannerConfig,
                     position: Optional[np.ndarray], end_hint: Optional[np.ndarray],
                     forward: LayerPath, clock: _Clock) -> LayerPath:
-    """A layer walked inside-out whose inner start lies as close as possible to ``position``.
+    """Walk a layer inside-out with its inner start as close as possible to ``position``.
 
     Where the outside-in walk starts on the outer ring decides where it ends, so the start is
     moved along the outer ring by the arc length that the end missed by, a few times.
@@ -232,7 +234,7 @@ def _reversed_layer(domains: List[_Domain], index: int, config: PlannerConfig,
     hint = end_hint if end_hint is not None else position
     best = None
     for _ in range(REVERSE_TRIES):
-        path = _fill_layer(domains, index, config, hint, clock).reversed()
+        path = _fill_layer(domains, index, config, hint, clock).backwards()
         gap = 0.0 if position is None else float(np.linalg.norm(path.points[0] - position))
         if best is None or gap < best[0]:
             best = (gap, path)
@@ -244,7 +246,7 @@ def _reversed_layer(domains: List[_Domain], index: int, config: PlannerConfig,
 
 
 def _components(layer: Layer):
-    """Connected pieces of a curved layer as (vertices, faces, normals), re-indexed.
+    """Yield the connected pieces of a curved layer as (vertices, faces, normals), re-indexed.
 
     A closed piece (a layer bubble around a local maximum of depth) cannot be flattened, so it
     is cut in two at its mid height.
@@ -270,7 +272,7 @@ def _components(layer: Layer):
 
 
 def _is_closed(faces: np.ndarray) -> bool:
-    """True when every edge of the piece is shared by two faces (no boundary)."""
+    """Tell whether every edge of the piece is shared by two faces (no boundary)."""
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
     return bool((np.unique(edges, axis=0, return_counts=True)[1] != 1).all())
 
@@ -280,7 +282,7 @@ def _nearest_vertex(vertices: np.ndarray, point: np.ndarray) -> int:
 
 
 def _outline(uv: np.ndarray, faces: np.ndarray):
-    """The flat layer's outline as shapely polygons (union of its flat triangles)."""
+    """Return the flat layer's outline as shapely polygons (union of its flat triangles)."""
     import shapely
     triangles = shapely.polygons(uv[faces])
     merged = shapely.union_all(triangles[shapely.area(triangles) > 0], grid_size=None)
@@ -291,7 +293,7 @@ def _outline(uv: np.ndarray, faces: np.ndarray):
 def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
               toolpath: Toolpath, stats: List[dict], layer_info: dict, clock: _Clock,
               repairs: Sequence[str]) -> dict:
-    """The summary.json content: sizes, the volume check, path quality and stage timings."""
+    """Build the summary.json content: sizes, the volume check, path quality and stage timings."""
     volume = float(mesh.volume)
     length = toolpath.length_mm
     spacing, height = config.path_spacing_mm, config.layer_height_mm
