@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .path import Toolpath
-
-TOOLPATH_HEADER = 'x,y,z,ax,ay,az,layer,extrude'
+from .plan_folder import TOOLPATH_HEADER
 
 
 def write_toolpath_csv(toolpath: Toolpath, path: Path) -> Path:
@@ -19,17 +18,6 @@ def write_toolpath_csv(toolpath: Toolpath, path: Path) -> Path:
     np.savetxt(path, table, delimiter=',', header=TOOLPATH_HEADER, comments='',
                fmt=['%.6f'] * 3 + ['%.6f'] * 3 + ['%d', '%d'])
     return Path(path)
-
-
-def read_toolpath_csv(path: Path) -> Toolpath:
-    """Read a toolpath.csv back into a Toolpath."""
-    with open(path, encoding='utf-8') as stream:
-        header = stream.readline().strip()
-    if header != TOOLPATH_HEADER:
-        raise ValueError(f'{path}: expected header {TOOLPATH_HEADER!r}, got {header!r}')
-    table = np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
-    return Toolpath(points=table[:, 0:3], axes=table[:, 3:6], layer=table[:, 6].astype(np.int64),
-                    extrude=table[:, 7].astype(bool))
 
 
 def _plain(value):

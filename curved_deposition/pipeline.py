@@ -20,7 +20,7 @@ import trimesh
 from .config import PlannerConfig
 from .errors import PlanError
 from .fill import boundary_distance, fill_rings, geodesic_rings, offset_rings
-from .flatten import flatten, is_injective, perimeter_distortion
+from .flatten import flatten, is_injective, perimeter_distortion, signed_areas
 from .layers import build_layers, clip_mesh, Layer, split_pinched_vertices
 from .mapping import densify, FlatMap
 from .mesh import load_part, validate_mesh
@@ -156,17 +156,22 @@ def _domains(layer: Layer, config: PlannerConfig, clock: _Clock) -> Tuple[List[_
 
 def _flatten_injective(vertices: np.ndarray, faces: np.ndarray,
                        config: PlannerConfig) -> Tuple[np.ndarray, str]:
-    """Flatten with the configured method, falling back to LSCM if the result overlaps itself.
+    """Flatten with the configured method; where that overlaps itself, try LSCM too.
 
-    Mapping back needs a one-to-one map.  Returns the uv and the method used.
+    Mapping back needs a one-to-one map, so the LSCM result is taken when it is one-to-one or
+    flips fewer faces.  Returns the uv and the method used.
     """
     uv = flatten(vertices, faces, config.flatten_method, config.landmarks,
                  config.isomap_max_vertices)
     if config.flatten_method == FALLBACK_FLATTENING or is_injective(uv, faces):
         return uv, config.flatten_method
-    LOG.info('%s flattening overlaps itself; using %s', config.flatten_method,
-             FALLBACK_FLATTENING)
-    return flatten(vertices, faces, FALLBACK_FLATTENING), FALLBACK_FLATTENING
+    other = flatten(vertices, faces, FALLBACK_FLATTENING)
+    flipped = int((signed_areas(uv, faces) <= 0).sum())
+    if is_injective(other, faces) or int((signed_areas(other, faces) <= 0).sum()) < flipped:
+        LOG.info('%s flattening overlaps itself; using %s', config.flatten_method,
+                 FALLBACK_FLATTENING)
+        return other, FALLBACK_FLATTENING
+    return uv, config.flatten_method
 
 
 def _fill_layer(domains: List[_Domain], index: int, config: PlannerConfig,

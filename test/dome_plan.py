@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from curved_deposition.outputs import write_toolpath_csv
 from curved_deposition.path import Toolpath
 
 RADIUS = 10.0      # first cap, mm
@@ -63,9 +64,7 @@ def dome_mesh(layers: int = 4) -> trimesh.Trimesh:
 def write_plan_folder(folder: Path, toolpath: Toolpath, trajectory: bool = False) -> Path:
     """Write toolpath.csv and summary.json as the CLI does (issue 2), and a trajectory.csv."""
     folder.mkdir(parents=True, exist_ok=True)
-    table = np.column_stack([toolpath.points, toolpath.axes, toolpath.layer, toolpath.extrude])
-    np.savetxt(folder / 'toolpath.csv', table, delimiter=',',
-               header='x,y,z,ax,ay,az,layer,extrude', comments='', fmt=['%.6f'] * 6 + ['%d', '%d'])
+    write_toolpath_csv(toolpath, folder / 'toolpath.csv')
     layers = int(toolpath.layer.max()) + 1
     summary = {
         'faces': 1280, 'part_volume_mm3': 1000.0, 'layers': layers, 'curved_layers': layers,
