@@ -9,6 +9,8 @@ from typing import Any, Optional
 
 import yaml
 
+from .errors import PlanError
+
 PACKAGE = 'curved_deposition'
 
 
@@ -32,6 +34,15 @@ def read_ros_parameters(path: Path, node: str) -> dict:
     with open(path, encoding='utf-8') as stream:
         data = yaml.safe_load(stream) or {}
     return dict(data.get(node, {}).get('ros__parameters', {}))
+
+
+def section_values(cls: type, file_name: str, node: str, path: Optional[Path] = None) -> dict:
+    """Read the YAML section of a config dataclass; refuse a file that lacks one of its fields."""
+    values = read_ros_parameters(path or config_dir() / file_name, node)
+    missing = {f.name for f in fields(cls)} - values.keys()
+    if missing:
+        raise PlanError(f'{file_name} lacks parameters: {sorted(missing)}')
+    return {f.name: values[f.name] for f in fields(cls)}
 
 
 @dataclass(frozen=True)
@@ -60,12 +71,7 @@ class PlannerConfig:
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':
         """Build the config from the YAML file (default: the package's), then apply overrides."""
-        values = read_ros_parameters(path or config_dir() / 'planner.yaml', 'planner')
-        names = {f.name for f in fields(cls)}
-        missing = names - values.keys()
-        if missing:
-            raise ValueError(f'planner.yaml lacks parameters: {sorted(missing)}')
-        config = cls(**{name: values[name] for name in names})
+        config = cls(**section_values(cls, 'planner.yaml', 'planner', path))
         return config.with_overrides(**overrides)
 
     def with_overrides(self, **overrides: Any) -> 'PlannerConfig':

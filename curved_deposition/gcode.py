@@ -25,7 +25,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from curved_deposition.config import config_dir, PlannerConfig, read_ros_parameters
+from curved_deposition.config import PlannerConfig, section_values
 from curved_deposition.errors import PlanError
 from curved_deposition.path import Toolpath
 
@@ -69,10 +69,7 @@ class MachineConfig:
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'MachineConfig':
         """Read the machine from the YAML file (default: the package's), then apply overrides."""
-        values = read_ros_parameters(path or config_dir() / 'gcode.yaml', 'gcode')
-        missing = {f.name for f in fields(cls)} - values.keys()
-        if missing:
-            raise PlanError(f'gcode.yaml lacks parameters: {sorted(missing)}')
+        values = section_values(cls, 'gcode.yaml', 'gcode', path)
         return cls(**{f.name: f.type(values[f.name]) for f in fields(cls)}).with_overrides(
             **overrides)
 
