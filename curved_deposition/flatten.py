@@ -64,7 +64,7 @@ def flatten(vertices: np.ndarray, faces: np.ndarray, method: str = 'arap',
         raise PlanError(f'flattening by {method} gave non-finite coordinates')
     uv = orient(uv, faces)
     if not is_injective(uv, faces):
-        LOG.warning('flattening by %s overlaps itself (%d of %d faces flipped or the boundary '
+        LOG.info('flattening by %s overlaps itself (%d of %d faces flipped or the boundary '
                     'crosses itself): mapping back is ambiguous there', method,
                     int((signed_areas(uv, faces) <= 0).sum()), len(faces))
     return uv
