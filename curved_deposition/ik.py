@@ -31,6 +31,7 @@ from curved_deposition.robot import Robot
 MAX_UPDATE = 0.25          # largest change of any IK variable in one DLS iteration
 BISECTIONS = 4             # continuation depth: targets are split into up to 2^4 steps
 FAILURES_WITH_CONTINUATION = 3  # after this many unreachable points, solve the rest directly
+FAILURES_TO_GIVE_UP = 20   # ... and after this many, stop re-solving the batch's failures
 SOLVE_TIGHTER = 0.01       # solves stop at this fraction of the tolerances, so that the
 #                            interpolation between strided solutions starts from exact values
 ANCHOR_SPAN_M = 0.012      # anchors at least every 12 mm of tip travel ...
@@ -208,7 +209,8 @@ class Solver:
     def approach(self, position: np.ndarray, direction: np.ndarray) -> Tuple[np.ndarray, bool]:
         """Solve the first path point from the seed, walking there from the seed's nozzle pose.
 
-        The walk keeps the branch (elbow, wrist) of the seed posture.
+        The walk keeps the branch (elbow, wrist) of the seed posture; it stops where a step
+        fails (the point is then out of reach from the seed).
         """
         rotations, tips = self.robot.nozzle_frames(self.rest)
         start = (tips[0], rotations[0][:, 2])
@@ -220,8 +222,25 @@ class Solver:
         for k in range(1, steps + 1):
             target = blend(start, (position, direction), k / steps)
             q, ok = self.track(q, previous, target)
+            if not ok:
+                return q, False
             previous = target
-        return q, ok
+        return q, True
+
+    def reaches(self, positions: np.ndarray, directions: np.ndarray) -> bool:
+        """Tell whether the targets (k, 3), walked in order from the seed, are all reachable.
+
+        Stops at the first failure: a cheap screen for placements.
+        """
+        q, ok = self.approach(positions[0], directions[0])
+        solutions = [q]
+        for k in range(1, len(positions)):
+            if not ok:
+                return False
+            q, ok = self.track(q, (positions[k - 1], directions[k - 1]),
+                               (positions[k], directions[k]))
+            solutions.append(q)
+        return ok and not self.robot.limit_problems(np.array(solutions))
 
     def solve_path(self, positions: np.ndarray, directions: np.ndarray, q_start: np.ndarray,
                    progress: Optional[Callable[[float], None]] = None) -> PathIK:
@@ -231,7 +250,8 @@ class Solver:
         Anchor points (every ``stride``-th, closer where the path turns, see
         :func:`anchor_indices`) are tracked one from the other; the points between start from
         the cubic interpolation of the anchors and are solved together in one batch; any that
-        fails there, or jumps from its predecessor, is tracked from its predecessor.
+        fails there, or jumps from its predecessor, is tracked from its predecessor (until
+        FAILURES_TO_GIVE_UP points have failed: the rest then stay as the batch left them).
         """
         begin = time.perf_counter()
         n = len(positions)
@@ -248,10 +268,10 @@ class Solver:
         start = np.clip(interpolate(anchors, q[anchors], between), self.lower, self.upper)
         q[between], ok = self.solve_batch(start, positions[between], directions[between])
         for i in between[~ok].tolist():
-            self._follow(q, i - 1, i, positions, directions)
+            self._follow(q, i - 1, i, positions, directions, retry=True)
         jumps = np.flatnonzero(np.any(np.abs(np.diff(q, axis=0)) > self.max_step, axis=1)) + 1
         for i in jumps.tolist():
-            self._follow(q, i - 1, i, positions, directions)
+            self._follow(q, i - 1, i, positions, directions, retry=True)
         position_error, axis_error = self.errors(q, positions, directions)
         if progress is not None:
             progress(1.0)
@@ -262,8 +282,13 @@ class Solver:
                       seconds=time.perf_counter() - begin)
 
     def _follow(self, q: np.ndarray, i: int, j: int, positions: np.ndarray,
-                directions: np.ndarray) -> None:
-        """Set q[j] by tracking from q[i]; continuation only for the first few failures."""
+                directions: np.ndarray, retry: bool = False) -> None:
+        """Set q[j] by tracking from q[i]; continuation only for the first few failures.
+
+        A ``retry`` (of a batch result) is skipped once the path has clearly failed.
+        """
+        if retry and self._failures >= FAILURES_TO_GIVE_UP:
+            return
         depth = BISECTIONS if self._failures >= FAILURES_WITH_CONTINUATION else 0
         q[j], ok = self.track(q[i], (positions[i], directions[i]),
                               (positions[j], directions[j]), depth)

@@ -36,7 +36,7 @@ REFINE_SHARE = 0.5                   # insert knots where the spline leaves its 
 #                                      than this share of the path tolerance
 REFINE_ROUNDS = 8
 SEARCH_SAMPLES = 200                 # path points tried per candidate placement
-MIN_KNOT_STEP_MM = 1e-3              # a knot closer than this in u to its predecessor is dropped
+MIN_KNOT_STEP_MM = 0.02              # a knot closer than this in u to its predecessor is dropped
 
 
 @dataclass(frozen=True)
@@ -158,7 +158,7 @@ def place_and_solve(solver: Solver, toolpath: Toolpath, notify: Progress):
     """Solve at the default placement; with ``placement.search``, try the nearest others too.
 
     Candidates lie on a grid around the default (search_step_m, within search_radius_m),
-    nearest first; each is screened on SEARCH_SAMPLES points before the full IK.
+    nearest first; each must first reach SEARCH_SAMPLES points spread along the path.
     """
     c = solver.robot.config
     default = c.placement
@@ -169,17 +169,17 @@ def place_and_solve(solver: Solver, toolpath: Toolpath, notify: Progress):
             raise
         first = failure
     sample = np.unique(np.linspace(0, len(toolpath.points) - 1, SEARCH_SAMPLES).astype(int))
-    screen = Toolpath(toolpath.points[sample], toolpath.axes[sample], toolpath.layer[sample],
-                      toolpath.extrude[sample])
     for offset in search_offsets(c.placement_search_radius_m, c.placement_search_step_m):
         pose = default.copy()
         pose[:3, 3] += offset
+        positions, directions = path_targets(solver.robot, toolpath, pose)
+        if not solver.reaches(positions[sample], directions[sample]):
+            continue
         try:
-            solve_placed(solver, screen, pose, notify)
             ik = solve_placed(solver, toolpath, pose, notify)
         except UnreachableError:
             continue
-        LOG.info('%s: part placed at %s m (default out of reach)', c.name, pose[:3, 3])
+        LOG.info('%s: part placed at %s m (the default is out of reach)', c.name, pose[:3, 3])
         return pose, ik
     raise UnreachableError(f'{first} No placement within {c.placement_search_radius_m} m of the '
                            'default reaches every point either.')
@@ -232,17 +232,25 @@ def unreachable(machine: Robot, toolpath: Toolpath, pose: np.ndarray,
 
 
 def unique_knots(machine: Robot, knots: Knots) -> Knots:
-    """Drop knots within MIN_KNOT_STEP_MM of path parameter of the previous kept knot."""
+    """Drop knots within MIN_KNOT_STEP_MM of path parameter of the previous kept knot.
+
+    The last knot is always kept (the one before it goes instead).
+    """
     c = machine.config
     du = parameter_steps(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
     keep = np.ones(len(knots.q), dtype=bool)
-    gap = 0.0
+    gap, last = 0.0, 0
     for i, step in enumerate(du.tolist(), start=1):
         gap += step
-        if gap < MIN_KNOT_STEP_MM and i < len(keep) - 1:
+        if gap < MIN_KNOT_STEP_MM:
             keep[i] = False
         else:
-            gap = 0.0
+            gap, last = 0.0, i
+    if not keep[-1]:
+        keep[last] = last == 0
+        keep[-1] = True
+    if keep.sum() < 2:
+        raise PlanError('the toolpath does not move: every point repeats the first')
     return Knots(knots.positions[keep], knots.directions[keep], knots.q_ik[keep], knots.q[keep])
 
 
@@ -257,7 +265,7 @@ def refine_knots(solver: Solver, knots: Knots) -> Tuple[Knots, JointSpline]:
     limit = REFINE_SHARE * c.timing_path_tolerance_mm
     for _ in range(REFINE_ROUNDS):
         spline = joint_spline(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
-        deviation = segment_deviation(machine, spline, knots.positions)
+        deviation = segment_deviation(machine, spline, knots.positions, knots.q_ik)
         bad = np.flatnonzero(deviation > limit)
         if not len(bad):
             return knots, spline
@@ -268,13 +276,17 @@ def refine_knots(solver: Solver, knots: Knots) -> Tuple[Knots, JointSpline]:
                     f'{c.timing_path_tolerance_mm} mm)')
 
 
-def segment_deviation(machine: Robot, spline: JointSpline, chords: np.ndarray) -> np.ndarray:
-    """Largest distance (m-1,) mm from the spline's tip to each segment's chord (knot tips)."""
+def segment_deviation(machine: Robot, spline: JointSpline, chords: np.ndarray,
+                      q_ik: np.ndarray) -> np.ndarray:
+    """Largest distance (m-1,) mm from the spline's tip to each segment's chord (knot tips).
+
+    q_ik : (m, nq) the knots' IK configurations, starts for iterative forward kinematics
+    """
     h = np.diff(spline.u)
     fractions = np.asarray(CHECK_FRACTIONS)
     u = (spline.u[:-1, None] + h[:, None] * fractions).ravel()
-    _, tips = machine.forward(spline(u))
     segment = np.repeat(np.arange(len(h)), len(fractions))
+    _, tips = machine.forward(spline(u), near=q_ik[segment])
     distance = chord_distance(tips, chords[segment], chords[segment + 1])
     return distance.reshape(len(h), len(fractions)).max(axis=1) * 1e3
 
@@ -315,14 +327,13 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
     Raises PlanError if a sample leaves the path tolerance or breaks a joint limit.
     """
     c = machine.config
-    rotations, tips = machine.forward(path_positions)
+    rotations, tips = machine.forward(path_positions, near=ik.q)
     position_error, axis_error = position_axis_errors(rotations, tips, *targets)
-    _, sampled = machine.forward(timing.positions)
     segment = spline.segment_of(timing.parameter)
+    _, sampled, bent = machine.checked_forward(timing.positions, near=knots.q_ik[segment])
     deviation = chord_distance(sampled, knots.positions[segment],
                                knots.positions[segment + 1]) * 1e3
     limits = finite_difference_check(timing.times, timing.positions, machine.limits)
-    bent = machine.sample_problems(timing.positions)
     if deviation.max() > c.timing_path_tolerance_mm or not limits['ok'] or bent:
         raise PlanError(f'{machine.name}: the timed trajectory fails its check: path deviation '
                         f'{deviation.max():.4f} mm (tolerance {c.timing_path_tolerance_mm}), '

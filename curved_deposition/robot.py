@@ -39,8 +39,11 @@ LOG = logging.getLogger(__name__)
 ERD = 'example-robot-data'
 LEG_BASE_JOINTS = ('_base_x', '_base_y')           # universal joint at the base anchor
 LEG_TOP_JOINTS = ('_top_x', '_top_y', '_top_z')   # gimbal at the platform anchor
-FK_MAX_ITERATIONS = 50
-FK_TOLERANCE_M = 1e-12
+FK_MAX_ITERATIONS = 60       # hexapod forward kinematics: Newton iterations ...
+FK_TOLERANCE_M = 1e-12       # ... until every leg is this close to its length,
+FK_STEP_M = 0.05             # ... moving the platform at most 50 mm
+FK_STEP_RAD = 0.2            # ... and 0.2 rad per iteration
+FK_COARSE = 32               # without a start, every 32nd row is solved from home first
 
 
 @dataclass(frozen=True)
@@ -312,13 +315,23 @@ class Robot:
         """Actuated joint values (k, j) of IK configurations (k, nq)."""
         return np.atleast_2d(q_ik).copy()
 
-    def forward(self, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Nozzle rotations (k, 3, 3) and tip positions (k, 3) m, world, of actuated values."""
+    def forward(self, q: np.ndarray,
+                near: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
+        """Nozzle rotations (k, 3, 3) and tip positions (k, 3) m, world, of actuated values.
+
+        near : (k, nq) IK configurations close to each row, a start for robots whose forward
+            kinematics is iterative (ignored here)
+        """
         return self.nozzle_frames(q)
 
     def limit_problems(self, q_ik: np.ndarray) -> List[Tuple[int, str]]:
         """(index, reason) of IK configurations that break a joint limit."""
         return self.sample_problems(self.actuate(q_ik))
+
+    def checked_forward(self, q: np.ndarray, near: Optional[np.ndarray] = None
+                        ) -> Tuple[np.ndarray, np.ndarray, List[Tuple[int, str]]]:
+        """Return :meth:`forward` of actuated values (k, j) and their limit problems."""
+        return (*self.forward(q, near), self.sample_problems(q))
 
     def sample_problems(self, q: np.ndarray) -> List[Tuple[int, str]]:
         """(index, reason) of actuated configurations (k, j) that break a joint limit."""
@@ -347,7 +360,8 @@ class Robot:
     def nozzle(self, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Nozzle tip positions (k, 3) m and unit nozzle axes (k, 3) in the base frame.
 
-        q : (k, j) actuated joint values, rad or m, in ``joint_names`` order
+        q : (k, j) actuated joint values, rad or m, in ``joint_names`` order, best in path
+            order (the hexapod's forward kinematics starts each row from a nearby one)
         The axes point away from the deposited material, as ``Toolpath.axes``.
         """
         rotations, positions = self.forward(np.atleast_2d(np.asarray(q, dtype=float)))
@@ -425,18 +439,23 @@ class Hexapod(Robot):
         """Leg state of platform poses: rotations (k, 3, 3), positions (k, 3) m, world.
 
         Returns lengths (k, 6) m, base universal joint angles (k, 6, 2) rad and platform
-        gimbal angles (k, 6, 3) rad, the values of the legN_* joints of the URDF.
+        gimbal angles (k, 6, 3) rad, the values of the legN_* joints of the URDF: the rod is
+        R_base Rx(a) Ry(b), the gimbal Ry(-b) Rx(-a) R_base^T R R_platform = Rx Ry Rz.
         """
         _, lengths, units = self.leg_vectors(rotations, positions)
         local = np.einsum('lji,klj->kli', self.base_rotations, units)
         beta = np.arcsin(np.clip(local[..., 0], -1.0, 1.0))
         alpha = np.arctan2(-local[..., 1], local[..., 2])
-        rod = self.base_rotations @ _rot_x(alpha) @ _rot_y(beta)
-        anchor = rotations[:, None] @ self.platform_rotations
-        gimbal = np.swapaxes(rod, -1, -2) @ anchor
-        top_angles = np.stack([np.arctan2(-gimbal[..., 1, 2], gimbal[..., 2, 2]),
-                               np.arcsin(np.clip(gimbal[..., 0, 2], -1.0, 1.0)),
-                               np.arctan2(-gimbal[..., 0, 1], gimbal[..., 0, 0])], axis=-1)
+        m = np.swapaxes(self.base_rotations, 1, 2) @ rotations[:, None] @ self.platform_rotations
+        ca, sa = np.cos(alpha)[..., None], np.sin(alpha)[..., None]
+        cb, sb = np.cos(beta)[..., None], np.sin(beta)[..., None]
+        row1 = ca * m[..., 1, :] + sa * m[..., 2, :]            # rows of Rx(-a) m
+        row2 = -sa * m[..., 1, :] + ca * m[..., 2, :]
+        g0 = cb * m[..., 0, :] - sb * row2                      # rows of Ry(-b) Rx(-a) m
+        g2 = sb * m[..., 0, :] + cb * row2
+        top_angles = np.stack([np.arctan2(-row1[..., 2], g2[..., 2]),
+                               np.arcsin(np.clip(g0[..., 2], -1.0, 1.0)),
+                               np.arctan2(-g0[..., 1], g0[..., 0])], axis=-1)
         return {'lengths': lengths, 'base_angles': np.stack([alpha, beta], axis=-1),
                 'top_angles': top_angles}
 
@@ -454,12 +473,12 @@ class Hexapod(Robot):
         return self._pose_problems(rotations, positions, self.leg_vectors(rotations,
                                                                           positions)[1])
 
-    def sample_problems(self, q: np.ndarray) -> List[Tuple[int, str]]:
-        """List (index, reason) of leg lengths (k, 6) out of stroke or past a joint limit.
-
-        The joint angles come from the forward kinematics of the lengths.
-        """
-        return self._pose_problems(*self.platform_from_legs(q), q)
+    def checked_forward(self, q: np.ndarray, near: Optional[np.ndarray] = None
+                        ) -> Tuple[np.ndarray, np.ndarray, List[Tuple[int, str]]]:
+        """Return :meth:`forward` of leg lengths (k, 6) and their stroke and angle problems."""
+        rotations, positions = self.platform_from_legs(np.atleast_2d(q), near)
+        problems = self._pose_problems(rotations, positions, q)
+        return (*self._nozzle_of_platform(rotations, positions), problems)
 
     def _pose_problems(self, rotations: np.ndarray, positions: np.ndarray,
                        lengths: np.ndarray) -> List[Tuple[int, str]]:
@@ -498,33 +517,68 @@ class Hexapod(Robot):
                 q[full.joints[full.getJointId(name)].idx_q] = value
         return q
 
-    def forward(self, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    def forward(self, q: np.ndarray,
+                near: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
         """Nozzle rotations (k, 3, 3) and tip positions (k, 3) m, world, from leg lengths.
 
-        Newton's method on the six lengths from the home pose, batched over k; raises PlanError
-        where it does not converge (lengths no platform pose can take).
+        See :meth:`platform_from_legs`; raises PlanError where no platform pose has the lengths.
         """
-        rotations, positions = self.platform_from_legs(np.atleast_2d(q))
+        return self._nozzle_of_platform(*self.platform_from_legs(np.atleast_2d(q), near))
+
+    def _nozzle_of_platform(self, rotations: np.ndarray,
+                            positions: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Nozzle rotations (k, 3, 3) and tips (k, 3) of platform poses."""
         nozzle = self.platform_nozzle
         return rotations @ nozzle[:3, :3], positions + rotations @ nozzle[:3, 3]
 
-    def platform_from_legs(self, lengths: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Platform rotations (k, 3, 3) and positions (k, 3) m whose legs have ``lengths``."""
+    def platform_from_legs(self, lengths: np.ndarray, near: Optional[np.ndarray] = None
+                           ) -> Tuple[np.ndarray, np.ndarray]:
+        """Platform rotations (k, 3, 3) and positions (k, 3) m whose legs have ``lengths``.
+
+        Newton's method on the six lengths, batched, each step capped to FK_STEP_M / FK_STEP_RAD
+        so that it walks to the assembly mode of its start instead of jumping to another. The
+        start is the platform pose of ``near`` (k, 6) IK configurations if given; else every
+        FK_COARSE-th row starts from home and the rest from the nearest of those.
+        """
+        if near is not None:
+            unique, inverse = np.unique(near, axis=0, return_inverse=True)
+            rotations, positions = self.platform_frames(unique)
+            return self._newton(lengths, rotations[inverse], positions[inverse])
         k = len(lengths)
-        rotations = np.repeat(self.home[None, :3, :3], k, axis=0)
-        positions = np.repeat(self.home[None, :3, 3], k, axis=0)
+        home = (np.repeat(self.home[None, :3, :3], k, axis=0),
+                np.repeat(self.home[None, :3, 3], k, axis=0))
+        if k <= FK_COARSE:
+            return self._newton(lengths, *home)
+        coarse = np.arange(0, k, FK_COARSE)
+        rotations, positions = self._newton(lengths[coarse], home[0][coarse], home[1][coarse])
+        nearest = np.minimum((np.arange(k) + FK_COARSE // 2) // FK_COARSE, len(coarse) - 1)
+        return self._newton(lengths, rotations[nearest], positions[nearest])
+
+    def _newton(self, lengths: np.ndarray, rotations: np.ndarray,
+                positions: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Newton iterations from the given platform poses (see :meth:`platform_from_legs`)."""
+        rotations, positions = rotations.copy(), positions.copy()
+        active = np.arange(len(lengths))
         for _ in range(FK_MAX_ITERATIONS):
-            top, reached, units = self.leg_vectors(rotations, positions)
-            residual = reached - lengths
-            if np.abs(residual).max(initial=0.0) < FK_TOLERANCE_M:
+            top, reached, units = self.leg_vectors(rotations[active], positions[active])
+            residual = reached - lengths[active]
+            moving = np.abs(residual).max(axis=1) >= FK_TOLERANCE_M
+            active, top, units, residual = (active[moving], top[moving], units[moving],
+                                            residual[moving])
+            if not len(active):
                 return rotations, positions
-            arms = np.cross(top - positions[:, None, :], units)
-            jacobian = np.concatenate([units, arms], axis=2)
-            step = np.linalg.solve(jacobian, -residual[..., None])[..., 0]
-            positions = positions + step[:, :3]
-            rotations = _exp_so3(step[:, 3:]) @ rotations
-        raise PlanError(f'{self.name}: leg lengths without a platform pose (forward '
-                        f'kinematics did not converge, residual {np.abs(residual).max():.2e} m)')
+            arms = np.cross(top - positions[active, None, :], units)
+            step = np.linalg.solve(np.concatenate([units, arms], axis=2),
+                                   -residual[..., None])[..., 0]
+            scale = np.minimum(1.0, np.minimum(
+                FK_STEP_M / np.linalg.norm(step[:, :3], axis=1).clip(1e-300),
+                FK_STEP_RAD / np.linalg.norm(step[:, 3:], axis=1).clip(1e-300)))
+            step *= scale[:, None]
+            positions[active] += step[:, :3]
+            rotations[active] = _exp_so3(step[:, 3:]) @ rotations[active]
+        raise PlanError(f'{self.name}: {len(active)} sets of leg lengths without a platform '
+                        f'pose (forward kinematics did not converge, residual '
+                        f'{np.abs(residual).max():.2e} m)')
 
 
 def _rot_x(angle: np.ndarray) -> np.ndarray:

@@ -32,7 +32,8 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
 EVALUATION_CHUNK = 65536  # spline samples evaluated at once (bounds the temporary arrays)
-ZONE_RATIO = 0.8          # segments whose speed caps lie within this ratio share one zone
+FIT_POINTS = 5            # knots in each local fit for the knot derivatives (a quartic)
+ZONE_RATIO = 0.95          # segments whose speed caps lie within this ratio share one zone
 MAX_U_SPEED = 1e4         # mm/s of u: cap where a segment barely moves any joint
 MAX_U_ACCELERATION = 1e6  # mm/s^2
 MAX_U_JERK = 1e8          # mm/s^3
@@ -65,8 +66,8 @@ class JointSpline:
     control : (m-1, 6, j) Bezier control points of each segment
     tool_ratio : (m-1,) float, tool path mm per mm of u on each segment
     Each segment is the quintic Hermite interpolant of the knot values and of first and second
-    derivatives from the parabola through each knot and its neighbours; being local, it does
-    not ring along the path the way a global cubic spline does at sharp turns.
+    derivatives from a local fit around each knot; being local, it does not ring along the
+    path the way a global cubic spline does at sharp turns.
     """
 
     u: np.ndarray
@@ -138,25 +139,50 @@ def joint_spline(q: np.ndarray, tool_steps: np.ndarray, limits: Limits,
                  print_speed: float) -> JointSpline:
     """Spline joint knots q (m, j) whose tool moves are tool_steps (m-1,) mm.
 
-    The u steps come from :func:`parameter_steps` and must all be > 0. End derivatives: the
-    end chord's slope and zero curvature.
+    The u steps come from :func:`parameter_steps` and must all be > 0; the knot derivatives
+    from :func:`knot_derivatives`.
     """
     q = np.asarray(q, dtype=float)
     du = parameter_steps(q, tool_steps, limits, print_speed)
     if np.any(du <= 0.0):
         raise ValueError('consecutive knots must differ: remove repeated points first')
     u = np.concatenate([[0.0], np.cumsum(du)])
-    slope = np.diff(q, axis=0) / du[:, None]
-    h0, h1 = du[:-1, None], du[1:, None]
-    velocity = np.vstack([slope[:1], (h1 * slope[:-1] + h0 * slope[1:]) / (h0 + h1),
-                          slope[-1:]])
-    accel = np.vstack([np.zeros_like(slope[:1]), 2.0 * (slope[1:] - slope[:-1]) / (h0 + h1),
-                       np.zeros_like(slope[:1])])
+    velocity, accel = knot_derivatives(u, q)
     h = du[:, None]
     p0, p1, v0, v1, a0, a1 = q[:-1], q[1:], velocity[:-1], velocity[1:], accel[:-1], accel[1:]
     control = np.stack([p0, p0 + h * v0 / 5, p0 + 2 * h * v0 / 5 + h * h * a0 / 20,
                         p1 - 2 * h * v1 / 5 + h * h * a1 / 20, p1 - h * v1 / 5, p1], axis=1)
     return JointSpline(u=u, control=control, tool_ratio=tool_steps / du)
+
+
+def knot_derivatives(u: np.ndarray, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """First and second u-derivatives (m, j) at the knots from local polynomial fits, limited.
+
+    Each knot's polynomial passes through the FIT_POINTS knots centred on it (shifted inwards
+    at the ends, fewer for short paths). A quartic through five knots keeps the third
+    derivative of the quintic segments close to the path's own; a parabola through three lets
+    it oscillate several times higher, which costs speed through the jerk limits. Next to a
+    sharp turn the fit would overshoot, so the slope is clipped to the range of the two chord
+    slopes at the knot and the curvature to the range of the three-knot parabolas around it.
+    """
+    m = len(u)
+    width = min(FIT_POINTS, m)
+    first = np.clip(np.arange(m) - width // 2, 0, m - width)
+    rows = first[:, None] + np.arange(width)
+    x = u[rows] - u[:, None]
+    coefficients = np.linalg.solve(x[..., None] ** np.arange(width), q[rows])
+    slope = np.diff(q, axis=0) / np.diff(u)[:, None]
+    left, right = np.vstack([slope[:1], slope]), np.vstack([slope, slope[-1:]])
+    velocity = np.clip(coefficients[:, 1], np.minimum(left, right), np.maximum(left, right))
+    if m < 3:
+        return velocity, np.zeros_like(q)
+    h = np.diff(u)[:, None]
+    parabola = 2.0 * (slope[1:] - slope[:-1]) / (h[:-1] + h[1:])
+    parabola = np.vstack([np.zeros_like(q[:1]), parabola, np.zeros_like(q[:1])])
+    around = np.stack([np.roll(parabola, 1, axis=0), parabola, np.roll(parabola, -1, axis=0)])
+    around[0, 0], around[2, -1] = parabola[0], parabola[-1]
+    accel = np.clip(2.0 * coefficients[:, 2], around.min(axis=0), around.max(axis=0))
+    return velocity, accel
 
 
 def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_rate: float,

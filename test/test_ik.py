@@ -22,7 +22,7 @@ def solver(request):
 
 
 def targets(robot, toolpath):
-    """World tip targets (n, 3) m and nozzle z directions of a toolpath at the default place."""
+    """Return world tips (n, 3) m and nozzle z axes of a toolpath at the default placement."""
     pose = robot.config.placement
     return robot.base_to_world(part_points_in_base(toolpath.points, pose),
                                -part_axes_in_base(toolpath.axes, pose))
@@ -90,8 +90,8 @@ def test_unreachable_target_is_reported_not_clipped():
 
 
 def test_joint_limits_bind_the_solution():
-    robot = load_robot('ur5', limits_position_lower=[-6.2831, -6.2831, -3.1415, -6.2831, -1.7,
-                                                      -6.2831])
+    lower = [-6.2831, -6.2831, -3.1415, -6.2831, -1.7, -6.2831]    # wrist 2 above -1.7 rad
+    robot = load_robot('ur5', limits_position_lower=lower)
     solver = Solver(robot)
     (rotation,), (tip,) = robot.nozzle_frames(robot.seed + [0, 0, 0, 0, -0.4, 0])
     q, ok = solver.solve(robot.seed, tip, rotation[:, 2])
