@@ -65,8 +65,8 @@ def flatten(vertices: np.ndarray, faces: np.ndarray, method: str = 'arap',
     uv = orient(uv, faces)
     if not is_injective(uv, faces):
         LOG.info('flattening by %s overlaps itself (%d of %d faces flipped or the boundary '
-                    'crosses itself): mapping back is ambiguous there', method,
-                    int((signed_areas(uv, faces) <= 0).sum()), len(faces))
+                 'crosses itself): mapping back is ambiguous there', method,
+                 int((signed_areas(uv, faces) <= 0).sum()), len(faces))
     return uv
 
 
