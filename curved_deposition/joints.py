@@ -22,6 +22,7 @@ import numpy as np
 from curved_deposition.conversions import part_axes_in_base, part_points_in_base
 from curved_deposition.errors import PlanError, UnreachableError
 from curved_deposition.ik import blend, position_axis_errors, Solver
+from curved_deposition.loopback import Polyline
 from curved_deposition.path import Toolpath
 from curved_deposition.poses import check_placement
 from curved_deposition.robot import load_robot, Robot
@@ -35,6 +36,7 @@ CHECK_FRACTIONS = (0.25, 0.5, 0.75)  # where each spline segment is checked agai
 REFINE_SHARE = 0.5                   # insert knots where the spline leaves its chord by more
 #                                      than this share of the path tolerance
 REFINE_ROUNDS = 8
+PATH_NEIGHBOURS = 8                  # path vertices whose segments are searched per sample
 SEARCH_SAMPLES = 200                 # path points tried per candidate placement
 MIN_KNOT_STEP_MM = 0.02              # a knot closer than this in u to its predecessor is dropped
 
@@ -114,14 +116,17 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     knots = Knots(*targets, ik.q, path_positions)
     notify('timing', 0.0)
     start = time.perf_counter()
-    knots, spline = refine_knots(solver, unique_knots(machine, knots))
+    kept = unique_knots(machine, knots)
+    refined, spline = refine_knots(solver, kept)
     notify('timing', 0.3)
     c = machine.config
     timing = time_spline(spline, machine.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
                          c.timing_limit_margin)
     notify('timing', 0.7)
-    report = verify(machine, targets, path_positions, knots, spline, timing, ik)
-    report['timing_seconds'] = time.perf_counter() - start
+    report = verify(machine, targets, path_positions, refined, spline, timing, ik)
+    report.update(knots_dropped=len(knots.q) - len(kept.q),
+                  knots_inserted=len(refined.q) - len(kept.q),
+                  timing_seconds=time.perf_counter() - start, ruckig_seconds=timing.seconds)
     notify('timing', 1.0)
     LOG.info('%s: %d points, %.1f s of motion, deviation %.4f mm', machine.name,
              len(toolpath.points), timing.duration, report['max_path_deviation_mm'])
@@ -323,7 +328,8 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
            knots: Knots, spline: JointSpline, timing: Timing, ik) -> dict:
     """Measure the plan: IK accuracy by forward kinematics, path deviation and limits.
 
-    targets : world tips (n, 3) m and nozzle z directions (n, 3) of the path points
+    targets : world tips (n, 3) m and nozzle z directions (n, 3) of the path points; the
+        deviation of a sample is its distance to the path polyline through the tips
     Raises PlanError if a sample leaves the path tolerance or breaks a joint limit.
     """
     c = machine.config
@@ -331,8 +337,7 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
     position_error, axis_error = position_axis_errors(rotations, tips, *targets)
     segment = spline.segment_of(timing.parameter)
     _, sampled, bent = machine.checked_forward(timing.positions, near=knots.q_ik[segment])
-    deviation = chord_distance(sampled, knots.positions[segment],
-                               knots.positions[segment + 1]) * 1e3
+    deviation = Polyline(targets[0], PATH_NEIGHBOURS).distances(sampled) * 1e3
     limits = finite_difference_check(timing.times, timing.positions, machine.limits)
     if deviation.max() > c.timing_path_tolerance_mm or not limits['ok'] or bent:
         raise PlanError(f'{machine.name}: the timed trajectory fails its check: path deviation '
@@ -366,7 +371,6 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
                          'acceleration': machine.limits.acceleration.tolist(),
                          'jerk': machine.limits.jerk.tolist()},
         'knots': len(knots.q),
-        'knots_inserted': len(knots.q) - len(np.unique(path_positions, axis=0)),
         'timing_zones': timing.zones,
         'unreachable': [],
     }
