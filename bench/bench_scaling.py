@@ -34,7 +34,7 @@ def run(job):
             'path_points': s['path_points'], 'volume_ratio': round(s['volume_ratio'], 4),
             'seconds': round(seconds, 1), 'peak_rss_MiB': round(
                 resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024),
-            'stage_seconds': s['stage_seconds']}
+            'stage_seconds': s['stage_seconds'], 'stage_peak_rss_MiB': s['stage_peak_rss_mib']}
 
 
 def main() -> None:

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import logging
 import math
 from pathlib import Path
+import resource
 import time
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -44,17 +45,20 @@ class Plan:
 
 
 class _Clock:
-    """Accumulates wall time per stage."""
+    """Accumulates wall time per stage and the process's peak memory at the end of each."""
 
     def __init__(self) -> None:
         self.seconds: Dict[str, float] = defaultdict(float)
+        self.peak_mib: Dict[str, float] = {}
 
     def run(self, stage: str, fn, *args, **kwargs):
+        """Call fn(*args, **kwargs), charging its time to ``stage``."""
         start = time.perf_counter()
         try:
             return fn(*args, **kwargs)
         finally:
             self.seconds[stage] += time.perf_counter() - start
+            self.peak_mib[stage] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def plan_file(path, config: PlannerConfig, progress: Optional[Progress] = None) -> Plan:
@@ -328,6 +332,7 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
         'eq2_mean_per_face': (float(np.mean([s['eq2_mean'] for s in curved]))
                               if curved else 0.0),
         'stage_seconds': {k: round(v, 4) for k, v in clock.seconds.items()},
+        'stage_peak_rss_mib': {k: round(v, 1) for k, v in clock.peak_mib.items()},
         'repairs': list(repairs),
         'layer_stats': stats,
     }
