@@ -26,6 +26,7 @@ import pinocchio as pin
 from scipy.interpolate import CubicSpline
 from scipy.linalg import lapack
 
+from curved_deposition.errors import PlanError
 from curved_deposition.robot import Robot
 
 MAX_UPDATE = 0.25          # largest change of any IK variable in one DLS iteration
@@ -316,7 +317,8 @@ def blend(start: Tuple[np.ndarray, np.ndarray], end: Tuple[np.ndarray, np.ndarra
     if angle < 1e-9:
         return position, b.copy()
     if math.pi - angle < 1e-6:
-        raise ValueError('cannot blend opposite nozzle axes')
+        raise PlanError('consecutive nozzle axes point opposite ways: no turn between them is '
+                        'defined; the path must turn the nozzle gradually')
     direction = (math.sin((1 - fraction) * angle) * a + math.sin(fraction * angle) * b) / \
         math.sin(angle)
     return position, direction / np.linalg.norm(direction)

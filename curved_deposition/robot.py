@@ -229,7 +229,7 @@ class Robot:
         self.data = self.model.createData()
         self.joint_names = tuple(config.joints)
         self.base_frame = config.base_frame
-        self.world_from_base = self._frame_pose(config.base_frame)
+        self.world_from_base = self._frame_pose(config.base_frame, fixed=True)
         self.seed = np.asarray(config.seed, dtype=float)
         self.ik_revolute = np.array([_is_revolute(self.model, n) for n in config.ik_joints])
         self.limits = self._limits()
@@ -268,12 +268,16 @@ class Robot:
         return model.addFrame(pin.Frame('nozzle', parent.parentJoint, parent_id,
                                         parent.placement * offset, pin.FrameType.OP_FRAME))
 
-    def _frame_pose(self, name: str, q: Optional[np.ndarray] = None) -> np.ndarray:
-        """Return the world pose (4, 4) of an IK-model frame at q (default: the seed)."""
+    def _frame_pose(self, name: str, fixed: bool = False) -> np.ndarray:
+        """Return the world pose (4, 4) of an IK-model frame at the neutral configuration.
+
+        fixed : require a frame that no IK joint moves (the base frame)
+        """
         if not self.model.existFrame(name):
             raise PlanError(f'{self.name}: no frame {name!r}')
-        pin.framesForwardKinematics(self.model, self.data,
-                                    pin.neutral(self.model) if q is None else q)
+        if fixed and self.model.frames[self.model.getFrameId(name)].parentJoint != 0:
+            raise PlanError(f'{self.name}: base frame {name!r} moves with the joints')
+        pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
         return self.data.oMf[self.model.getFrameId(name)].homogeneous.copy()
 
     def _limits(self) -> Limits:
