@@ -13,8 +13,7 @@ from tqdm import tqdm
 
 from .config import PlannerConfig
 from .errors import PlanError
-from .mesh import up_rotation
-from .outputs import write_preview, write_summary, write_toolpath_csv
+from .outputs import write_plan_folder, write_summary
 from .pipeline import plan_file
 
 
@@ -98,17 +97,8 @@ def run_plan(args: argparse.Namespace) -> dict:
     finally:
         bars.close()
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    summary = dict(plan.summary)
-    # toolpath.csv is in the part file's own frame: undo the up-axis turn of a Y-up part
-    write_toolpath_csv(plan.toolpath.rotated(up_rotation(config.up_axis).T),
-                       out / 'toolpath.csv')
-    summary['up_axis'] = config.up_axis
-    if joints is not None:
-        joints.write_csv(out / 'trajectory.csv')
-        summary['robot'] = joints.summary()
-    if not args.no_preview:
-        write_preview(plan.toolpath, out / 'preview.png', title=Path(args.part).name)
+    summary = write_plan_folder(plan, out, config.up_axis, joints, preview=not args.no_preview,
+                                title=Path(args.part).name)
     write_extras(args, plan, joints, summary, config)
     write_summary(summary, out / 'summary.json')
     return summary

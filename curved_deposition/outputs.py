@@ -7,8 +7,28 @@ from pathlib import Path
 
 import numpy as np
 
+from .mesh import up_rotation
 from .path import Toolpath
 from .plan_folder import TOOLPATH_HEADER
+
+
+def write_plan_folder(plan, folder: Path, up_axis: str, joints=None, preview: bool = True,
+                      title: str = '') -> dict:
+    """Write toolpath.csv (in the part file's own frame), trajectory.csv and preview.png.
+
+    Returns the summary to write as summary.json once the caller has added its own entries.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    summary = dict(plan.summary, up_axis=up_axis)
+    # toolpath.csv is in the part file's own frame: undo the up-axis turn of a Y-up part
+    write_toolpath_csv(plan.toolpath.rotated(up_rotation(up_axis).T), folder / 'toolpath.csv')
+    if joints is not None:
+        joints.write_csv(folder / 'trajectory.csv')
+        summary['robot'] = joints.summary()
+    if preview:
+        write_preview(plan.toolpath, folder / 'preview.png', title=title)
+    return summary
 
 
 def write_toolpath_csv(toolpath: Toolpath, path: Path) -> Path:

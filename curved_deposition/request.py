@@ -18,7 +18,7 @@ import numpy as np
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
 from curved_deposition.joints import JointPlan, plan_joints
-from curved_deposition.outputs import write_summary, write_toolpath_csv
+from curved_deposition.outputs import write_plan_folder, write_summary
 from curved_deposition.pipeline import Plan, plan_file
 from curved_deposition.robot import robot_config_path
 
@@ -106,12 +106,13 @@ def run_request(request: PlanRequest, config: PlannerConfig, allowed_directories
     plan = plan_file(path, config, progress)
     joints = plan_joints(plan.toolpath, robot, progress, request.part_pose)
     elapsed = time.perf_counter() - start
-    output_directory = write_outputs(plan, joints, output_root, path.stem)
+    output_directory = write_outputs(plan, joints, output_root, path.stem, config.up_axis)
     LOG.info('planned %s for %s in %.1f s -> %s', path, robot, elapsed, output_directory)
     return PlanOutcome(plan, joints, output_directory, elapsed)
 
 
-def write_outputs(plan: Plan, joints: JointPlan, output_root: Path, stem: str) -> Path:
+def write_outputs(plan: Plan, joints: JointPlan, output_root: Path, stem: str,
+                  up_axis: str) -> Path:
     """Write the plan folder (toolpath.csv, trajectory.csv, summary.json) under output_root.
 
     The folder is new for every plan: <stem>_<date>_<time>[_<n>].
@@ -120,8 +121,6 @@ def write_outputs(plan: Plan, joints: JointPlan, output_root: Path, stem: str) -
     folder, n = base, 1
     while folder.exists():
         folder, n = base.with_name(f'{base.name}_{n}'), n + 1
-    folder.mkdir(parents=True)
-    write_toolpath_csv(plan.toolpath, folder / 'toolpath.csv')
-    joints.write_csv(folder / 'trajectory.csv')
-    write_summary(dict(plan.summary, robot=joints.summary()), folder / 'summary.json')
+    summary = write_plan_folder(plan, folder, up_axis, joints, preview=False)
+    write_summary(summary, folder / 'summary.json')
     return folder
