@@ -22,7 +22,6 @@ import numpy as np
 from curved_deposition.conversions import part_axes_in_base, part_points_in_base
 from curved_deposition.errors import PlanError, UnreachableError
 from curved_deposition.ik import blend, position_axis_errors, Solver
-from curved_deposition.loopback import Polyline
 from curved_deposition.path import Toolpath
 from curved_deposition.poses import check_placement
 from curved_deposition.robot import load_robot, Robot
@@ -32,13 +31,14 @@ from curved_deposition.timing import (
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 REPORTED_POINTS = 5                  # unreachable points named in the error message
-CHECK_FRACTIONS = (0.25, 0.5, 0.75)  # where each spline segment is checked against its chord
+CHECK_FRACTIONS = tuple(np.arange(1, 8) / 8)   # where each spline segment is checked
 REFINE_SHARE = 0.5                   # insert knots where the spline leaves its chord by more
 #                                      than this share of the path tolerance
-REFINE_ROUNDS = 8
-PATH_NEIGHBOURS = 8                  # path vertices whose segments are searched per sample
+REFINE_ROUNDS = 64
+REACH = 4                            # knots whose spline segments a new knot changes (the fit
+#                                      window of the knot derivatives, and one more)
 SEARCH_SAMPLES = 200                 # path points tried per candidate placement
-MIN_KNOT_STEP_MM = 0.02              # a knot closer than this in u to its predecessor is dropped
+THIN_STEP_MM = 1.0                   # at most one knot per this much path parameter to start
 
 
 @dataclass(frozen=True)
@@ -79,17 +79,34 @@ class JointPlan:
 
 @dataclass(frozen=True)
 class Knots:
-    """Joint knots with their targets: world tips (m, 3), nozzle z (m, 3), IK and joints."""
+    """Joint knots with their targets: world tips (m, 3), nozzle z (m, 3), IK and joints.
+
+    index : (m,) the path point of each knot or, for a knot inserted between path points
+        (exact False), the path point before it
+    """
 
     positions: np.ndarray
     directions: np.ndarray
     q_ik: np.ndarray
     q: np.ndarray
+    index: np.ndarray
+    exact: np.ndarray
+
+    def take(self, rows: np.ndarray) -> 'Knots':
+        """Return the knots at ``rows`` (indices or a mask)."""
+        return Knots(*(getattr(self, f)[rows] for f in KNOT_FIELDS))
+
+    def spans(self) -> Tuple[np.ndarray, np.ndarray]:
+        """Path points (m-1,) at or before and at or after each knot segment."""
+        return self.index[:-1], self.index[1:] + ~self.exact[1:]
 
     @property
     def tool_steps_mm(self) -> np.ndarray:
         """Tip moves between consecutive knots, mm."""
         return np.linalg.norm(np.diff(self.positions, axis=0), axis=1) * 1e3
+
+
+KNOT_FIELDS = ('positions', 'directions', 'q_ik', 'q', 'index', 'exact')
 
 
 def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional[Progress] = None,
@@ -113,19 +130,20 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
         pose, ik = place_and_solve(solver, toolpath, notify)
     targets = path_targets(machine, toolpath, pose)
     path_positions = machine.actuate(ik.q)
-    knots = Knots(*targets, ik.q, path_positions)
+    n = len(path_positions)
+    knots = Knots(*targets, ik.q, path_positions, np.arange(n), np.ones(n, dtype=bool))
     notify('timing', 0.0)
     start = time.perf_counter()
-    kept = unique_knots(machine, knots)
-    refined, spline = refine_knots(solver, kept)
+    kept = thin_knots(machine, knots)
+    refined, spline = refine_knots(solver, kept, knots)
     notify('timing', 0.3)
     c = machine.config
     timing = time_spline(spline, machine.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
                          c.timing_limit_margin)
     notify('timing', 0.7)
     report = verify(machine, targets, path_positions, refined, spline, timing, ik)
-    report.update(knots_dropped=len(knots.q) - len(kept.q),
-                  knots_inserted=len(refined.q) - len(kept.q),
+    report.update(knots=len(refined.q), path_points_skipped=int(n - refined.exact.sum()),
+                  knots_inserted=int((~refined.exact).sum()),
                   timing_seconds=time.perf_counter() - start, ruckig_seconds=timing.seconds)
     notify('timing', 1.0)
     LOG.info('%s: %d points, %.1f s of motion, deviation %.4f mm', machine.name,
@@ -236,10 +254,12 @@ def unreachable(machine: Robot, toolpath: Toolpath, pose: np.ndarray,
     return error
 
 
-def unique_knots(machine: Robot, knots: Knots) -> Knots:
-    """Drop knots within MIN_KNOT_STEP_MM of path parameter of the previous kept knot.
+def thin_knots(machine: Robot, knots: Knots) -> Knots:
+    """Keep one knot per THIN_STEP_MM of path parameter (and always the first and last).
 
-    The last knot is always kept (the one before it goes instead).
+    Dense, slightly jittery path points make a jerky joint spline (third derivatives grow as
+    1/step^3); :func:`refine_knots` brings skipped points back wherever the nozzle would leave
+    the path tolerance, so corners are rounded only within it.
     """
     c = machine.config
     du = parameter_steps(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
@@ -247,81 +267,117 @@ def unique_knots(machine: Robot, knots: Knots) -> Knots:
     gap, last = 0.0, 0
     for i, step in enumerate(du.tolist(), start=1):
         gap += step
-        if gap < MIN_KNOT_STEP_MM:
+        if gap < THIN_STEP_MM:
             keep[i] = False
         else:
             gap, last = 0.0, i
     if not keep[-1]:
         keep[last] = last == 0
         keep[-1] = True
-    if keep.sum() < 2:
+    if keep.sum() < 2 or np.any(parameter_steps(knots.q[keep], knots.take(keep).tool_steps_mm,
+                                                machine.limits, c.print_speed_mm_s) <= 0.0):
         raise PlanError('the toolpath does not move: every point repeats the first')
-    return Knots(knots.positions[keep], knots.directions[keep], knots.q_ik[keep], knots.q[keep])
+    return knots.take(keep)
 
 
-def refine_knots(solver: Solver, knots: Knots) -> Tuple[Knots, JointSpline]:
-    """Spline the knots; where a segment leaves its chord, insert the IK of the mid target.
+def refine_knots(solver: Solver, knots: Knots, path: Knots) -> Tuple[Knots, JointSpline]:
+    """Spline the knots; where the nozzle leaves the path, add a knot to that segment.
 
-    Returns the final knots and their spline, whose segments all stay within REFINE_SHARE of
-    the path tolerance of their chords at CHECK_FRACTIONS.
+    path : the knots of every path point. The knot added is the middle path point the segment
+    skipped or, between consecutive path points, the IK of the blended mid target. A new knot
+    only changes the spline within REACH knots, so only segments there are measured again.
+    Returns the final knots and their spline, whose nozzle stays within REFINE_SHARE of the
+    path tolerance of the stretch of path it follows, at CHECK_FRACTIONS of every segment
+    (after REFINE_ROUNDS, within the tolerance itself).
     """
     machine = solver.robot
     c = machine.config
     limit = REFINE_SHARE * c.timing_path_tolerance_mm
+    spline = joint_spline(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
+    deviation = segment_deviation(machine, spline, knots, path.positions)
     for _ in range(REFINE_ROUNDS):
-        spline = joint_spline(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
-        deviation = segment_deviation(machine, spline, knots.positions, knots.q_ik)
         bad = np.flatnonzero(deviation > limit)
         if not len(bad):
             return knots, spline
-        knots = insert_midpoints(solver, knots, bad)
+        knots = insert_knots(solver, knots, path, bad)
+        at = bad + 1 + np.arange(len(bad))               # the new knots' indices
+        deviation = np.insert(deviation, bad + 1, np.nan)   # old values move with their segments
+        spline = joint_spline(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
+        near = np.unique(np.clip((at[:, None] + np.arange(-REACH, REACH)).ravel(), 0,
+                                 len(deviation) - 1))
+        deviation[near] = segment_deviation(machine, spline, knots, path.positions, near)
+    if deviation.max() <= c.timing_path_tolerance_mm:
+        return knots, spline            # within the tolerance, if not within the target share
+    bad = np.flatnonzero(deviation > c.timing_path_tolerance_mm)
     raise PlanError(f'{machine.name}: the joint path leaves the tool path by '
                     f'{deviation.max():.4f} mm near knots {bad[:REPORTED_POINTS].tolist()} even '
                     f'after {REFINE_ROUNDS} refinements (tolerance '
                     f'{c.timing_path_tolerance_mm} mm)')
 
 
-def segment_deviation(machine: Robot, spline: JointSpline, chords: np.ndarray,
-                      q_ik: np.ndarray) -> np.ndarray:
-    """Largest distance (m-1,) mm from the spline's tip to each segment's chord (knot tips).
+def segment_deviation(machine: Robot, spline: JointSpline, knots: Knots, path: np.ndarray,
+                      segments: Optional[np.ndarray] = None) -> np.ndarray:
+    """Largest distance mm from the spline's nozzle to the path on each knot segment.
 
-    q_ik : (m, nq) the knots' IK configurations, starts for iterative forward kinematics
+    path : (n, 3) m, world tips of every path point; each segment is measured against the
+    stretch of path between its knots. segments : which (default all m-1)
     """
-    h = np.diff(spline.u)
+    segments = np.arange(len(spline.u) - 1) if segments is None else segments
+    h = np.diff(spline.u)[segments]
     fractions = np.asarray(CHECK_FRACTIONS)
-    u = (spline.u[:-1, None] + h[:, None] * fractions).ravel()
-    segment = np.repeat(np.arange(len(h)), len(fractions))
-    _, tips = machine.forward(spline(u), near=q_ik[segment])
-    distance = chord_distance(tips, chords[segment], chords[segment + 1])
+    u = (spline.u[segments, None] + h[:, None] * fractions).ravel()
+    segment = np.repeat(segments, len(fractions))
+    _, tips = machine.forward(spline(u), near=knots.q_ik[segment])
+    first, last = knots.spans()
+    distance = span_distance(tips, path, first[segment], last[segment])
     return distance.reshape(len(h), len(fractions)).max(axis=1) * 1e3
 
 
-def chord_distance(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Distances (k,) from points (k, 3) to the segments start -> end (k, 3)."""
-    chord = end - start
-    length2 = np.einsum('ki,ki->k', chord, chord)
-    along = np.einsum('ki,ki->k', points - start, chord)
-    t = np.clip(np.divide(along, length2, out=np.zeros_like(along), where=length2 > 0), 0, 1)
-    return np.linalg.norm(points - (start + t[:, None] * chord), axis=1)
+def span_distance(points: np.ndarray, path: np.ndarray, first: np.ndarray,
+                  last: np.ndarray) -> np.ndarray:
+    """Distances (k,) from points (k, 3) to the path polyline (n, 3) from first to last (k,)."""
+    count = np.maximum(last - first, 1)
+    best = np.full(len(points), np.inf)
+    for offset in range(int(count.max(initial=0))):
+        rows = np.flatnonzero(offset < count)
+        start = np.minimum(first[rows] + offset, len(path) - 2)
+        a, b = path[start], path[start + 1]
+        chord = b - a
+        length2 = np.einsum('ki,ki->k', chord, chord)
+        along = np.einsum('ki,ki->k', points[rows] - a, chord)
+        t = np.clip(np.divide(along, length2, out=np.zeros_like(along), where=length2 > 0),
+                    0.0, 1.0)
+        distance = np.linalg.norm(points[rows] - (a + t[:, None] * chord), axis=1)
+        best[rows] = np.minimum(best[rows], distance)
+    return best
 
 
-def insert_midpoints(solver: Solver, knots: Knots, segments: np.ndarray) -> Knots:
-    """Add a knot in the middle of each listed segment: blended target, its IK."""
-    targets = [blend((knots.positions[i], knots.directions[i]),
-                     (knots.positions[i + 1], knots.directions[i + 1]), 0.5) for i in segments]
-    positions = np.array([t[0] for t in targets])
-    directions = np.array([t[1] for t in targets])
-    start = 0.5 * (knots.q_ik[segments] + knots.q_ik[segments + 1])
-    q_ik, ok = solver.solve_batch(start, positions, directions)
-    if not ok.all():
-        i = int(segments[np.flatnonzero(~ok)[0]])
-        raise UnreachableError(f'{solver.robot.name}: no IK solution between path knots {i} and '
-                               f'{i + 1} (needed to keep the nozzle on the path)')
-    at = segments + 1
-    return Knots(np.insert(knots.positions, at, positions, axis=0),
-                 np.insert(knots.directions, at, directions, axis=0),
-                 np.insert(knots.q_ik, at, q_ik, axis=0),
-                 np.insert(knots.q, at, solver.robot.actuate(q_ik), axis=0))
+def insert_knots(solver: Solver, knots: Knots, path: Knots, segments: np.ndarray) -> Knots:
+    """Add one knot inside each listed segment (see :func:`refine_knots`)."""
+    first, last = (ends[segments] for ends in knots.spans())
+    skipped = last - first >= 2
+    added = [path.take((first[skipped] + last[skipped]) // 2)]
+    between = segments[~skipped]
+    if len(between):
+        targets = [blend((knots.positions[i], knots.directions[i]),
+                         (knots.positions[i + 1], knots.directions[i + 1]), 0.5)
+                   for i in between]
+        positions = np.array([t[0] for t in targets])
+        directions = np.array([t[1] for t in targets])
+        start = 0.5 * (knots.q_ik[between] + knots.q_ik[between + 1])
+        q_ik, ok = solver.solve_batch(start, positions, directions)
+        if not ok.all():
+            i = int(between[np.flatnonzero(~ok)[0]])
+            raise UnreachableError(f'{solver.robot.name}: no IK solution between knots {i} and '
+                                   f'{i + 1} (needed to keep the nozzle on the path)')
+        added.append(Knots(positions, directions, q_ik, solver.robot.actuate(q_ik),
+                           knots.index[between], np.zeros(len(between), dtype=bool)))
+    where = np.concatenate([segments[skipped], between])
+    order = np.argsort(where, kind='stable')
+    new = [np.concatenate([getattr(k, f) for k in added])[order] for f in KNOT_FIELDS]
+    at = where[order] + 1
+    return Knots(*(np.insert(getattr(knots, f), at, values, axis=0)
+                   for f, values in zip(KNOT_FIELDS, new)))
 
 
 def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_positions: np.ndarray,
@@ -329,7 +385,8 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
     """Measure the plan: IK accuracy by forward kinematics, path deviation and limits.
 
     targets : world tips (n, 3) m and nozzle z directions (n, 3) of the path points; the
-        deviation of a sample is its distance to the path polyline through the tips
+        deviation of a sample is its distance to the stretch of path polyline its knot
+        segment follows
     Raises PlanError if a sample leaves the path tolerance or breaks a joint limit.
     """
     c = machine.config
@@ -337,7 +394,8 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
     position_error, axis_error = position_axis_errors(rotations, tips, *targets)
     segment = spline.segment_of(timing.parameter)
     _, sampled, bent = machine.checked_forward(timing.positions, near=knots.q_ik[segment])
-    deviation = Polyline(targets[0], PATH_NEIGHBOURS).distances(sampled) * 1e3
+    first, last = knots.spans()
+    deviation = span_distance(sampled, targets[0], first[segment], last[segment]) * 1e3
     limits = finite_difference_check(timing.times, timing.positions, machine.limits)
     if deviation.max() > c.timing_path_tolerance_mm or not limits['ok'] or bent:
         raise PlanError(f'{machine.name}: the timed trajectory fails its check: path deviation '
@@ -370,7 +428,6 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
                          'velocity': machine.limits.velocity.tolist(),
                          'acceleration': machine.limits.acceleration.tolist(),
                          'jerk': machine.limits.jerk.tolist()},
-        'knots': len(knots.q),
         'timing_zones': timing.zones,
         'unreachable': [],
     }

@@ -33,6 +33,7 @@ from ruckig import InputParameter, Result, Ruckig, Trajectory
 
 EVALUATION_CHUNK = 65536  # spline samples evaluated at once (bounds the temporary arrays)
 FIT_POINTS = 5            # knots in each local fit for the knot derivatives (a quartic)
+UNEVEN_RATIO = 0.5        # a fit window whose segments differ more than this is uneven
 ZONE_RATIO = 0.95          # segments whose speed caps lie within this ratio share one zone
 MAX_U_SPEED = 1e4         # mm/s of u: cap where a segment barely moves any joint
 MAX_U_ACCELERATION = 1e6  # mm/s^2
@@ -156,14 +157,16 @@ def joint_spline(q: np.ndarray, tool_steps: np.ndarray, limits: Limits,
 
 
 def knot_derivatives(u: np.ndarray, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """First and second u-derivatives (m, j) at the knots from local polynomial fits, limited.
+    """First and second u-derivatives (m, j) at the knots.
 
-    Each knot's polynomial passes through the FIT_POINTS knots centred on it (shifted inwards
-    at the ends, fewer for short paths). A quartic through five knots keeps the third
-    derivative of the quintic segments close to the path's own; a parabola through three lets
-    it oscillate several times higher, which costs speed through the jerk limits. Next to a
-    sharp turn the fit would overshoot, so the slope is clipped to the range of the two chord
-    slopes at the knot and the curvature to the range of the three-knot parabolas around it.
+    Where the knot spacing is even, a quartic through the FIT_POINTS knots centred on each
+    knot (shifted inwards at the ends): it keeps the third derivative of the quintic segments
+    close to the path's own (a three-knot parabola lets it oscillate several times higher,
+    which costs speed through the jerk limits), clipped next to sharp turns to the range of the
+    two chord slopes and of the three-knot parabola curvatures around. Where a long segment
+    meets short ones (ratio under UNEVEN_RATIO in the fit window), the slope of the chord over
+    both neighbours and the parabola curvature scaled by the ratio: the long segment then stays
+    nearly straight and the short ones take the bend, which keeps the nozzle near the path.
     """
     m = len(u)
     width = min(FIT_POINTS, m)
@@ -171,17 +174,24 @@ def knot_derivatives(u: np.ndarray, q: np.ndarray) -> Tuple[np.ndarray, np.ndarr
     rows = first[:, None] + np.arange(width)
     x = u[rows] - u[:, None]
     coefficients = np.linalg.solve(x[..., None] ** np.arange(width), q[rows])
-    slope = np.diff(q, axis=0) / np.diff(u)[:, None]
+    h = np.diff(u)[:, None]
+    slope = np.diff(q, axis=0) / h
     left, right = np.vstack([slope[:1], slope]), np.vstack([slope, slope[-1:]])
     velocity = np.clip(coefficients[:, 1], np.minimum(left, right), np.maximum(left, right))
     if m < 3:
         return velocity, np.zeros_like(q)
-    h = np.diff(u)[:, None]
-    parabola = 2.0 * (slope[1:] - slope[:-1]) / (h[:-1] + h[1:])
-    parabola = np.vstack([np.zeros_like(q[:1]), parabola, np.zeros_like(q[:1])])
+    parabola = np.vstack([np.zeros_like(q[:1]), 2.0 * (slope[1:] - slope[:-1]) / (h[:-1] + h[1:]),
+                          np.zeros_like(q[:1])])
     around = np.stack([np.roll(parabola, 1, axis=0), parabola, np.roll(parabola, -1, axis=0)])
     around[0, 0], around[2, -1] = parabola[0], parabola[-1]
     accel = np.clip(2.0 * coefficients[:, 2], around.min(axis=0), around.max(axis=0))
+    spans = np.diff(u[rows], axis=1)
+    uneven = spans.min(axis=1) < UNEVEN_RATIO * spans.max(axis=1)
+    chord = np.vstack([slope[:1], (q[2:] - q[:-2]) / (u[2:] - u[:-2])[:, None], slope[-1:]])
+    h_left, h_right = np.concatenate([h[:1, 0], h[:, 0]]), np.concatenate([h[:, 0], h[-1:, 0]])
+    ratio = (np.minimum(h_left, h_right) / np.maximum(h_left, h_right))[:, None]
+    velocity[uneven] = chord[uneven]
+    accel[uneven] = (parabola * ratio)[uneven]
     return velocity, accel
 
 

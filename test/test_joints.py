@@ -80,7 +80,7 @@ def assert_acceptable(robot, toolpath, plan) -> None:
         assert np.all(np.abs(derivative) <= bound * (1 + MARGIN))
     # the nozzle stays within the tolerance of the path polyline at every sample
     sampled, _ = robot.nozzle(plan.positions)
-    distance = Polyline(points, neighbours=8).distances(sampled) * 1e3
+    distance = Polyline(points, neighbours=32).distances(sampled) * 1e3
     assert distance.max() <= c.timing_path_tolerance_mm
     # at rest at both ends, on the first and last path points
     for array in (plan.velocities, plan.accelerations):
