@@ -5,10 +5,11 @@ Stage 7: the continuous toolpath as a timed joint trajectory of one robot, verif
 
 :func:`plan_joints` places the part (pose of the part frame in the robot base frame), solves the
 IK of every path point (:mod:`curved_deposition.ik`), fails with UnreachableError naming the
-first points out of reach, joins the joint knots with a spline that keeps the nozzle within the
-path tolerance (inserting IK knots where it would not), times it with ruckig
-(:mod:`curved_deposition.timing`) and checks the samples: forward kinematics against the path,
-finite differences against the joint limits.
+first points out of reach, then joins IK knots with a joint spline: one knot per THIN_STEP_MM of
+path parameter to start, path points (or IK of mid targets) added back wherever the nozzle
+would leave the path by more than half the tolerance, so corners and jitter are smoothed only
+within it. It times the spline with ruckig (:mod:`curved_deposition.timing`) and checks every
+sample: forward kinematics against the path, finite differences against the joint limits.
 """
 
 from dataclasses import dataclass

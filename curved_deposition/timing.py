@@ -3,9 +3,10 @@
 """
 Stage 7b: offline time parameterisation of a joint-space path with ruckig.
 
-The joint knots (one per path point, plus any inserted) are joined by a C2 piecewise quintic
-q(u) over a path parameter u (mm): each step of u is the tool step combined with the step's
-joint-velocity time at print speed, so pure reorientations get parameter length too. The
+Joint knots (IK solutions along the path, chosen by :mod:`curved_deposition.joints`) are joined
+by a C2 piecewise quintic q(u) over a path parameter u (mm): each step of u is the tool step
+combined with the step's joint-velocity time at print speed, so pure reorientations get
+parameter length too. The
 geometry is fixed by the spline; timing only chooses u(t), so the nozzle stays on the spline
 whatever the speed. u(t) is a jerk-limited 1-D ruckig trajectory built zone by zone:
 
