@@ -31,6 +31,7 @@ LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 REVERSE_TRIES = 4  # start points tried so an inside-out layer begins near the previous end
 FALLBACK_FLATTENING = 'lscm'  # used when the configured flattening overlaps itself
+MAX_SPLITS = 6  # times a layer piece that is not a disk is halved before planning gives up
 
 
 @dataclass
@@ -141,9 +142,9 @@ def _domains(layer: Layer, config: PlannerConfig, clock: _Clock) -> Tuple[List[_
             return (np.column_stack([points, np.full(len(points), z)]),
                     np.tile([0.0, 0.0, 1.0], (len(points), 1)))
         return [_Domain(polygons=list(layer.polygons), lift=lift)], info
-    domains, distortion, faces, methods = [], 0.0, 0, []
-    for vertices, tri, normals in _components(layer):
-        uv, method = clock.run('flatten', _flatten_injective, vertices, tri, config)
+    domains, distortion, faces, methods, skipped = [], 0.0, 0, [], []
+    for vertices, tri, normals, uv, method in _flat_pieces(layer.vertices, layer.faces,
+                                                           layer.normals, config, clock, skipped):
         methods.append(method)
         distortion += perimeter_distortion(vertices, tri, uv)[0]
         faces += len(tri)
@@ -154,7 +155,8 @@ def _domains(layer: Layer, config: PlannerConfig, clock: _Clock) -> Tuple[List[_
         domains.append(_Domain(polygons=_outline(uv, tri), lift=fmap.to_3d, vertices=vertices,
                                uv=uv, faces=tri, boundary_distance=distance))
     info.update({'eq2_total': distortion, 'eq2_mean': distortion / max(faces, 1),
-                 'components': len(domains), 'flatten_methods': methods})
+                 'components': len(domains), 'flatten_methods': methods,
+                 'unfilled_area_mm2': float(sum(skipped))})
     return domains, info
 
 
@@ -254,36 +256,49 @@ def _reversed_layer(domains: List[_Domain], index: int, config: PlannerConfig,
     return best[1]
 
 
-def _components(layer: Layer):
-    """Yield the connected pieces of a curved layer as (vertices, faces, normals), re-indexed.
+def _components(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
+    """Yield the connected pieces of a mesh as (vertices, faces, normals), re-indexed.
 
-    A closed piece (a layer bubble around a local maximum of depth) cannot be flattened, so it
-    is cut in two at its mid height.
+    Pinched vertices are split so that each piece is a manifold.
     """
     labels = trimesh.graph.connected_component_labels(
-        trimesh.Trimesh(layer.vertices, layer.faces, process=False).face_adjacency,
-        node_count=len(layer.faces))
+        trimesh.Trimesh(vertices, faces, process=False).face_adjacency, node_count=len(faces))
     for label in np.unique(labels):
-        tri = layer.faces[labels == label]
+        tri = faces[labels == label]
         used, inverse = np.unique(tri, return_inverse=True)
-        vertices, faces, normals = split_pinched_vertices(
-            layer.vertices[used], inverse.reshape(-1, 3), layer.normals[used])
-        if not _is_closed(faces):
-            yield vertices, faces, normals
+        yield split_pinched_vertices(vertices[used], inverse.reshape(-1, 3), normals[used])
+
+
+def _flat_pieces(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+                 config: PlannerConfig, clock: _Clock, skipped: List[float], splits: int = 0):
+    """Yield (vertices, faces, normals, uv, method) for every flattenable piece of a layer.
+
+    A piece that is not a disk with holes (a closed bubble around a local maximum of depth, a
+    handle) is cut in two across its longest extent (then the others in turn) and each half tried
+    again, a few times; a piece that still does not flatten is left out, logged and counted in
+    ``skipped``.
+    """
+    for piece_v, piece_f, piece_n in _components(vertices, faces, normals):
+        try:
+            uv, method = clock.run('flatten', _flatten_injective, piece_v, piece_f, config)
+        except PlanError as exc:
+            area = float(trimesh.Trimesh(piece_v, piece_f, process=False).area)
+            if splits >= MAX_SPLITS or area < config.path_spacing_mm ** 2:
+                log = LOG.warning if area >= config.path_spacing_mm ** 2 else LOG.info
+                log('layer piece of %.3f mm^2 left unfilled: %s', area, exc)
+                skipped.append(area)
+                continue
+            axis = int(np.argsort(-np.ptp(piece_v, axis=0))[splits % 3])
+            middle = float(np.median(piece_v[:, axis]))
+            for sign in (1.0, -1.0):
+                half_v, half_f = clip_mesh(np.column_stack([piece_v, piece_n]), piece_f,
+                                           sign * (piece_v[:, axis] - middle))
+                if len(half_f):
+                    half_n = half_v[:, 3:] / np.linalg.norm(half_v[:, 3:], axis=1, keepdims=True)
+                    yield from _flat_pieces(half_v[:, :3], half_f, half_n, config, clock,
+                                            skipped, splits + 1)
             continue
-        middle = float(np.median(vertices[:, 2]))
-        for sign in (1.0, -1.0):
-            part_v, part_f = clip_mesh(np.column_stack([vertices, normals]), faces,
-                                       sign * (vertices[:, 2] - middle))
-            if len(part_f):
-                n = part_v[:, 3:] / np.linalg.norm(part_v[:, 3:], axis=1, keepdims=True)
-                yield part_v[:, :3], part_f, n
-
-
-def _is_closed(faces: np.ndarray) -> bool:
-    """Tell whether every edge of the piece is shared by two faces (no boundary)."""
-    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    return bool((np.unique(edges, axis=0, return_counts=True)[1] != 1).all())
+        yield piece_v, piece_f, piece_n, uv, method
 
 
 def _nearest_vertex(vertices: np.ndarray, point: np.ndarray) -> int:
@@ -331,6 +346,7 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
         'max_tilt_deg': float(tilt.max()),
         'eq2_mean_per_face': (float(np.mean([s['eq2_mean'] for s in curved]))
                               if curved else 0.0),
+        'unfilled_area_mm2': float(sum(s.get('unfilled_area_mm2', 0.0) for s in curved)),
         'stage_seconds': {k: round(v, 4) for k, v in clock.seconds.items()},
         'stage_peak_rss_mib': {k: round(v, 1) for k, v in clock.peak_mib.items()},
         'repairs': list(repairs),
