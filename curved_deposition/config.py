@@ -98,6 +98,7 @@ class Tolerances:
     clean_polygon_mm: float = 1e-3  # pyclipper CleanPolygons distance for offset rings
     clipper_scale: float = 1e5      # integer scale for pyclipper (10 nm resolution)
     barycentric_eps: float = 1e-9   # point-in-triangle slack for flat -> 3D point location
+    volume_ratio_limit: float = 0.25  # refuse a plan depositing more than 25 % off the volume
 
 
 TOL = Tolerances()

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 import trimesh
 
-from .config import PlannerConfig
+from .config import PlannerConfig, TOL
 from .errors import PlanError
 from .fill import boundary_distance, fill_rings, geodesic_rings, offset_rings
 from .flatten import flatten, is_injective, perimeter_distortion, signed_areas
@@ -95,6 +95,10 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     notify('path', 1.0)
     summary = summarise(mesh, config, layers, toolpath, stats, layer_info, clock, repairs)
     summary['max_layer_hop_mm'] = max(hops, default=0.0)
+    if abs(summary['volume_ratio'] - 1.0) > TOL.volume_ratio_limit:
+        raise PlanError(f"the planned path would deposit {summary['volume_ratio']:.2f} x the "
+                        f'part volume with {config.layer_method} layers: they do not fit this '
+                        "part's shape; try layer_method 'flat'")
     return Plan(toolpath=toolpath, layers=layers, summary=summary, part=mesh, layer_stats=stats)
 
 
