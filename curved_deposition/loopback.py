@@ -60,29 +60,43 @@ class TrajectorySampler:
 class Polyline:
     """Distances from points to a polyline (the segments between its consecutive vertices).
 
-    vertices : (m, 3) float, m >= 1; the nearest vertices are found with a KD-tree built once
+    vertices : (m, 3) float, m >= 1.  Every segment is sampled at most a median segment length
+    apart and the samples go into a KD-tree built once; the segments of the k nearest samples
+    are then measured exactly.  Sampling along the segments (not only at the vertices) keeps a
+    long segment that passes close by from hiding behind a cluster of nearer vertices: the
+    result is at most half a sample spacing above the true distance.
     """
 
     def __init__(self, vertices: np.ndarray, neighbours: int = 4):
         self.vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
         if len(self.vertices) == 0:
             raise ValueError('a polyline needs at least one vertex')
-        self.k = min(neighbours, len(self.vertices))
-        self.tree = cKDTree(self.vertices)
+        if len(self.vertices) == 1:
+            self.segment = np.zeros(1, dtype=np.int64)
+            samples = self.vertices
+        else:
+            lengths = np.linalg.norm(np.diff(self.vertices, axis=0), axis=1)
+            spacing = max(float(np.median(lengths)), 1e-12)
+            pieces = np.maximum(np.ceil(lengths / spacing).astype(np.int64), 1)
+            self.segment = np.repeat(np.arange(len(lengths)), pieces)
+            t = (np.arange(len(self.segment)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+                 ) / pieces[self.segment]
+            start = self.vertices[self.segment]
+            chord = self.vertices[self.segment + 1] - start
+            samples = np.concatenate([start + t[:, None] * chord, self.vertices[-1:]])
+            self.segment = np.concatenate([self.segment, [len(lengths) - 1]])
+        self.k = min(neighbours, len(samples))
+        self.tree = cKDTree(samples)
 
     def distances(self, points: np.ndarray) -> np.ndarray:
-        """Return the distance (n,) of each point (n, 3) to the polyline, in the input unit.
-
-        Segments adjacent to the k nearest vertices are tested.
-        """
+        """Return the distance (n,) of each point (n, 3) to the polyline, in the input unit."""
         points = np.asarray(points, dtype=float).reshape(-1, 3)
         vertices = self.vertices
         if len(vertices) == 1 or len(points) == 0:
             return np.linalg.norm(points - vertices[0], axis=1)
         _, nearest = self.tree.query(points, k=self.k)
-        nearest = np.asarray(nearest).reshape(len(points), self.k)
-        starts = np.clip(np.concatenate([nearest - 1, nearest], axis=1), 0, len(vertices) - 2)
-        a = vertices[starts]                       # (n, 2k, 3)
+        starts = self.segment[np.asarray(nearest).reshape(len(points), self.k)]
+        a = vertices[starts]                       # (n, k, 3)
         ab = vertices[starts + 1] - a
         ap = points[:, None, :] - a
         length2 = np.maximum((ab * ab).sum(axis=2), 1e-300)

@@ -54,6 +54,14 @@ def test_polyline_distances_match_brute_force_on_a_helix():
     assert Polyline(polyline).distances(points) == pytest.approx(brute, abs=1e-12)
 
 
+def test_a_long_segment_is_not_hidden_by_a_cluster_of_nearer_vertices():
+    # a dense cluster of vertices 0.2 away and one long segment passing 0.05 away
+    cluster = np.column_stack([np.linspace(0.0, 0.01, 20), np.full(20, 0.2), np.zeros(20)])
+    polyline = np.vstack([cluster, [[-1.0, -0.05, 0.0], [1.0, -0.05, 0.0]]])
+    point = np.zeros((1, 3))
+    assert Polyline(polyline).distances(point)[0] == pytest.approx(0.05, abs=1e-9)
+
+
 def test_polyline_of_one_vertex_and_no_points():
     single = Polyline(np.array([[1.0, 2.0, 2.0]]))
     assert single.distances(np.zeros((1, 3))) == pytest.approx([3.0])
