@@ -77,7 +77,11 @@ def test_executor_tracks_a_trajectory_and_is_preempted(start_node, ros_client, u
     assert final.duration_s == pytest.approx(2.0)
     assert 0.0 <= final.max_tracking_error_m < 1e-5, final.message   # 0.01 mm
     assert final.executed_points >= 400
-    assert np.allclose(states[-1].position, q[-1], atol=1e-9)
+
+    # /joint_states and the status are separate topics: the last state may land after DONE
+    def at_the_end():
+        return np.allclose(states[-1].position, q[-1], atol=1e-9)
+    ros_client.spin_until(at_the_end, 10, 'final joint state', executor)
 
     # The executed nozzle path follows the planned one.
     executed = []
