@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from robot_paths import spiral_on_cap
 import trimesh
 
 from curved_deposition.outputs import write_toolpath_csv
@@ -20,14 +21,7 @@ MAX_POLAR = np.radians(40.0)
 
 def _cap_spiral(radius: float, outward: bool) -> np.ndarray:
     """Points of a spiral on a spherical cap about the origin, spaced STEP apart, pole -> rim."""
-    turns = radius * MAX_POLAR / SPACING
-    phi = np.linspace(0.0, 2 * np.pi * turns, 200000)
-    polar = phi / (2 * np.pi * turns) * MAX_POLAR
-    dense = radius * np.column_stack([np.sin(polar) * np.cos(phi), np.sin(polar) * np.sin(phi),
-                                      np.cos(polar)])
-    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
-    keep = np.searchsorted(along, np.arange(0.0, along[-1], STEP))
-    points = dense[keep]
+    points = spiral_on_cap(radius, MAX_POLAR, SPACING, STEP, samples=200000)
     return points if outward else points[::-1]
 
 

@@ -7,6 +7,21 @@ import numpy as np
 from curved_deposition.path import Toolpath
 
 
+def spiral_on_cap(radius: float, polar_max: float, spacing: float, step: float,
+                  samples: int = 400000) -> np.ndarray:
+    """Return points (k, 3) of a spiral on a sphere about the origin, pole to polar_max (rad).
+
+    Turns are ``spacing`` apart on the sphere and points ``step`` apart along the spiral.
+    """
+    turns = radius * polar_max / spacing
+    phi = np.linspace(0.0, 2 * np.pi * turns, samples)
+    polar = phi / (2 * np.pi * turns) * polar_max
+    dense = radius * np.column_stack([np.sin(polar) * np.cos(phi), np.sin(polar) * np.sin(phi),
+                                      np.cos(polar)])
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    return dense[np.searchsorted(along, np.arange(0.0, along[-1], step))]
+
+
 def cap_spiral(radius: float = 15.0, max_tilt_deg: float = 45.0, spacing: float = 0.4,
                step: float = 0.4) -> Toolpath:
     """Return a spiral from the pole of a sphere cap to its rim, points ``step`` mm apart.
@@ -15,14 +30,7 @@ def cap_spiral(radius: float = 15.0, max_tilt_deg: float = 45.0, spacing: float 
     the cap rests on z = 0 (part frame, mm) and the path is one layer, all depositing.
     """
     polar_max = np.radians(max_tilt_deg)
-    turns = radius * polar_max / spacing
-    phi = np.linspace(0.0, 2 * np.pi * turns, 400000)
-    polar = phi / (2 * np.pi * turns) * polar_max
-    dense = radius * np.column_stack([np.sin(polar) * np.cos(phi), np.sin(polar) * np.sin(phi),
-                                      np.cos(polar)])
-    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
-    keep = np.searchsorted(along, np.arange(0.0, along[-1], step))
-    points = dense[keep]
+    points = spiral_on_cap(radius, polar_max, spacing, step)
     axes = points / radius
     points = points - [0.0, 0.0, radius * np.cos(polar_max)]
     n = len(points)
