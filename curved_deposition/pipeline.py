@@ -120,19 +120,24 @@ class _Domain:
                                   self.vertices)
         return offset_rings(self.polygons, spacing)
 
+    def __post_init__(self) -> None:
+        """Build the k-d tree of a curved piece's vertices once (hints and distances use it)."""
+        tree = cKDTree(self.vertices) if self.vertices is not None else None
+        object.__setattr__(self, '_tree', tree)
+
     def flat_hint(self, point: Optional[np.ndarray]) -> Optional[np.ndarray]:
-        """Express a 3D point in this domain's flat coordinates (nearest vertex for curved)."""
+        """Express a 3D point in this domain's flat coordinates (nearest vertex if curved)."""
         if point is None:
             return None
         if self.uv is None:
             return np.asarray(point[:2], dtype=float)
-        return self.uv[int(cKDTree(self.vertices).query(point)[1])]
+        return self.uv[int(self._tree.query(point)[1])]
 
     def distance(self, point: Optional[np.ndarray]) -> float:
         """Distance from a 3D point to the piece (0 for flat layers, which are one domain)."""
         if point is None or self.vertices is None:
             return 0.0
-        return float(cKDTree(self.vertices).query(point)[0])
+        return float(self._tree.query(point)[0])
 
 
 def _domains(layer: Layer, config: PlannerConfig, clock: _Clock) -> Tuple[List[_Domain], dict]:
@@ -303,10 +308,6 @@ def _flat_pieces(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
                                             skipped, splits + 1)
             continue
         yield piece_v, piece_f, piece_n, uv, method
-
-
-def _nearest_vertex(vertices: np.ndarray, point: np.ndarray) -> int:
-    return int(cKDTree(vertices).query(point)[1])
 
 
 def _outline(uv: np.ndarray, faces: np.ndarray):
