@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / 'samples' / 'domed_star.stl'
 COARSE = {'layer_height_mm': 0.8, 'spacing_mm': 0.8}
 PLANNER = 'curved_deposition.planner_node'
+DISCOVERY_SETTLE_S = 1.0  # s for the server to match a new action client's readers
 EXECUTOR = 'curved_deposition.executor_node'
 
 
@@ -128,6 +129,10 @@ def test_action_feedback_cancel_and_busy_refusal(start_node, ros_client, tmp_pat
     planner = start_node(PLANNER, *planner_args(tmp_path, part.parent))
     client = ActionClient(ros_client.node, PlanAction, 'plan_deposition')
     assert client.wait_for_server(timeout_sec=30.0), planner.tail()
+    # The client sees the server before the server has matched the client's response reader
+    # (Fast DDS discovery is not symmetric); a goal sent at once can lose its acceptance reply.
+    settled = time.monotonic() + DISCOVERY_SETTLE_S
+    ros_client.spin_until(lambda: time.monotonic() > settled, 10, 'discovery', planner)
 
     feedback = []
     goal = PlanAction.Goal(stl_path=str(part), **COARSE)
