@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 import struct
 import time
+import weakref
 
 from action_msgs.msg import GoalStatus
 from nav_msgs.msg import Path as PathMsg
@@ -33,7 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / 'samples' / 'domed_star.stl'
 COARSE = {'layer_height_mm': 0.8, 'spacing_mm': 0.8}
 PLANNER = 'curved_deposition.planner_node'
-DISCOVERY_SETTLE_S = 1.0  # s for the server to match a new action client's readers
+DISCOVERY_SETTLE_S = 1.0  # s for a server to match a new client's readers
+SERVICE_CLIENTS = weakref.WeakKeyDictionary()  # test node -> its plan_deposition client
 EXECUTOR = 'curved_deposition.executor_node'
 
 
@@ -55,9 +57,17 @@ def planner_args(tmp_path: Path, *allowed: Path, extra: tuple = ()) -> list:
 
 
 def call(client, request, timeout: float, *nodes):
-    """Call the plan_deposition service and return the response."""
-    service = client.node.create_client(PlanDeposition, 'plan_deposition')
-    assert service.wait_for_service(timeout_sec=30.0), '\n'.join(n.tail() for n in nodes)
+    """Call the plan_deposition service and return the response.
+
+    One service client per test node, given time after discovery to be matched both ways.
+    """
+    service = SERVICE_CLIENTS.get(client.node)
+    if service is None:
+        service = client.node.create_client(PlanDeposition, 'plan_deposition')
+        assert service.wait_for_service(timeout_sec=30.0), '\n'.join(n.tail() for n in nodes)
+        settled = time.monotonic() + DISCOVERY_SETTLE_S
+        client.spin_until(lambda: time.monotonic() > settled, 10, 'discovery', *nodes)
+        SERVICE_CLIENTS[client.node] = service
     return client.wait_for(service.call_async(request), timeout, 'service reply', *nodes)
 
 
