@@ -41,6 +41,8 @@
   <exec_depend>python3-potpourri3d-pip</exec_depend>
   <exec_depend>python3-libigl-pip</exec_depend>
   <exec_depend>python3-ruckig-pip</exec_depend>
+  <exec_depend>python3-lxml</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>example-robot-data</exec_depend>
 
@@ -49,6 +51,7 @@
   <test_depend>ament_pep257</test_depend>
   <test_depend>action_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>chromium</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
