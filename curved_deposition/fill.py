@@ -20,6 +20,7 @@ from shapely.ops import unary_union
 
 from .config import TOL
 from .flatten import heat_solver
+from .layers import boundary_edges
 
 SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
@@ -306,9 +307,7 @@ def boundary_distance(vertices: np.ndarray, faces: np.ndarray, spacing: float) -
     it is smoothed most, the straight distance to the densely sampled rim takes over (the two
     agree there to far below a bead), blended linearly so the field stays continuous.
     """
-    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    unique, counts = np.unique(edges, axis=0, return_counts=True)
-    rim_edges = unique[counts == 1]
+    rim_edges = boundary_edges(faces)
     if len(rim_edges) == 0:
         return np.zeros(len(vertices))
     heat = heat_solver(vertices, faces).compute_distance_multisource(

@@ -157,9 +157,7 @@ def eq1_directions(vertices: np.ndarray, faces: np.ndarray, rim_row: bool = True
         stack[v, :len(adj)] = normals[adj]
         rhs[v, :len(adj)] = 1.0
     if rim_row:
-        edges = np.sort(mesh.edges, axis=1)
-        unique, counts = np.unique(edges, axis=0, return_counts=True)
-        rim = np.unique(unique[counts == 1])
+        rim = np.unique(boundary_edges(faces))
         stack[rim, -1] = [0.0, 0.0, -1.0]
     return np.einsum('nij,nj->ni', np.linalg.pinv(stack), rhs)
 
@@ -210,15 +208,20 @@ def clip_mesh(vertices: np.ndarray, faces: np.ndarray,
     return all_v[used], remap[all_f]
 
 
+def boundary_edges(faces: np.ndarray) -> np.ndarray:
+    """Edges (k, 2) used by exactly one face: the rim of a triangle mesh, vertex pairs sorted."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    return unique[counts == 1]
+
+
 def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray
                            ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Give each fan of faces around a pinched (non-manifold) vertex its own copy of it.
 
     Clipped iso-surfaces can touch themselves at single vertices; flattening needs a manifold.
     """
-    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    unique, counts = np.unique(edges, axis=0, return_counts=True)
-    rim_degree = np.bincount(unique[counts == 1].ravel(), minlength=len(vertices))
+    rim_degree = np.bincount(boundary_edges(faces).ravel(), minlength=len(vertices))
     pinched = np.flatnonzero(rim_degree > 2)
     if len(pinched) == 0:
         return vertices, faces, normals
@@ -456,7 +459,8 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
         return [], {'curved_method': 'none', 'folded_layers': 0}
     phi_max = _phi_max(mesh, upper, z_f)
     depths = curved_levels(phi_max, config.layer_height_mm)
-    directions = eq1_directions(upper.vertices, upper.faces)
+    directions = (eq1_directions(upper.vertices, upper.faces)
+                  if config.layer_method == 'propagation' else None)
     grid = None
     layers, folded_layers = [], 0
     for i, depth in enumerate(depths[::-1]):
