@@ -34,7 +34,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml $(INTERFACES)
 demo: setup
 	$(VENV)/bin/curved-deposition plan $(SAMPLE) --out $(OUT)
 	# The ROS side: planner and executor nodes as processes, a service call, the loopback run.
-	$(PY) -m curved_deposition.demo $(SAMPLE) --out $(OUT)/ros
+	$(PY) -m curved_deposition.ros.demo $(SAMPLE) --out $(OUT)/ros
 
 # Headless Chromium for the HTML viewer test: Debian packages, installed only when missing (root).
 browser:

@@ -28,8 +28,8 @@ setup(
     entry_points={
         'console_scripts': [
             'curved-deposition = curved_deposition.cli:main',
-            'planner = curved_deposition.planner_node:main',
-            'executor = curved_deposition.executor_node:main',
+            'planner = curved_deposition.ros.planner_node:main',
+            'executor = curved_deposition.ros.executor_node:main',
         ],
     },
 )

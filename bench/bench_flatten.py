@@ -28,9 +28,9 @@ import numpy as np
 import trimesh
 
 from curved_deposition.errors import PlanError
-from curved_deposition.flatten import (
+from curved_deposition.geometry.flatten import (
     check_disk, flatten, is_injective, perimeter_distortion, signed_areas)
-from curved_deposition.mapping import FlatMap
+from curved_deposition.geometry.mapping import FlatMap
 
 METHODS = ('isomap', 'landmark_isomap', 'smacof', 'arap', 'lscm')
 FULL_ISOMAP_MAX = 6000   # all-pairs here: 6000^2 x 8 B = 0.29 GB per matrix

@@ -18,12 +18,12 @@ import time
 import numpy as np
 import trimesh
 
-from curved_deposition.gcode import write_gcode
-from curved_deposition.path import Toolpath
-from curved_deposition.plan_folder import JointSamples
-from curved_deposition.poses import write_poses
-from curved_deposition.recording import write_mcap
-from curved_deposition.viewer import write_viewer
+from curved_deposition.geometry.path import Toolpath
+from curved_deposition.outputs.gcode import write_gcode
+from curved_deposition.outputs.plan_folder import JointSamples
+from curved_deposition.outputs.poses import write_poses
+from curved_deposition.outputs.recording import write_mcap
+from curved_deposition.outputs.viewer import write_viewer
 
 RADIUS, STEP, SPACING = 25.0, 0.3, 0.4
 TILT = np.radians(40.0)

@@ -11,10 +11,10 @@ import argparse
 import time
 import tracemalloc
 
-from curved_deposition import parts
 from curved_deposition.config import PlannerConfig
+from curved_deposition.geometry import parts
+from curved_deposition.geometry.quality import coverage, layer_spacing, max_outside
 from curved_deposition.pipeline import plan_mesh
-from curved_deposition.quality import coverage, layer_spacing, max_outside
 
 PARTS = {
     'sphere_3.2': parts.sphere,

@@ -23,11 +23,11 @@ import time
 
 import numpy as np
 
-from curved_deposition.conversions import part_axes_in_base, part_points_in_base
-from curved_deposition.ik import IKSettings, Solver
-from curved_deposition.joints import plan_joints
-from curved_deposition.path import Toolpath
-from curved_deposition.robot import load_robot
+from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_base
+from curved_deposition.geometry.path import Toolpath
+from curved_deposition.robot.ik import IKSettings, Solver
+from curved_deposition.robot.joints import plan_joints
+from curved_deposition.robot.model import load_robot
 
 ROBOTS = ('ur5', 'hexapod')
 RADIUS_MM = 100.0

@@ -19,7 +19,7 @@ SHARED = Path(__file__).resolve().parents[2] / 'shared' / 'meshes'
 def run(job):
     """Plan one part in this (fresh) process; return its figures."""
     name, source = job
-    from curved_deposition import parts
+    from curved_deposition.geometry import parts
     from curved_deposition.config import PlannerConfig
     from curved_deposition.pipeline import plan_file, plan_mesh
     config = PlannerConfig.load(up_axis='y' if 'pawn' in name else 'z')

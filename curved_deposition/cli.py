@@ -11,10 +11,10 @@ from typing import List, Optional
 
 from tqdm import tqdm
 
-from .config import PlannerConfig
-from .errors import PlanError
-from .outputs import write_plan_folder, write_summary
-from .pipeline import plan_file
+from curved_deposition.config import PlannerConfig
+from curved_deposition.errors import PlanError
+from curved_deposition.outputs.plan_folder import write_plan_folder, write_summary
+from curved_deposition.pipeline import plan_file
 
 
 class StageBars:
@@ -66,10 +66,10 @@ def build_parser() -> argparse.ArgumentParser:
 def write_extras(args: argparse.Namespace, plan, joints, summary: dict,
                  config: PlannerConfig) -> None:
     """Write the optional outputs: viewer.html (with the preview), G-code, poses, MCAP."""
-    from .gcode import write_gcode
-    from .poses import write_poses
-    from .recording import write_mcap
-    from .viewer import write_viewer
+    from curved_deposition.outputs.gcode import write_gcode
+    from curved_deposition.outputs.poses import write_poses
+    from curved_deposition.outputs.recording import write_mcap
+    from curved_deposition.outputs.viewer import write_viewer
     out = Path(args.out)
     placement = (summary.get('robot') or {}).get('part_pose')
     if not args.no_preview:
@@ -92,7 +92,7 @@ def run_plan(args: argparse.Namespace) -> dict:
         plan = plan_file(args.part, config, progress=bars)
         joints = None
         if args.robot:
-            from .joints import plan_joints
+            from curved_deposition.robot.joints import plan_joints
             joints = plan_joints(plan.toolpath, args.robot, progress=bars)
     finally:
         bars.close()
@@ -110,7 +110,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == 'report':
-            from .report import write_report
+            from curved_deposition.outputs.report import write_report
             print(f'report written to {write_report(args.dir).resolve()}')
             return 0
         summary = run_plan(args)

@@ -1,6 +1,9 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Typed planner configuration from ``config/planner.yaml`` (its one home), named tolerances."""
+"""Typed planner configuration from ``config/planner.yaml`` (its one home), named tolerances.
+
+A parameter file given by the user is merged over these defaults, as ROS parameter files are.
+"""
 
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -9,7 +12,7 @@ from typing import Any, Optional
 
 import yaml
 
-from .errors import PlanError
+from curved_deposition.errors import PlanError
 
 PACKAGE = 'curved_deposition'
 
@@ -37,12 +40,45 @@ def read_ros_parameters(path: Path, node: str) -> dict:
 
 
 def section_values(cls: type, file_name: str, node: str, path: Optional[Path] = None) -> dict:
-    """Read the YAML section of a config dataclass; refuse a file that lacks one of its fields."""
-    values = read_ros_parameters(path or config_dir() / file_name, node)
+    """
+    Read a config dataclass's YAML section: the package defaults, merged with ``path`` if given.
+
+    As with ROS parameter files, a partial file changes only the parameters it names; a name
+    the dataclass does not have is refused.
+    """
+    values = read_ros_parameters(config_dir() / file_name, node)
+    if path is not None:
+        given = read_ros_parameters(Path(path), node)
+        unknown = set(given) - {f.name for f in fields(cls)}
+        if unknown:
+            raise PlanError(f'{path}: unknown {node} parameters {sorted(unknown)}')
+        values.update(given)
     missing = {f.name for f in fields(cls)} - values.keys()
     if missing:
         raise PlanError(f'{file_name} lacks parameters: {sorted(missing)}')
     return {f.name: values[f.name] for f in fields(cls)}
+
+
+def typed_value(kind: Any, value: Any) -> Any:
+    """Coerce a YAML value to a dataclass field type (tuples stay flat, bool strict)."""
+    name = kind if isinstance(kind, str) else kind.__name__
+    if name == 'tuple':
+        return tuple(value)
+    if name == 'bool':
+        if not isinstance(value, bool):
+            raise PlanError(f'expected true or false, got {value!r}')
+        return value
+    return {'int': int, 'float': float, 'str': str}[name](value)
+
+
+def with_fields(config: Any, what: str, **overrides: Any) -> Any:
+    """Return a copy of a config dataclass with fields replaced (None ignored), type-checked."""
+    chosen = {k: v for k, v in overrides.items() if v is not None}
+    kinds = {f.name: f.type for f in fields(config)}
+    unknown = set(chosen) - set(kinds)
+    if unknown:
+        raise PlanError(f'unknown {what}: {sorted(unknown)}')
+    return replace(config, **{k: typed_value(kinds[k], v) for k, v in chosen.items()})
 
 
 @dataclass(frozen=True)
@@ -71,17 +107,14 @@ class PlannerConfig:
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':
         """Build the config from the YAML file (default: the package's), then apply overrides."""
-        config = cls(**section_values(cls, 'planner.yaml', 'planner', path))
+        values = section_values(cls, 'planner.yaml', 'planner', path)
+        kinds = {f.name: f.type for f in fields(cls)}
+        config = cls(**{k: typed_value(kinds[k], v) for k, v in values.items()})
         return config.with_overrides(**overrides)
 
     def with_overrides(self, **overrides: Any) -> 'PlannerConfig':
         """Return a copy with the given fields replaced (None values are ignored), type-checked."""
-        chosen = {k: v for k, v in overrides.items() if v is not None}
-        unknown = set(chosen) - {f.name for f in fields(self)}
-        if unknown:
-            raise ValueError(f'unknown planner parameters: {sorted(unknown)}')
-        typed = {k: type(getattr(self, k))(v) for k, v in chosen.items()}
-        return replace(self, **typed)
+        return with_fields(self, 'planner parameters', **overrides)
 
     @property
     def path_spacing_mm(self) -> float:

@@ -17,7 +17,7 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from curved_deposition.robot import resolve_urdf, RobotConfig
+from curved_deposition.robot.model import resolve_urdf, RobotConfig
 
 
 def robot_state_publisher(context) -> list:

@@ -9,8 +9,8 @@ import numpy as np
 from robot_paths import spiral_on_cap
 import trimesh
 
-from curved_deposition.outputs import write_toolpath_csv
-from curved_deposition.path import Toolpath
+from curved_deposition.geometry.path import Toolpath
+from curved_deposition.outputs.plan_folder import write_toolpath_csv
 
 RADIUS = 10.0      # first cap, mm
 LAYER = 0.4        # cap-to-cap distance, mm

@@ -4,7 +4,7 @@
 
 import numpy as np
 
-from curved_deposition.path import Toolpath
+from curved_deposition.geometry.path import Toolpath
 
 
 def spiral_on_cap(radius: float, polar_max: float, spacing: float, step: float,

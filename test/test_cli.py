@@ -8,9 +8,9 @@ import sys
 
 import numpy as np
 
-from curved_deposition import parts
 from curved_deposition.cli import main
-from curved_deposition.plan_folder import read_toolpath
+from curved_deposition.geometry import parts
+from curved_deposition.outputs.plan_folder import read_toolpath
 
 SUMMARY_KEYS = ('faces', 'part_volume_mm3', 'layers', 'curved_layers', 'flat_layers',
                 'path_points', 'path_length_mm', 'spacing_mm', 'layer_height_mm', 'volume_ratio',

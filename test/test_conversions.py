@@ -2,32 +2,18 @@
 # SPDX-License-Identifier: Apache-2.0
 """Numpy <-> ROS message conversions: units, frames, nozzle axes, layer markers."""
 
-from geometry_msgs.msg import Pose
+from geometry_msgs.msg import Pose, Quaternion
 import numpy as np
 import pytest
 from visualization_msgs.msg import Marker
 
-from curved_deposition import conversions as cv
-
-
-def random_axes(n: int, seed: int = 1) -> np.ndarray:
-    """Return n random unit vectors, some straight up and one straight down."""
-    axes = np.random.default_rng(seed).normal(size=(n, 3))
-    axes[0] = [0, 0, 1]
-    axes[1] = [0, 0, -1]
-    return axes / np.linalg.norm(axes, axis=1, keepdims=True)
-
-
-def test_axis_quaternions_put_the_z_axis_on_the_nozzle_axis():
-    axes = random_axes(200)
-    q = cv.axis_quaternions(axes)
-    assert np.allclose(np.linalg.norm(q, axis=1), 1.0)
-    assert np.allclose(cv.quaternion_z_axes(q), axes, atol=1e-12)
+from curved_deposition.geometry.frames import axis_quaternions
+from curved_deposition.ros import conversions as cv
 
 
 def test_pose_to_matrix_rotates_like_the_quaternion():
     axis = np.array([[0.3, -0.2, 0.9]]) / np.linalg.norm([0.3, -0.2, 0.9])
-    x, y, z, w = cv.axis_quaternions(axis)[0]
+    x, y, z, w = axis_quaternions(axis)[0]
     pose = Pose()
     pose.position.x, pose.position.y, pose.position.z = 0.5, -0.1, 0.2
     pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = x, y, z, w
@@ -39,7 +25,7 @@ def test_pose_to_matrix_rotates_like_the_quaternion():
 
 def test_zero_quaternion_is_refused():
     with pytest.raises(ValueError, match='zero quaternion'):
-        cv.pose_to_matrix(Pose(orientation=cv.Quaternion(x=0.0, y=0.0, z=0.0, w=0.0)))
+        cv.pose_to_matrix(Pose(orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=0.0)))
 
 
 def test_toolpath_to_path_converts_mm_to_m_and_applies_the_part_pose():
@@ -88,8 +74,3 @@ def test_layer_markers_one_coloured_strip_per_layer():
     assert len(set(colours)) == 3
     assert colours[0] == pytest.approx((0.0, 0.0, 1.0)) and colours[-1] == pytest.approx((1, 0, 0))
     assert strips[1].points[0].x == pytest.approx(points[3, 0])
-
-
-def test_summary_json_accepts_numpy_values():
-    text = cv.summary_json({'n': np.int64(3), 'v': np.array([1.5, 2.0]), 'ok': np.bool_(True)})
-    assert text == '{"n": 3, "ok": true, "v": [1.5, 2.0]}'

@@ -8,7 +8,7 @@ ament_copyright has no Jazzy wheel on PyPI, so this test stands in for it.
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ('curved_deposition', 'test', 'launch', 'bench', 'scripts', 'setup.py')
+SOURCES = ('curved_deposition', 'test', 'launch', 'bench', 'setup.py')
 HEADER = ['# Copyright 2026 curved_deposition contributors',
           '# SPDX-License-Identifier: Apache-2.0']
 

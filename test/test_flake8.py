@@ -7,7 +7,7 @@ from pathlib import Path
 from ament_flake8.main import main_with_errors
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ('curved_deposition', 'test', 'launch', 'bench', 'scripts', 'setup.py')
+SOURCES = ('curved_deposition', 'test', 'launch', 'bench', 'setup.py')
 
 
 def test_flake8():

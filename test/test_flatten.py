@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from curved_deposition import parts
 from curved_deposition.errors import PlanError
-from curved_deposition.flatten import (
+from curved_deposition.geometry import parts
+from curved_deposition.geometry.flatten import (
     flatten, is_injective, METHODS, perimeter_distortion, signed_areas)
 
 GEODESIC_METHODS = ('isomap', 'landmark_isomap', 'smacof')
@@ -130,7 +130,7 @@ def test_sparse_smacof_on_a_large_layer_stays_close():
 
 def test_isomap_above_its_limit_switches_to_landmarks(caplog):
     vertices, faces = spherical_cap(subdivisions=3)
-    with caplog.at_level(logging.INFO, logger='curved_deposition.flatten'):
+    with caplog.at_level(logging.INFO, logger='curved_deposition.geometry.flatten'):
         uv = flatten(vertices, faces, 'isomap', landmarks=50, isomap_max_vertices=100)
     assert 'landmark_isomap' in caplog.text
     assert np.allclose(uv, flatten(vertices, faces, 'landmark_isomap', landmarks=50))

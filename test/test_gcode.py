@@ -8,7 +8,7 @@ import pytest
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
-from curved_deposition.gcode import (
+from curved_deposition.outputs.gcode import (
     bead_area_mm2, forward_kinematics, inverse_kinematics, MachineConfig, read_gcode,
     write_gcode)
 

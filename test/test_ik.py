@@ -10,9 +10,9 @@ import pinocchio as pin
 import pytest
 from robot_paths import cap_spiral
 
-from curved_deposition.conversions import part_axes_in_base, part_points_in_base
-from curved_deposition.ik import anchor_indices, blend, IKSettings, Solver
-from curved_deposition.robot import load_robot
+from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_base
+from curved_deposition.robot.ik import anchor_indices, blend, IKSettings, Solver
+from curved_deposition.robot.model import load_robot
 
 
 @pytest.fixture(scope='module', params=['ur5', 'hexapod'])

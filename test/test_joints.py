@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 from robot_paths import cap_spiral
 
-from curved_deposition import parts
 from curved_deposition.config import PlannerConfig
-from curved_deposition.conversions import part_axes_in_base, part_points_in_base
 from curved_deposition.errors import UnreachableError
-from curved_deposition.joints import plan_joints, search_offsets
-from curved_deposition.loopback import Polyline
+from curved_deposition.geometry import parts
+from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_base
 from curved_deposition.pipeline import plan_mesh
-from curved_deposition.robot import load_robot
+from curved_deposition.robot.joints import plan_joints, search_offsets
+from curved_deposition.robot.model import load_robot
+from curved_deposition.ros.loopback import Polyline
 
 ROBOTS = ('ur5', 'hexapod')
 # Small parts and, for the dome, coarse layers keep the suite fast (issue 3 allows it).

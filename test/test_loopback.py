@@ -5,7 +5,7 @@
 import numpy as np
 import pytest
 
-from curved_deposition.loopback import Polyline, TrajectorySampler
+from curved_deposition.ros.loopback import Polyline, TrajectorySampler
 
 
 def test_sampler_is_exact_for_cubics_and_hits_the_knots():

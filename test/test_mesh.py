@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from curved_deposition import parts
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import MeshError, PlanError
-from curved_deposition.mesh import face_heights, load_part, up_rotation, validate_mesh
+from curved_deposition.geometry import parts
+from curved_deposition.geometry.mesh import face_heights, load_part, up_rotation, validate_mesh
 
 DATA = Path(__file__).resolve().parent / 'data'
 CONFIG = PlannerConfig.load()

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from curved_deposition import parts
 from curved_deposition.config import PlannerConfig
-from curved_deposition.mesh import validate_mesh
+from curved_deposition.geometry import parts
+from curved_deposition.geometry.mesh import validate_mesh
 
 # bounding box (dx, dy, dz) mm each default part is named for
 SIZES = {

@@ -11,7 +11,7 @@ from pathlib import Path
 from ament_pep257.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ('curved_deposition', 'test', 'launch', 'bench', 'scripts', 'setup.py')
+SOURCES = ('curved_deposition', 'test', 'launch', 'bench', 'setup.py')
 
 
 def test_pep257():

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from curved_deposition import parts
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanCancelled, PlanError
-from curved_deposition.fill import fill_polygons, iso_loops
-from curved_deposition.layers import build_layers, eq1_directions
-from curved_deposition.mapping import FlatMap
+from curved_deposition.geometry import parts
+from curved_deposition.geometry.fill import fill_polygons, iso_loops
+from curved_deposition.geometry.layers import build_layers, eq1_directions
+from curved_deposition.geometry.mapping import FlatMap
+from curved_deposition.geometry.quality import coverage, layer_spacing, max_outside
 from curved_deposition.pipeline import plan_mesh
-from curved_deposition.quality import coverage, layer_spacing, max_outside
 
 PARTS = {
     'sphere': parts.sphere,

@@ -8,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from curved_deposition.errors import PlanError
-from curved_deposition.poses import placed_poses, write_poses
+from curved_deposition.outputs.poses import placed_poses, write_poses
 
 PLACEMENT = np.eye(4)
 PLACEMENT[:3, :3] = Rotation.from_euler('zyx', [30.0, 10.0, -5.0], degrees=True).as_matrix()

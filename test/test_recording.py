@@ -15,11 +15,11 @@ from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 
-from curved_deposition.conversions import path_arrays, trajectory_arrays
 from curved_deposition.errors import PlanError
-from curved_deposition.plan_folder import read_plan_folder
-from curved_deposition.recording import (
+from curved_deposition.outputs.plan_folder import read_plan_folder
+from curved_deposition.outputs.recording import (
     MARKERS_TOPIC, PATH_TOPIC, TRAJECTORY_TOPIC, write_mcap)
+from curved_deposition.ros.conversions import path_arrays, trajectory_arrays
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 PART_POSE = np.array([[0.0, -1.0, 0.0, 0.45], [1.0, 0.0, 0.0, 0.10], [0.0, 0.0, 1.0, 0.05],
@@ -94,19 +94,19 @@ def test_toolpath_without_joints_and_rewrite(tmp_path):
 
 RCLPY_CHECK = textwrap.dedent("""
     import sys
-    from builtin_interfaces.msg import Time
     from rclpy.serialization import deserialize_message, serialize_message
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import get_typestore, Stores
-    from curved_deposition.plan_folder import read_plan_folder
-    from curved_deposition.recording import plan_messages
+    from curved_deposition.outputs.plan_folder import read_plan_folder
+    from curved_deposition.outputs.recording import plan_messages
+    from curved_deposition.ros.conversions import ros_make
     plan = read_plan_folder(sys.argv[1])
     with Reader(sys.argv[2]) as reader:
         raw = {c.topic: bytes(data) for c, _, data in reader.messages()}
     path = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(raw['/deposition_path'],
                                                             'nav_msgs/msg/Path')
-    stamp = Time(sec=path.header.stamp.sec, nanosec=path.header.stamp.nanosec)
-    ours = plan_messages(plan.toolpath, plan.joints, None, 'base_link', 0.4, stamp)
+    stamp_ns = path.header.stamp.sec * 10**9 + path.header.stamp.nanosec
+    ours = plan_messages(ros_make, plan.toolpath, plan.joints, None, 'base_link', 0.4, stamp_ns)
     # through the wire format on both sides (float32 colours round the same way)
     same = {topic: deserialize_message(raw[topic], type(msg))
             == deserialize_message(serialize_message(msg), type(msg))

@@ -9,12 +9,12 @@ from matplotlib import image
 import numpy as np
 import pytest
 
-from curved_deposition import parts
 from curved_deposition.cli import main
 from curved_deposition.errors import PlanError
-from curved_deposition.gcode import forward_kinematics, MachineConfig, read_gcode
-from curved_deposition.plan_folder import read_toolpath
-from curved_deposition.report import write_report
+from curved_deposition.geometry import parts
+from curved_deposition.outputs.gcode import forward_kinematics, MachineConfig, read_gcode
+from curved_deposition.outputs.plan_folder import read_toolpath
+from curved_deposition.outputs.report import write_report
 
 
 @pytest.fixture(scope='module')

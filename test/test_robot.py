@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from curved_deposition.errors import PlanError
-from curved_deposition.robot import (
+from curved_deposition.robot.model import (
     example_robot_data_dir, load_robot, pose_matrix, robot_names, RobotConfig)
 
 

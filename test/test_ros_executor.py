@@ -8,13 +8,13 @@ import pytest
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from curved_deposition import conversions as cv
-from curved_deposition.loopback import Polyline
-from curved_deposition.node_support import LATCHED
-from curved_deposition.robot import load_robot
+from curved_deposition.robot.model import load_robot
+from curved_deposition.ros import conversions as cv
+from curved_deposition.ros.loopback import Polyline
+from curved_deposition.ros.node_support import LATCHED
 from curved_deposition_interfaces.msg import ExecutionStatus
 
-EXECUTOR = 'curved_deposition.executor_node'
+EXECUTOR = 'curved_deposition.ros.executor_node'
 
 
 @pytest.fixture(scope='module')

@@ -22,10 +22,10 @@ from trajectory_msgs.msg import JointTrajectory
 import trimesh
 from visualization_msgs.msg import MarkerArray
 
-from curved_deposition import conversions as cv
-from curved_deposition import parts
-from curved_deposition.node_support import LATCHED
-from curved_deposition.plan_folder import read_plan_folder
+from curved_deposition.geometry import parts
+from curved_deposition.outputs.plan_folder import read_plan_folder
+from curved_deposition.ros import conversions as cv
+from curved_deposition.ros.node_support import LATCHED
 from curved_deposition_interfaces.action import PlanDeposition as PlanAction
 from curved_deposition_interfaces.msg import ExecutionStatus
 from curved_deposition_interfaces.srv import PlanDeposition
@@ -33,10 +33,10 @@ from curved_deposition_interfaces.srv import PlanDeposition
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / 'samples' / 'domed_star.stl'
 COARSE = {'layer_height_mm': 0.8, 'spacing_mm': 0.8}
-PLANNER = 'curved_deposition.planner_node'
+PLANNER = 'curved_deposition.ros.planner_node'
 DISCOVERY_SETTLE_S = 1.0  # s for a server to match a new client's readers
 SERVICE_CLIENTS = weakref.WeakKeyDictionary()  # test node -> its plan_deposition client
-EXECUTOR = 'curved_deposition.executor_node'
+EXECUTOR = 'curved_deposition.ros.executor_node'
 
 
 def bundled_part(tmp_path: Path) -> Path:

@@ -18,7 +18,7 @@ import pytest
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import MeshError
-from curved_deposition.mesh import load_part
+from curved_deposition.geometry.mesh import load_part
 
 SHARED = Path(__file__).resolve().parents[2] / 'shared' / 'meshes'
 MANIFEST = SHARED / 'MANIFEST.tsv'

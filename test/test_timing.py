@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
-from curved_deposition.timing import (
+from curved_deposition.robot.timing import (
     derivative_bounds, finite_difference_check, joint_spline, Limits, reachable_speed,
     time_spline)
 

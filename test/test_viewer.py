@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from curved_deposition.viewer import decimate_mesh, decimate_path, write_viewer
+from curved_deposition.outputs.viewer import decimate_mesh, decimate_path, write_viewer
 
 CHROMIUM = shutil.which('chromium')
 FLAGS = ('--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',

@@ -1,0 +1,518 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Stage 2: mixed curved/flat layers that fill the solid, in printable bottom-to-top order.
+
+The part's upper surface U (faces whose normal points up) is propagated into the part in steps
+of the layer height.  Curved layer k is the surface at depth (k + 1/2)·h below U, clipped to the
+solid and to the half-space above the flat/curved split height z_f; below z_f, where the upper
+surface has no curvature to follow, layers are flat sections.  Two ways to build the curved
+surfaces:
+
+* ``propagation`` -- the paper's Eq. 1: every vertex of U moves along d = pinv(N)·1 (N stacks the
+  unit normals of its faces; boundary vertices get the extra row [0 0 -1] with right-hand side 0,
+  so the rim stays at its height), which offsets every face plane by exactly the depth;
+* ``level_set`` -- iso-surfaces of the Euclidean distance to U sampled on a grid (marching cubes).
+  They never fold, so they take over where Eq. 1 folds over itself (concave parts).
+
+Both give layers that are equidistant along their normal, which is what makes path length × spacing
+× layer height equal the part volume.
+"""
+
+from dataclasses import dataclass
+import logging
+import math
+from typing import Callable, List, Optional, Tuple
+
+import igl
+import numpy as np
+from shapely.geometry import MultiPolygon, Polygon
+from skimage.measure import marching_cubes
+import trimesh
+
+from curved_deposition.config import PlannerConfig, TOL
+from curved_deposition.errors import PlanError
+from curved_deposition.geometry.meshtools import boundary_edges, triangle_areas
+
+LOG = logging.getLogger(__name__)
+Progress = Callable[[str, float], None]
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One layer to fill, in print order.
+
+    kind : 'flat' (a planar section, ``polygons`` in XY at height ``level_mm``) or 'curved'
+        (a triangle mesh ``vertices`` (n, 3) mm, ``faces`` (m, 3), ``normals`` (n, 3) unit,
+        pointing away from the material deposited before; ``level_mm`` is its depth below the
+        upper surface).
+    method : how a curved layer was built ('propagation' or 'level_set'); '' for flat layers.
+    """
+
+    index: int
+    kind: str
+    level_mm: float
+    polygons: Tuple[Polygon, ...] = ()
+    vertices: Optional[np.ndarray] = None
+    faces: Optional[np.ndarray] = None
+    normals: Optional[np.ndarray] = None
+    method: str = ''
+
+    @property
+    def area_mm2(self) -> float:
+        """Area of the layer surface, mm²."""
+        if self.kind == 'flat':
+            return float(sum(p.area for p in self.polygons))
+        return float(triangle_areas(self.vertices, self.faces).sum())
+
+
+def upper_surface(mesh: trimesh.Trimesh, config: PlannerConfig) -> np.ndarray:
+    """Return the (m,) bool mask of upward-facing faces above the area tolerance."""
+    return (mesh.face_normals[:, 2] > config.upward_normal_z) & \
+        (mesh.area_faces > config.area_tolerance_mm2)
+
+
+def split_height(mesh: trimesh.Trimesh, up: np.ndarray, config: PlannerConfig) -> float:
+    """Height z_f below which layers are flat: the lowest point of the top cap.
+
+    The top cap is the connected patch of the upper surface that holds the part's highest
+    point; below its lowest curved face the part has nothing for curved layers to follow
+    (ledges lower down print flat).  Rounded down to whole layers above the bed.
+    """
+    z0, z1 = mesh.bounds[:, 2]
+    curved = up & (mesh.face_normals[:, 2] < config.horizontal_normal_z)
+    if config.layer_method == 'flat' or not curved.any():
+        return float(z1)
+    cap = top_cap(mesh, up)
+    cap_curved = curved & cap
+    if not cap_curved.any():
+        return float(z1)
+    z_low = mesh.vertices[mesh.faces[cap_curved]][:, :, 2].min()
+    return float(z0 + math.floor((z_low - z0) / config.layer_height_mm + 1e-6)
+                 * config.layer_height_mm)
+
+
+def top_cap(mesh: trimesh.Trimesh, up: np.ndarray) -> np.ndarray:
+    """Mask (m,) of the connected upper-surface patch that contains the highest face."""
+    index = np.flatnonzero(up)
+    adjacency = mesh.face_adjacency
+    keep = up[adjacency[:, 0]] & up[adjacency[:, 1]]
+    remap = np.full(len(mesh.faces), -1)
+    remap[index] = np.arange(len(index))
+    labels = trimesh.graph.connected_component_labels(remap[adjacency[keep]],
+                                                      node_count=len(index))
+    highest = np.argmax(mesh.vertices[mesh.faces[index]][:, :, 2].max(axis=1))
+    mask = np.zeros(len(mesh.faces), dtype=bool)
+    mask[index[labels == labels[highest]]] = True
+    return mask
+
+
+def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> List[Layer]:
+    """Planar sections at (k + 1/2)·h above the bed, up to ``z_top``."""
+    z0 = mesh.bounds[0, 2]
+    h = config.layer_height_mm
+    count = int(round((z_top - z0) / h))
+    layers = []
+    for k in range(count):
+        z = z0 + (k + 0.5) * h
+        polygons = section_polygons(mesh, z)
+        if polygons:
+            layers.append(Layer(index=len(layers), kind='flat', level_mm=z, polygons=polygons))
+    return layers
+
+
+def section_polygons(mesh: trimesh.Trimesh, z: float) -> Tuple[Polygon, ...]:
+    """Cross-section of the solid at height z as XY polygons with holes."""
+    section = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
+    if section is None:
+        return ()
+    planar, transform = section.to_2D(to_2D=np.eye(4))
+    polys = []
+    for poly in planar.polygons_full:
+        fixed = poly.buffer(0)
+        parts = fixed.geoms if isinstance(fixed, MultiPolygon) else [fixed]
+        polys.extend(p for p in parts if p.area > 0)
+    return tuple(polys)
+
+
+def eq1_directions(vertices: np.ndarray, faces: np.ndarray, rim_row: bool = True) -> np.ndarray:
+    """Per-vertex propagation directions d = pinv(N)·1 (Eq. 1), batched over vertices.
+
+    N stacks the unit normals of the faces around a vertex, so n_f·d = 1 offsets every adjacent
+    face plane by one unit.  Boundary vertices get the extra row [0 0 -1] with right-hand side 0,
+    which keeps the rim at its height (d_z = 0) as in the paper.
+    """
+    vertices = np.asarray(vertices, dtype=float)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    normals = mesh.face_normals
+    n = len(vertices)
+    vf = [[] for _ in range(n)]
+    for f, tri in enumerate(faces):
+        for v in tri:
+            vf[v].append(f)
+    valence = max(len(x) for x in vf) + 1
+    stack = np.zeros((n, valence, 3))
+    rhs = np.zeros((n, valence))
+    for v, adj in enumerate(vf):
+        stack[v, :len(adj)] = normals[adj]
+        rhs[v, :len(adj)] = 1.0
+    if rim_row:
+        rim = np.unique(boundary_edges(faces))
+        stack[rim, -1] = [0.0, 0.0, -1.0]
+    return np.einsum('nij,nj->ni', np.linalg.pinv(stack), rhs)
+
+
+def clip_mesh(vertices: np.ndarray, faces: np.ndarray,
+              field: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Keep the part of a triangle mesh where the per-vertex scalar ``field`` >= 0.
+
+    Cut faces are clipped along the linearly interpolated zero set (marching triangles); values
+    within a small fraction of the field's scale snap to zero so no sliver triangles appear.
+    Returns (vertices, faces) with unused vertices removed.
+    """
+    field = np.asarray(field, dtype=float).copy()
+    if len(faces) == 0:
+        return np.asarray(vertices, dtype=float), np.asarray(faces, dtype=np.int64)
+    edge = np.linalg.norm(vertices[faces[:, 1]] - vertices[faces[:, 0]], axis=1).mean()
+    field[np.abs(field) < TOL.snap_fraction * edge] = 0.0
+    inside = field >= 0
+    face_in = inside[faces]
+    keep = faces[face_in.all(axis=1)]
+    cut = faces[face_in.any(axis=1) & ~face_in.all(axis=1)]
+    new_vertices = [np.asarray(vertices, dtype=float)]
+    edge_point = {}
+    next_index = len(vertices)
+    new_faces = [keep]
+    for tri in cut:
+        poly = []
+        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
+            if inside[a]:
+                poly.append(a)
+            if (field[a] > 0 > field[b]) or (field[b] > 0 > field[a]):
+                key = (min(a, b), max(a, b))
+                if key not in edge_point:
+                    t = field[a] / (field[a] - field[b])
+                    new_vertices.append((vertices[a] + t * (vertices[b] - vertices[a]))[None])
+                    edge_point[key] = next_index
+                    next_index += 1
+                poly.append(edge_point[key])
+        for i in range(1, len(poly) - 1):
+            new_faces.append(np.array([[poly[0], poly[i], poly[i + 1]]]))
+    all_v = np.concatenate(new_vertices)
+    all_f = np.concatenate(new_faces).astype(np.int64)
+    all_f = all_f[(all_f[:, 0] != all_f[:, 1]) & (all_f[:, 1] != all_f[:, 2])
+                  & (all_f[:, 0] != all_f[:, 2])]
+    used = np.unique(all_f)
+    remap = np.full(len(all_v), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return all_v[used], remap[all_f]
+
+
+def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray
+                           ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Give each fan of faces around a pinched (non-manifold) vertex its own copy of it.
+
+    Clipped iso-surfaces can touch themselves at single vertices; flattening needs a manifold.
+    """
+    rim_degree = np.bincount(boundary_edges(faces).ravel(), minlength=len(vertices))
+    pinched = np.flatnonzero(rim_degree > 2)
+    if len(pinched) == 0:
+        return vertices, faces, normals
+    faces = faces.copy()
+    extra_v, extra_n = [], []
+    for v in pinched:
+        around = np.flatnonzero((faces == v).any(axis=1))
+        fans = _fans(faces[around], v)
+        for fan in fans[1:]:
+            index = len(vertices) + len(extra_v)
+            extra_v.append(vertices[v])
+            extra_n.append(normals[v])
+            rows = around[fan]
+            faces[rows] = np.where(faces[rows] == v, index, faces[rows])
+    return (np.concatenate([vertices, np.asarray(extra_v)]), faces,
+            np.concatenate([normals, np.asarray(extra_n)]))
+
+
+def _fans(around: np.ndarray, v: int) -> List[np.ndarray]:
+    """Group faces around vertex v into fans connected through edges that contain v."""
+    label = np.arange(len(around))
+    for _ in range(len(around)):
+        changed = False
+        for i in range(len(around)):
+            for j in range(i + 1, len(around)):
+                shared = set(around[i]) & set(around[j])
+                if v in shared and len(shared) == 2 and label[i] != label[j]:
+                    low = min(label[i], label[j])
+                    label[label == max(label[i], label[j])] = low
+                    changed = True
+        if not changed:
+            break
+    return [np.flatnonzero(label == k) for k in np.unique(label)]
+
+
+def _signed_inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Signed distance that is positive inside the solid, mm."""
+    if len(points) == 0:
+        return np.zeros(0)
+    sign_type = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
+    sdf = igl.signed_distance(np.ascontiguousarray(points, dtype=float),
+                              np.ascontiguousarray(mesh.vertices, dtype=float),
+                              np.ascontiguousarray(mesh.faces, dtype=np.int64),
+                              sign_type=sign_type)[0]
+    return -sdf
+
+
+def _inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Inside test by the fast generalised winding number (robust to small defects)."""
+    return igl.fast_winding_number(np.ascontiguousarray(mesh.vertices, dtype=float),
+                                   np.ascontiguousarray(mesh.faces, dtype=np.int64),
+                                   np.ascontiguousarray(points, dtype=float)) > 0.5
+
+
+def _distance_to(surface: trimesh.Trimesh, points: np.ndarray,
+                 upper_bound: float = math.inf) -> np.ndarray:
+    """Unsigned Euclidean distance from points to a triangle surface, mm."""
+    sq = igl.signed_distance(np.ascontiguousarray(points, dtype=float),
+                             np.ascontiguousarray(surface.vertices, dtype=float),
+                             np.ascontiguousarray(surface.faces, dtype=np.int64),
+                             sign_type=igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_UNSIGNED,
+                             upper_bound=upper_bound)[0]
+    return np.abs(sq)
+
+
+def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
+                    z_f: float, config: PlannerConfig) -> Tuple[np.ndarray, np.ndarray]:
+    """Clip a layer surface to the solid and to z > z_f; drop faces under the area tolerance."""
+    vertices, faces = clip_mesh(vertices, faces, vertices[:, 2] - z_f)
+    if len(faces) == 0:
+        return vertices, faces
+    vertices, faces = clip_mesh(vertices, faces, _inside_field(mesh, vertices, faces))
+    if len(faces) == 0:
+        return vertices, faces
+    return vertices, faces[triangle_areas(vertices, faces) > config.area_tolerance_mm2]
+
+
+def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Return a field that is positive inside the solid.
+
+    It is the exact signed distance on faces that cross the boundary (where the clip interpolates
+    it), the winding-number sign elsewhere.
+    """
+    inside = _inside(mesh, vertices)
+    field = np.where(inside, 1.0, -1.0)
+    crossing = inside[faces].any(axis=1) & ~inside[faces].all(axis=1)
+    near = np.unique(faces[crossing])
+    field[near] = _signed_inside(mesh, vertices[near])
+    return field
+
+
+def curved_levels(phi_max: float, h: float) -> np.ndarray:
+    """Depths of the curved layers: mid-slab (k + 1/2)·h, the last one mid of what remains."""
+    count = max(int(math.ceil(phi_max / h - 1e-6)), 0)
+    levels = (np.arange(count) + 0.5) * h
+    if count:
+        levels[-1] = (count - 1) * h + 0.5 * (phi_max - (count - 1) * h)
+    return levels
+
+
+def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float) -> float:
+    """Largest depth below the upper surface inside the solid above z_f, mm.
+
+    Random samples locate the deepest region; three rounds of resampling around the best point
+    refine it to a small fraction of the part size.
+    """
+    rng = np.random.default_rng(0)
+    lo, hi = mesh.bounds.copy()
+    lo[2] = max(lo[2], z_f)
+    best, radius = None, float(np.linalg.norm(hi - lo))
+    candidates = np.concatenate([rng.uniform(lo, hi, size=(8000, 3)),
+                                 mesh.vertices[mesh.vertices[:, 2] >= z_f]])
+    for _ in range(4):
+        pts = candidates[(candidates[:, 2] >= z_f) & _inside(mesh, candidates)]
+        if best is not None:
+            pts = np.concatenate([pts, best[None]])
+        if len(pts) == 0:
+            return 0.0
+        depth = _distance_to(upper, pts)
+        best = pts[np.argmax(depth)]
+        radius *= 0.1
+        candidates = best + rng.uniform(-radius, radius, size=(2000, 3))
+    return float(depth.max())
+
+
+def propagated_surface(upper: trimesh.Trimesh, directions: np.ndarray,
+                       depth: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Move the upper surface ``depth`` into the part along Eq. 1 directions.
+
+    Returns (vertices, faces, folded) where ``folded`` (m,) marks faces whose normal flipped, i.e.
+    where the offset folded over itself.
+    """
+    moved = upper.vertices - depth * directions
+    tri = moved[upper.faces]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    folded = np.einsum('ij,ij->i', normals, upper.face_normals) <= 0
+    return moved, upper.faces, folded
+
+
+def level_set_surface(upper: trimesh.Trimesh, grid: 'DistanceGrid',
+                      depth: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Mesh the iso-surface at ``depth`` of the distance to the upper surface (marching cubes)."""
+    values = grid.values
+    if not (values.min() < depth < values.max()):
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    verts, faces, _, _ = marching_cubes(values, level=depth, spacing=(grid.step,) * 3,
+                                        allow_degenerate=False)
+    return verts + grid.origin, faces.astype(np.int64)
+
+
+@dataclass(frozen=True)
+class DistanceGrid:
+    """Distance to the upper surface sampled on a regular grid (values[i, j, k], mm)."""
+
+    origin: np.ndarray
+    step: float
+    values: np.ndarray
+
+    def slope(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """Sign of the field's change along ``directions`` at ``points``.
+
+        Taken by central differences of the nearest grid cell; used to orient iso-surfaces.
+        """
+        index = np.clip(np.round((points - self.origin) / self.step).astype(int), 1,
+                        np.array(self.values.shape) - 2)
+        gradient = _gradient_at(self.values, index)
+        return np.sign(np.einsum('ij,ij->i', gradient, directions))
+
+
+def _gradient_at(values: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Central-difference gradient (k, 3) of a 3D array at integer indices (k, 3)."""
+    columns = []
+    for axis in range(3):
+        step = np.zeros(3, dtype=int)
+        step[axis] = 1
+        ahead, behind = index + step, index - step
+        columns.append(values[ahead[:, 0], ahead[:, 1], ahead[:, 2]]
+                       - values[behind[:, 0], behind[:, 1], behind[:, 2]])
+    return np.stack(columns, axis=1)
+
+
+def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi_max: float,
+                  config: PlannerConfig) -> DistanceGrid:
+    """Sample the distance to the upper surface over the region above z_f, bounded in size."""
+    lo, hi = mesh.bounds.copy()
+    lo[2] = max(lo[2], z_f)
+    extent = hi - lo
+    step = float(np.clip((float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0),
+                         config.layer_height_mm / 4.0, config.layer_height_mm))
+    lo = lo - 2 * step
+    shape = np.ceil((extent + 4 * step) / step).astype(int) + 1
+    axes = [lo[i] + step * np.arange(shape[i]) for i in range(3)]
+    pts = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1).reshape(-1, 3)
+    values = _distance_to(upper, pts, upper_bound=phi_max + 2 * step)
+    values = np.minimum(values, phi_max + 2 * step)
+    values = _nudge_off_levels(values.reshape(shape), curved_levels(phi_max,
+                               config.layer_height_mm), step)
+    return DistanceGrid(origin=lo, step=step, values=values)
+
+
+def _nudge_off_levels(values: np.ndarray, levels: np.ndarray, step: float) -> np.ndarray:
+    """Move samples that sit almost on an iso-level off it, so marching cubes makes no slivers."""
+    eps = 0.02 * step
+    for level in levels:
+        near = np.abs(values - level) < eps
+        values[near] = level + np.where(values[near] >= level, eps, -eps)
+    return values
+
+
+def orient_layer(vertices: np.ndarray, faces: np.ndarray,
+                 grid: Optional['DistanceGrid']) -> Tuple[np.ndarray, np.ndarray]:
+    """Orient a layer's faces towards the upper surface; return (faces, unit vertex normals).
+
+    Level-set faces are flipped if their normals mostly climb the sampled distance field;
+    propagated faces keep the upper surface's outward orientation.
+    """
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    if grid is not None and np.mean(grid.slope(mesh.triangles_center, mesh.face_normals)) > 0:
+        faces = faces[:, ::-1]
+        mesh = trimesh.Trimesh(vertices, faces, process=False)
+    return faces, np.asarray(mesh.vertex_normals, dtype=float)
+
+
+def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
+                  progress: Optional[Progress] = None,
+                  first_index: int = 0) -> Tuple[List[Layer], dict]:
+    """Curved layers above z_f, deepest first (print order); plus build statistics."""
+    up = upper_surface(mesh, config)
+    up &= mesh.vertices[mesh.faces][:, :, 2].max(axis=1) > z_f
+    upper = trimesh.Trimesh(mesh.vertices, mesh.faces[up], process=False)
+    upper.remove_unreferenced_vertices()
+    if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
+        return [], {'curved_method': 'none', 'folded_layers': 0}
+    phi_max = _phi_max(mesh, upper, z_f)
+    depths = curved_levels(phi_max, config.layer_height_mm)
+    directions = (eq1_directions(upper.vertices, upper.faces)
+                  if config.layer_method == 'propagation' else None)
+    grid = None
+    layers, folded_layers = [], 0
+    for i, depth in enumerate(depths[::-1]):
+        if progress:
+            progress('layers', i / max(len(depths), 1))
+        method = config.layer_method
+        if method == 'propagation':
+            verts, faces, folded = propagated_surface(upper, directions, depth)
+            verts, faces = _clip_to_region(mesh, verts, faces[~folded], z_f, config)
+            if folded.any():
+                folded_layers += 1
+        else:
+            method = 'level_set'
+            if grid is None:
+                grid = distance_grid(mesh, upper, z_f, phi_max, config)
+            verts, faces = level_set_surface(upper, grid, depth)
+            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config)
+        if len(faces) == 0:
+            continue
+        if i == 0 and grid is not None and _thin_remainder(mesh, grid, z_f, depths, verts, faces,
+                                                           config.layer_height_mm):
+            LOG.info('deepest curved layer at %.3f mm dropped: too little material below it',
+                     depth)
+            continue
+        faces, normals = orient_layer(verts, faces, grid if method == 'level_set' else None)
+        layers.append(Layer(index=first_index + len(layers), kind='curved', level_mm=float(depth),
+                            vertices=verts, faces=faces, normals=normals, method=method))
+    return layers, {'curved_method': config.layer_method, 'folded_layers': folded_layers,
+                    'max_depth_mm': phi_max,
+                    'grid_step_mm': None if grid is None else grid.step}
+
+
+def _thin_remainder(mesh: trimesh.Trimesh, grid: DistanceGrid, z_f: float, depths: np.ndarray,
+                    vertices: np.ndarray, faces: np.ndarray, h: float) -> bool:
+    """Tell whether the deepest layer's slab is thin.
+
+    True when the slab of the deepest layer holds under half the material the layer would lay
+    down (area × h): a sliver of depth left near a rim, not a layer's worth.
+    """
+    if len(depths) < 2:
+        return False
+    area = triangle_areas(vertices, faces).sum()
+    axes = [grid.origin[i] + grid.step * np.arange(grid.values.shape[i]) for i in range(3)]
+    deep = grid.values > (len(depths) - 1) * h
+    points = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1)[deep]
+    points = points[points[:, 2] > z_f]
+    volume = float(_inside(mesh, points).sum()) * grid.step ** 3 if len(points) else 0.0
+    return volume < 0.5 * area * h
+
+
+def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,
+                 progress: Optional[Progress] = None) -> Tuple[List[Layer], dict]:
+    """All layers of the part in print order: flat ones up to z_f, then curved ones."""
+    if config.layer_method not in ('level_set', 'propagation', 'flat'):
+        raise PlanError(f'unknown layer_method {config.layer_method!r}: '
+                        'use level_set, propagation or flat')
+    up = upper_surface(mesh, config)
+    z_f = split_height(mesh, up, config)
+    flats = flat_layers(mesh, z_f, config)
+    curved, stats = curved_layers(mesh, z_f, config, progress, first_index=len(flats))
+    stats['split_height_mm'] = z_f
+    layers = flats + curved
+    if not layers:
+        raise PlanError('the part yields no layers: is it thinner than one layer height?')
+    return layers, stats

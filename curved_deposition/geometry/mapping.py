@@ -1,0 +1,110 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Stage 5: map flat-domain path points back onto their curved layer (Eq. 3, Algorithm 3).
+
+Each point is located in a flat triangle A and carried to the matching 3D triangle B by the
+per-triangle affine map T_B = V_B · V_A⁻¹ · T_A, where V_A stacks the flat corners in homogeneous
+coordinates.  Point location uses a k-d tree over flat triangle centroids (k nearest candidates,
+then an exact barycentric test), so it scales to large layers instead of looping over triangles.
+"""
+
+from dataclasses import dataclass
+from typing import Callable, Tuple
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from curved_deposition.config import TOL
+from curved_deposition.geometry.meshtools import split_segments
+
+CANDIDATES = (8, 32)  # k-d tree candidates tried per point before the nearest-triangle fallback
+
+
+@dataclass(frozen=True)
+class FlatMap:
+    """A curved layer and its flattening: uv (n, 2) mm, vertices (n, 3) mm, faces (m, 3)."""
+
+    uv: np.ndarray
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray
+
+    def __post_init__(self) -> None:
+        """Precompute per-triangle inverse homogeneous flat corner matrices V_A⁻¹ and a tree."""
+        corners = self.uv[self.faces]                           # (m, 3, 2)
+        va = np.concatenate([corners.transpose(0, 2, 1),
+                             np.ones((len(self.faces), 1, 3))], axis=1)  # (m, 3, 3)
+        object.__setattr__(self, '_va_inv', np.linalg.pinv(va))
+        object.__setattr__(self, '_tree', cKDTree(corners.mean(axis=1)))
+
+    def locate(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Triangle index (k,) and barycentric weights (k, 3) of flat points (k, 2)."""
+        points = np.asarray(points, dtype=float)
+        homog = np.column_stack([points, np.ones(len(points))])
+        face = np.full(len(points), -1, dtype=np.int64)
+        weights = np.zeros((len(points), 3))
+        todo = np.arange(len(points))
+        for k in CANDIDATES:
+            if len(todo) == 0:
+                break
+            k = min(k, len(self.faces))
+            _, cand = self._tree.query(points[todo], k=k)
+            cand = cand.reshape(len(todo), k)
+            bary = np.einsum('pkij,pj->pki', self._va_inv[cand], homog[todo])
+            ok = (bary >= -TOL.barycentric_eps).all(axis=2)
+            hit = ok.any(axis=1)
+            first = np.argmax(ok, axis=1)
+            rows = todo[hit]
+            face[rows] = cand[hit, first[hit]]
+            weights[rows] = bary[hit, first[hit]]
+            todo = todo[~hit]
+        if len(todo):
+            face[todo], weights[todo] = self._nearest(points[todo], homog[todo])
+        return face, weights
+
+    def _nearest(self, points: np.ndarray, homog: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Fallback for points just outside the flat mesh: clamp into the nearest triangle."""
+        _, cand = self._tree.query(points, k=1)
+        bary = np.einsum('pij,pj->pi', self._va_inv[cand], homog)
+        bary = np.clip(bary, 0.0, None)
+        return cand, bary / bary.sum(axis=1, keepdims=True)
+
+    def to_3d(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Map flat points (k, 2) to 3D points (k, 3) mm and unit layer normals (k, 3)."""
+        face, weights = self.locate(points)
+        tri = self.faces[face]
+        xyz = np.einsum('pi,pij->pj', weights, self.vertices[tri])
+        normal = np.einsum('pi,pij->pj', weights, self.normals[tri])
+        return xyz, normal / np.linalg.norm(normal, axis=1, keepdims=True)
+
+
+def densify(points: np.ndarray, labels: np.ndarray, max_step: float,
+            lift: Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray]],
+            rounds: int = 4) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Subdivide flat moves until every lifted 3D move is at most ``max_step`` long.
+
+    points : (n, 2) flat points; labels : (n, ...) per-point labels of the move into each point
+    (e.g. travel flag, ring depth), copied onto every part of a subdivided move.
+    Returns (xyz (k, 3), normals (k, 3), labels (k, ...)).
+    """
+    points = np.asarray(points, dtype=float)
+    for _ in range(rounds):
+        xyz, normals = lift(points)
+        steps = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+        pieces = np.ceil(steps / (0.98 * max_step)).astype(int)
+        if (pieces <= 1).all():
+            return xyz, normals, labels
+        points, labels = _subdivide(points, labels, pieces)
+    xyz, normals = lift(points)
+    return xyz, normals, labels
+
+
+def _subdivide(points: np.ndarray, labels: np.ndarray,
+               pieces: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Split move i into pieces[i] equal flat parts, each labelled like the whole move."""
+    pieces = np.maximum(pieces, 1)
+    seg_index, t = split_segments(pieces)
+    t = (t + 1.0 / pieces[seg_index])[:, None]          # the end of each part
+    new = points[seg_index] + t * (points[seg_index + 1] - points[seg_index])
+    return (np.concatenate([points[:1], new]),
+            np.concatenate([labels[:1], labels[seg_index + 1]]))

@@ -1,0 +1,337 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Generated test and sample parts: analogs of the paper's five parts plus a few extras.
+
+Every solid is a watertight trimesh.Trimesh in mm, Z up, resting on z = 0, wound outward.
+``edge_mm`` is the target triangle edge length (the resolution); triangles are kept close to
+that size and free of long slivers, so the defaults give a few thousand faces for the small
+parts. ``cylinder_patch`` is the one open surface (a developable sheet for flattening tests).
+"""
+
+import math
+from typing import Callable
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+import trimesh
+
+from curved_deposition.geometry.mesh import boundary_loops
+
+MIN_RING = 6           # fewest points on a revolved ring next to a pole
+PROFILE_SAMPLES = 400  # dense samples per analytic profile segment before resampling
+WELD_MM = 1e-9         # generated vertices closer than this are one vertex
+
+
+def sphere(diameter: float = 3.2, edge_mm: float = 0.15) -> trimesh.Trimesh:
+    """Return a geodesic ball (the paper's first part is 3.2 mm across) resting on z = 0."""
+    radius = diameter / 2.0
+    frequency = math.ceil(radius * icosahedron_edge_ratio() / edge_mm)
+    vertices, faces = geodesic(frequency, project=True)
+    return finish(vertices * radius, faces)
+
+
+def subdivided_sphere(faces_target: int, diameter: float = 20.0) -> trimesh.Trimesh:
+    """Return a geodesic sphere with about ``faces_target`` faces (20 f^2), for benchmarks."""
+    frequency = max(1, round(math.sqrt(faces_target / 20.0)))
+    vertices, faces = geodesic(frequency, project=True)
+    return finish(vertices * diameter / 2.0, faces)
+
+
+def icosahedron(size: float = 3.0, edge_mm: float = 0.15) -> trimesh.Trimesh:
+    """Return a flat-faced icosahedron of circumscribed diameter ``size``, resting on a face.
+
+    Each of the 20 faces is split into equal flat triangles of about ``edge_mm``.
+    """
+    radius = size / 2.0
+    frequency = math.ceil(radius * icosahedron_edge_ratio() / edge_mm)
+    vertices, faces = geodesic(frequency, project=False)
+    corners = vertices[faces[0]]
+    normal = np.cross(corners[1] - corners[0], corners[2] - corners[0])
+    rotation = trimesh.geometry.align_vectors(normal, [0.0, 0.0, -1.0])[:3, :3]
+    return finish(vertices @ rotation.T * radius, faces)
+
+
+def domed_star(width: float = 10.0, length: float = 13.0, height: float = 2.0,
+               edge_height: float = 0.8, edge_mm: float = 0.35) -> trimesh.Trimesh:
+    """Return a 5-point star prism with a flat base, vertical sides and a smooth domed top.
+
+    The outline is a regular star stretched to ``width`` (x) by ``length`` (y), tip along +y.
+    The top is an elliptic paraboloid over it: ``height`` at the centre, ``edge_height`` at the
+    five tips, so the sides are lowest at the tips.
+    """
+    plane, faces, (sx, sy) = star_triangulation(width, length, edge_mm)
+    unit_radius_squared = (plane[:, 0] / sx) ** 2 + (plane[:, 1] / sy) ** 2
+    top = height - (height - edge_height) * unit_radius_squared
+    return height_field_prism(plane, faces, top, edge_mm)
+
+
+def spinning_top(diameter: float = 3.3, height: float = 3.8, edge_mm: float = 0.15,
+                 tip_diameter: float = 0.6) -> trimesh.Trimesh:
+    """Return a revolved spinning top: cone tip at the bottom, smooth dome with a knob on top.
+
+    The tip is blunted to a flat of ``tip_diameter`` so the part stands on the bed. Above the
+    equator the profile is z = ellipse + a broad Gaussian knob, smooth and nearly convex.
+    """
+    radius = diameter / 2.0
+    equator = 0.42 * height
+    knob, knob_width = 0.13 * height, 0.5 * radius
+    dome = height - equator - knob
+    phi = np.linspace(0.0, math.pi / 2.0, PROFILE_SAMPLES)
+    r = radius * np.cos(phi)
+    z = equator + dome * np.sin(phi) + knob * np.exp(-(r / knob_width) ** 2) * np.sin(phi) ** 2
+    segments = [line((0.0, 0.0), (tip_diameter / 2.0, 0.0)),
+                line((tip_diameter / 2.0, 0.0), (radius, equator)),
+                np.stack([r, z], axis=1)]
+    return revolve(segments, edge_mm)
+
+
+def queen(diameter: float = 3.3, height: float = 3.9, edge_mm: float = 0.15) -> trimesh.Trimesh:
+    """Return a revolved chess-queen-like part: base, waisted stem, crown bulge, domed top.
+
+    Its undercuts are no finer than a bead (0.4 mm), so 0.4 mm layers can fill it.
+
+    Above the flat base the whole side is one smooth clamped cubic spline through the control
+    points, vertical at the base edge and horizontal at the top pole.
+    """
+    radius = diameter / 2.0
+    # (r, z) control points as fractions of (radius, height), from the base edge to the pole
+    control = np.array([
+        [1.00, 0.00], [1.00, 0.07], [0.78, 0.18], [0.56, 0.30], [0.46, 0.45], [0.48, 0.58],
+        [0.58, 0.70], [0.66, 0.80], [0.60, 0.88], [0.40, 0.95], [0.00, 1.00]])
+    points = control * [radius, height]
+    chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    spline = CubicSpline(chord, points, bc_type=((1, [0.0, 1.0]), (1, [-1.0, 0.0])))
+    side = spline(np.linspace(0.0, chord[-1], 4 * PROFILE_SAMPLES))
+    side[:, 0] = np.clip(side[:, 0], 0.0, radius)
+    segments = [line((0.0, 0.0), (radius, 0.0)), side]
+    return revolve(segments, edge_mm)
+
+
+def dome_shell(diameter: float = 50.0, thickness: float = 2.0,
+               edge_mm: float = 1.5) -> trimesh.Trimesh:
+    """Return a hemispherical shell of outer ``diameter`` resting on its flat annular rim."""
+    outer = diameter / 2.0
+    inner = outer - thickness
+    phi = np.linspace(0.0, math.pi / 2.0, PROFILE_SAMPLES)
+    segments = [np.stack([outer * np.sin(phi), outer * np.cos(phi)], axis=1),
+                line((outer, 0.0), (inner, 0.0)),
+                np.stack([inner * np.cos(phi), inner * np.sin(phi)], axis=1)]
+    return revolve(segments, edge_mm)
+
+
+def flat_top_dome(diameter: float = 20.0, wall_height: float = 4.0, cap_height: float = 3.0,
+                  edge_mm: float = 0.6) -> trimesh.Trimesh:
+    """Return a cylinder with a spherical-cap top: flat base, vertical wall, curved top."""
+    radius = diameter / 2.0
+    sphere_radius = (radius ** 2 + cap_height ** 2) / (2.0 * cap_height)
+    centre = wall_height + cap_height - sphere_radius
+    phi = np.linspace(math.asin(radius / sphere_radius), 0.0, PROFILE_SAMPLES)
+    segments = [line((0.0, 0.0), (radius, 0.0)),
+                line((radius, 0.0), (radius, wall_height)),
+                np.stack([sphere_radius * np.sin(phi), centre + sphere_radius * np.cos(phi)],
+                         axis=1)]
+    return revolve(segments, edge_mm)
+
+
+def cylinder_patch(radius: float = 10.0, angle_deg: float = 90.0, height: float = 10.0,
+                   edge_mm: float = 0.5) -> trimesh.Trimesh:
+    """Return an OPEN patch of a cylinder (axis along y), normals up, lowest points on z = 0.
+
+    A developable surface: it flattens without distortion, for flattening tests.
+    """
+    half = math.radians(angle_deg) / 2.0
+    columns = max(1, math.ceil(radius * 2.0 * half / edge_mm))
+    rows = max(1, math.ceil(height / edge_mm))
+    theta, y = np.meshgrid(np.linspace(-half, half, columns + 1),
+                           np.linspace(0.0, height, rows + 1))
+    vertices = np.stack([radius * np.sin(theta), y, radius * (np.cos(theta) - math.cos(half))],
+                        axis=2).reshape(-1, 3)
+    corner = (np.arange(rows)[:, None] * (columns + 1) + np.arange(columns)[None]).ravel()
+    right, up = corner + 1, corner + columns + 1
+    faces = np.concatenate([np.stack([corner, right, up], axis=1),
+                            np.stack([right, up + 1, up], axis=1)])
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+PARTS: dict[str, Callable[..., trimesh.Trimesh]] = {
+    'sphere': sphere,
+    'icosahedron': icosahedron,
+    'domed_star': domed_star,
+    'spinning_top': spinning_top,
+    'queen': queen,
+    'dome_shell': dome_shell,
+    'flat_top_dome': flat_top_dome,
+}
+"""The seven watertight acceptance parts by name (the paper's five, then the two extras)."""
+
+
+def icosahedron_edge_ratio() -> float:
+    """Return the edge length of an icosahedron with unit circumradius (1 / sin 72 deg)."""
+    return 1.0 / math.sin(2.0 * math.pi / 5.0)
+
+
+def geodesic(frequency: int, project: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Split each face of a unit icosahedron into frequency^2 triangles; optionally project.
+
+    Returns vertices (n, 3) on (or inside) the unit sphere and faces (20 f^2, 3) int.
+    """
+    base = trimesh.creation.icosahedron()
+    corners = base.vertices / np.linalg.norm(base.vertices, axis=1)[:, None]
+    vertices, faces = split_triangles(corners[base.faces], frequency)
+    if project:
+        vertices = vertices / np.linalg.norm(vertices, axis=1)[:, None]
+    return vertices, faces
+
+
+def split_triangles(corners: np.ndarray, frequency: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split triangles into frequency^2 similar ones each, welded into one conforming mesh.
+
+    corners : (t, 3, d) float, the triangles' corners (d = 2 or 3), mm
+    Returns vertices (n, d) and faces (t f^2, 3) int, wound like their parent triangles.
+    """
+    rows, cols = np.array([(r, s) for r in range(frequency + 1) for s in range(r + 1)]).T
+    weights = np.stack([frequency - rows, rows - cols, cols], axis=1) / frequency
+    index = {(r, s): i for i, (r, s) in enumerate(zip(rows.tolist(), cols.tolist()))}
+    up = [(index[r, s], index[r + 1, s], index[r + 1, s + 1])
+          for r in range(frequency) for s in range(r + 1)]
+    down = [(index[r, s], index[r + 1, s + 1], index[r, s + 1])
+            for r in range(1, frequency) for s in range(r)]
+    local = np.array(up + down)
+    points = np.einsum('pk,tkd->tpd', weights, corners).reshape(-1, corners.shape[2])
+    faces = local[None] + (np.arange(len(corners)) * len(weights))[:, None, None]
+    return weld(points, faces.reshape(-1, 3))
+
+
+def weld(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge vertices closer than WELD_MM (clusters found with a KD-tree, not by rounding)."""
+    pairs = cKDTree(vertices).query_pairs(WELD_MM, output_type='ndarray')
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(vertices), len(vertices)))
+    _, labels = connected_components(graph, directed=False)
+    _, first, remap = np.unique(labels, return_index=True, return_inverse=True)
+    return vertices[first], remap.ravel()[faces]
+
+
+def finish(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
+    """Build the mesh, wind it outward and translate it so it rests on z = 0."""
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    trimesh.repair.fix_normals(mesh)
+    mesh.apply_translation([0.0, 0.0, -mesh.vertices[:, 2].min()])
+    return mesh
+
+
+def line(start: tuple[float, float], end: tuple[float, float]) -> np.ndarray:
+    """Return a straight profile segment (2, 2) of (r, z) points, mm."""
+    return np.array([start, end], dtype=float)
+
+
+def resample(segments: list[np.ndarray], edge_mm: float) -> np.ndarray:
+    """Join (r, z) polylines end to start, each resampled at about ``edge_mm`` by arc length.
+
+    Segment ends are kept, so the corners between segments stay sharp.
+    """
+    pieces = []
+    for segment in segments:
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(segment, axis=0), axis=1))])
+        at = np.linspace(0.0, arc[-1], max(1, math.ceil(arc[-1] / edge_mm)) + 1)
+        points = np.stack([np.interp(at, arc, segment[:, 0]), np.interp(at, arc, segment[:, 1])],
+                          axis=1)
+        pieces.append(points if not pieces else points[1:])
+    return np.vstack(pieces)
+
+
+def revolve(segments: list[np.ndarray], edge_mm: float) -> trimesh.Trimesh:
+    """Revolve a pole-to-pole (r, z) profile about +Z with about ``edge_mm`` triangles.
+
+    Unlike a fixed number of sections, each ring gets a point count matching its
+    circumference, so triangles near the axis do not become slivers.
+    """
+    profile = resample(segments, edge_mm)
+    on_axis = profile[:, 0] <= WELD_MM
+    if not (on_axis[0] and on_axis[-1]) or on_axis[1:-1].any():
+        raise ValueError('a revolved profile must start and end on the axis, and only there')
+    rings, vertices, start = [], [], 0
+    for r, z in profile:
+        count = 1 if r <= WELD_MM else max(MIN_RING, math.ceil(2.0 * math.pi * r / edge_mm))
+        theta = 2.0 * math.pi * np.arange(count) / count
+        vertices.append(np.column_stack([r * np.cos(theta), r * np.sin(theta),
+                                         np.full(count, z)]))
+        rings.append(np.arange(start, start + count))
+        start += count
+    faces = [stitch(lower, upper) for lower, upper in zip(rings[:-1], rings[1:])]
+    return finish(np.vstack(vertices), np.vstack(faces))
+
+
+def stitch(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Triangulate the band between two coaxial rings (either may be a single pole vertex).
+
+    Walks both rings by angle, always advancing the ring whose next point comes first.
+    """
+    triangles = []
+    i = j = 0
+    n, m = len(lower), len(upper)
+    while i < n or j < m:
+        if j == m or (i < n and (i + 1) * m < (j + 1) * n):
+            if n > 1:
+                triangles.append((lower[i], lower[(i + 1) % n], upper[j % m]))
+            i += 1
+        else:
+            if m > 1:
+                triangles.append((lower[i % n], upper[(j + 1) % m], upper[j % m]))
+            j += 1
+    return np.array(triangles, dtype=np.int64)
+
+
+def star_triangulation(width: float, length: float,
+                       edge_mm: float) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+    """Triangulate a stretched regular 5-point star in the plane with about ``edge_mm`` edges.
+
+    Ten coarse triangles (five tips, five around the centre; smallest angle 36 deg before the
+    stretch) are each split into equal similar triangles, edges at most ``edge_mm``. Returns
+    points (n, 2) mm, faces (m, 3) int wound CCW, and the stretch (sx, sy) in mm per unit
+    circumradius.
+    """
+    tips = math.pi / 2.0 + 2.0 * math.pi * np.arange(5) / 5.0
+    inner_ratio = math.sin(math.pi / 10.0) / math.sin(3.0 * math.pi / 10.0)
+    angles = np.stack([tips, tips + math.pi / 5.0], axis=1).ravel()
+    radii = np.tile([1.0, inner_ratio], 5)
+    sx = width / (2.0 * math.cos(math.pi / 10.0))
+    sy = length / (1.0 + math.cos(math.pi / 5.0))
+    points = np.vstack([[0.0, 0.0], np.stack([sx * radii * np.cos(angles),
+                                              sy * radii * np.sin(angles)], axis=1)])
+    k = np.arange(5)
+    tip, inner = 1 + 2 * k, 2 + 2 * k
+    faces = np.concatenate([np.stack([np.roll(inner, 1), tip, inner], axis=1),
+                            np.stack([np.zeros(5, dtype=int), inner, np.roll(inner, -1)], axis=1)])
+    longest = np.linalg.norm(points[faces] - points[np.roll(faces, 1, axis=1)], axis=2).max()
+    plane, faces = split_triangles(points[faces], max(1, math.ceil(longest / edge_mm)))
+    return plane, faces, (sx, sy)
+
+
+def height_field_prism(plane: np.ndarray, faces: np.ndarray, top: np.ndarray,
+                       edge_mm: float) -> trimesh.Trimesh:
+    """Close a planar triangulation into a solid: flat base at 0, vertical walls, top at ``top``.
+
+    plane : (n, 2) float, mm, CCW-wound triangulation with one boundary loop
+    top : (n,) float, mm, height of the top surface above each plane point
+    """
+    count = len(plane)
+    loop = boundary_loops(faces)[0]
+    rows = max(1, round(float(top[loop].mean()) / edge_mm))  # wall rows, about square
+    fraction = np.arange(1, rows) / rows
+    wall = np.column_stack([np.repeat(plane[loop], rows - 1, axis=0),
+                            (top[loop][:, None] * fraction[None]).ravel()])
+    grid = np.empty((len(loop), rows + 1), dtype=np.int64)
+    grid[:, 0] = loop + count
+    grid[:, rows] = loop
+    grid[:, 1:rows] = 2 * count + np.arange(len(loop) * (rows - 1)).reshape(len(loop), rows - 1)
+    here, there = grid[:, :-1], np.roll(grid, -1, axis=0)[:, :-1]
+    here_up, there_up = grid[:, 1:], np.roll(grid, -1, axis=0)[:, 1:]
+    walls = np.concatenate([np.stack([here, there, there_up], axis=2).reshape(-1, 3),
+                            np.stack([here, there_up, here_up], axis=2).reshape(-1, 3)])
+    vertices = np.vstack([np.column_stack([plane, top]),
+                          np.column_stack([plane, np.zeros(count)]), wall])
+    return finish(vertices, np.vstack([faces, faces[:, ::-1] + count, walls]))

@@ -1,0 +1,433 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Stage 7: the continuous toolpath as a timed joint trajectory of one robot, verified.
+
+:func:`plan_joints` places the part (pose of the part frame in the robot base frame), solves the
+IK of every path point (:mod:`curved_deposition.robot.ik`), fails with UnreachableError naming the
+first points out of reach, then joins IK knots with a joint spline: one knot per THIN_STEP_MM of
+path parameter to start, path points (or IK of mid targets) added back wherever the nozzle
+would leave the path by more than half the tolerance, so corners and jitter are smoothed only
+within it. It times the spline with ruckig (:mod:`curved_deposition.robot.timing`) and checks every
+sample: forward kinematics against the path, finite differences against the joint limits.
+"""
+
+from dataclasses import dataclass
+import logging
+from pathlib import Path
+import time
+from typing import Callable, List, Optional, Tuple, Union
+
+import numpy as np
+
+from curved_deposition.errors import PlanError, UnreachableError
+from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_base
+from curved_deposition.geometry.meshtools import segment_distances
+from curved_deposition.geometry.path import Toolpath
+from curved_deposition.outputs.poses import check_placement
+from curved_deposition.robot.ik import blend, position_axis_errors, Solver
+from curved_deposition.robot.model import load_robot, Robot
+from curved_deposition.robot.timing import (
+    finite_difference_check, joint_spline, JointSpline, parameter_steps, time_spline, Timing)
+
+LOG = logging.getLogger(__name__)
+Progress = Callable[[str, float], None]
+REPORTED_POINTS = 5                  # unreachable points named in the error message
+CHECK_FRACTIONS = tuple(np.arange(1, 8) / 8)   # where each spline segment is checked
+REFINE_SHARE = 0.5                   # insert knots where the spline leaves its chord by more
+#                                      than this share of the path tolerance
+REFINE_ROUNDS = 64
+REACH = 4                            # knots whose spline segments a new knot changes (the fit
+#                                      window of the knot derivatives, and one more)
+SEARCH_SAMPLES = 200                 # path points tried per candidate placement
+THIN_STEP_MM = 1.0                   # at most one knot per this much path parameter to start
+
+
+@dataclass(frozen=True)
+class JointPlan:
+    """A robot's timed joint trajectory for one toolpath.
+
+    times : (k,) s, uniform at the sample rate, from 0
+    positions, velocities, accelerations : (k, j) rad, m (prismatic), per s, per s^2
+    path_positions : (n, j) joint values at each path point (the IK solutions)
+    part_pose : (4, 4) pose of the part frame in the base frame, translation m
+    report : the measured figures of :meth:`summary`
+    """
+
+    robot: str
+    base_frame: str
+    joint_names: tuple
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    path_positions: np.ndarray
+    part_pose: np.ndarray
+    report: dict
+
+    def summary(self) -> dict:
+        """Return the summary.json ``robot`` object."""
+        return {'name': self.robot, 'joints': list(self.joint_names),
+                'base_frame': self.base_frame, 'part_pose': self.part_pose.tolist(),
+                **self.report}
+
+    def write_csv(self, path: Union[str, Path]) -> Path:
+        """Write trajectory.csv: header ``t`` then the joint names; s, then rad or m."""
+        table = np.column_stack([self.times, self.positions])
+        np.savetxt(path, table, delimiter=',', header=','.join(('t',) + self.joint_names),
+                   comments='', fmt=['%.6f'] + ['%.9f'] * len(self.joint_names))
+        return Path(path)
+
+
+@dataclass(frozen=True)
+class Knots:
+    """Joint knots with their targets: world tips (m, 3), nozzle z (m, 3), IK and joints.
+
+    index : (m,) the path point of each knot or, for a knot inserted between path points
+        (exact False), the path point before it
+    """
+
+    positions: np.ndarray
+    directions: np.ndarray
+    q_ik: np.ndarray
+    q: np.ndarray
+    index: np.ndarray
+    exact: np.ndarray
+
+    def take(self, rows: np.ndarray) -> 'Knots':
+        """Return the knots at ``rows`` (indices or a mask)."""
+        return Knots(*(getattr(self, f)[rows] for f in KNOT_FIELDS))
+
+    def spans(self) -> Tuple[np.ndarray, np.ndarray]:
+        """Path points (m-1,) at or before and at or after each knot segment."""
+        return self.index[:-1], self.index[1:] + ~self.exact[1:]
+
+    @property
+    def tool_steps_mm(self) -> np.ndarray:
+        """Tip moves between consecutive knots, mm."""
+        return np.linalg.norm(np.diff(self.positions, axis=0), axis=1) * 1e3
+
+
+KNOT_FIELDS = ('positions', 'directions', 'q_ik', 'q', 'index', 'exact')
+
+
+def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional[Progress] = None,
+                part_pose: Optional[np.ndarray] = None) -> JointPlan:
+    """Solve and time the joints of ``robot`` (name or Robot) along ``toolpath``.
+
+    part_pose : (4, 4) float, part frame in the robot base frame, translation m; None = the
+        robot's default placement (searched for when its config says ``placement.search``)
+    Raises UnreachableError naming the first points out of reach, PlanError if the trajectory
+    cannot be verified; a progress callback raising PlanCancelled stops it.
+    """
+    machine = robot if isinstance(robot, Robot) else load_robot(robot)
+    notify = progress or (lambda stage, fraction: None)
+    if len(toolpath.points) < 2:
+        raise PlanError('the toolpath needs at least two points')
+    solver = Solver(machine)
+    if part_pose is not None:
+        pose = check_placement(part_pose)
+        ik = solve_placed(solver, toolpath, pose, notify)
+    else:
+        pose, ik = place_and_solve(solver, toolpath, notify)
+    targets = path_targets(machine, toolpath, pose)
+    path_positions = machine.actuate(ik.q)
+    n = len(path_positions)
+    knots = Knots(*targets, ik.q, path_positions, np.arange(n), np.ones(n, dtype=bool))
+    notify('timing', 0.0)
+    start = time.perf_counter()
+    kept = thin_knots(machine, knots)
+    refined, spline = refine_knots(solver, kept, knots)
+    notify('timing', 0.3)
+    c = machine.config
+    timing = time_spline(spline, machine.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
+                         c.timing_limit_margin)
+    notify('timing', 0.7)
+    report = verify(machine, targets, path_positions, refined, spline, timing, ik)
+    report.update(knots=len(refined.q), path_points_skipped=int(n - refined.exact.sum()),
+                  knots_inserted=int((~refined.exact).sum()),
+                  timing_seconds=time.perf_counter() - start, ruckig_seconds=timing.seconds)
+    notify('timing', 1.0)
+    LOG.info('%s: %d points, %.1f s of motion, deviation %.4f mm', machine.name,
+             len(toolpath.points), timing.duration, report['max_path_deviation_mm'])
+    return JointPlan(robot=machine.name, base_frame=machine.base_frame,
+                     joint_names=machine.joint_names, times=timing.times,
+                     positions=timing.positions, velocities=timing.velocities,
+                     accelerations=timing.accelerations, path_positions=path_positions,
+                     part_pose=pose, report=report)
+
+
+def path_targets(machine: Robot, toolpath: Toolpath,
+                 pose: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """World tip targets (n, 3) m and nozzle z directions (n, 3) of the placed toolpath."""
+    points = part_points_in_base(toolpath.points, pose)
+    axes = part_axes_in_base(toolpath.axes, pose)
+    axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    return machine.base_to_world(points, -axes)
+
+
+def solve_placed(solver: Solver, toolpath: Toolpath, pose: np.ndarray, notify: Progress):
+    """IK of the whole toolpath with the part at ``pose``; UnreachableError if any point fails."""
+    machine = solver.robot
+    positions, directions = path_targets(machine, toolpath, pose)
+    notify('ik', 0.0)
+    q_start, _ = solver.approach(positions[0], directions[0])
+    ik = solver.solve_path(positions, directions, q_start, lambda f: notify('ik', f))
+    problems = ik_problems(solver, ik)
+    if problems:
+        raise unreachable(machine, toolpath, pose, problems)
+    return ik
+
+
+def place_and_solve(solver: Solver, toolpath: Toolpath, notify: Progress):
+    """Solve at the default placement; with ``placement.search``, try the nearest others too.
+
+    Candidates lie on a grid around the default (search_step_m, within search_radius_m),
+    nearest first; each must first reach SEARCH_SAMPLES points spread along the path.
+    """
+    c = solver.robot.config
+    default = c.placement
+    try:
+        return default, solve_placed(solver, toolpath, default, notify)
+    except UnreachableError as failure:
+        if not c.placement_search:
+            raise
+        first = failure
+    sample = np.unique(np.linspace(0, len(toolpath.points) - 1, SEARCH_SAMPLES).astype(int))
+    for offset in search_offsets(c.placement_search_radius_m, c.placement_search_step_m):
+        pose = default.copy()
+        pose[:3, 3] += offset
+        positions, directions = path_targets(solver.robot, toolpath, pose)
+        if not solver.reaches(positions[sample], directions[sample]):
+            continue
+        try:
+            ik = solve_placed(solver, toolpath, pose, notify)
+        except UnreachableError:
+            continue
+        LOG.info('%s: part placed at %s m (the default is out of reach)', c.name, pose[:3, 3])
+        return pose, ik
+    raise UnreachableError(f'{first} No placement within {c.placement_search_radius_m} m of the '
+                           'default reaches every point either.')
+
+
+def search_offsets(radius: float, step: float) -> List[np.ndarray]:
+    """Grid offsets (3,) m within ``radius``, nearest first, the zero offset excluded."""
+    ticks = np.arange(-radius, radius + 1e-9, step)
+    grid = np.stack(np.meshgrid(ticks, ticks, ticks, indexing='ij'), -1).reshape(-1, 3)
+    norms = np.linalg.norm(grid, axis=1)
+    keep = (norms <= radius + 1e-9) & (norms > 1e-12)
+    return list(grid[keep][np.argsort(norms[keep], kind='stable')])
+
+
+def ik_problems(solver: Solver, ik) -> List[Tuple[int, str]]:
+    """(index, reason) of path points without a valid IK solution, by index."""
+    machine, s = solver.robot, solver.settings
+    problems = {}
+    for i in np.flatnonzero(~ik.converged).tolist():
+        at_limit = [name for k, name in enumerate(machine.config.ik_joints)
+                    if not solver.lower[k] + 1e-9 < ik.q[i, k] < solver.upper[k] - 1e-9]
+        problems[i] = (f'no IK solution within {s.max_iterations} iterations: tip '
+                       f'{ik.position_error[i] * 1e3:.3f} mm and axis '
+                       f'{np.degrees(ik.axis_error[i]):.2f} deg off' +
+                       (f', {", ".join(at_limit)} at their limit' if at_limit else ''))
+    steps = np.abs(np.diff(ik.q, axis=0))
+    for i, k in zip(*np.nonzero(steps > solver.max_step)):
+        unit = 'rad' if machine.ik_revolute[k] else 'm'
+        problems.setdefault(int(i) + 1, f'{machine.config.ik_joints[k]} jumps {steps[i, k]:.3f} '
+                            f'{unit} from the previous point (max_joint_step_{unit} '
+                            f'{solver.max_step[k]:g}): a branch flip')
+    for i, reason in machine.limit_problems(ik.q):
+        problems.setdefault(i, reason)
+    return sorted(problems.items())
+
+
+def unreachable(machine: Robot, toolpath: Toolpath, pose: np.ndarray,
+                problems: List[Tuple[int, str]]) -> UnreachableError:
+    """Build the error naming the first unreachable points (index, part-frame mm, reason)."""
+    named = [f'#{i} at ({", ".join(f"{v:.3f}" for v in toolpath.points[i])}) mm: {reason}'
+             for i, reason in problems[:REPORTED_POINTS]]
+    error = UnreachableError(
+        f'{machine.name} cannot follow {len(problems)} of {len(toolpath.points)} path points '
+        f'with the part frame at {np.round(pose[:3, 3], 4).tolist()} m in {machine.base_frame}; '
+        f'first: {"; ".join(named)}. Move the part (placement in the robot config, or '
+        'part_pose) or set placement.search: true.')
+    error.points = [{'index': i, 'position_mm': toolpath.points[i].tolist(), 'reason': reason}
+                    for i, reason in problems[:REPORTED_POINTS]]
+    return error
+
+
+def thin_knots(machine: Robot, knots: Knots) -> Knots:
+    """Keep one knot per THIN_STEP_MM of path parameter (and always the first and last).
+
+    Dense, slightly jittery path points make a jerky joint spline (third derivatives grow as
+    1/step^3); :func:`refine_knots` brings skipped points back wherever the nozzle would leave
+    the path tolerance, so corners are rounded only within it.
+    """
+    c = machine.config
+    du = parameter_steps(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
+    keep = np.ones(len(knots.q), dtype=bool)
+    gap, last = 0.0, 0
+    for i, step in enumerate(du.tolist(), start=1):
+        gap += step
+        if gap < THIN_STEP_MM:
+            keep[i] = False
+        else:
+            gap, last = 0.0, i
+    if not keep[-1]:
+        keep[last] = last == 0
+        keep[-1] = True
+    if keep.sum() < 2 or np.any(parameter_steps(knots.q[keep], knots.take(keep).tool_steps_mm,
+                                                machine.limits, c.print_speed_mm_s) <= 0.0):
+        raise PlanError('the toolpath does not move: every point repeats the first')
+    return knots.take(keep)
+
+
+def refine_knots(solver: Solver, knots: Knots, path: Knots) -> Tuple[Knots, JointSpline]:
+    """Spline the knots; where the nozzle leaves the path, add a knot to that segment.
+
+    path : the knots of every path point. The knot added is the middle path point the segment
+    skipped or, between consecutive path points, the IK of the blended mid target. A new knot
+    only changes the spline within REACH knots, so only segments there are measured again.
+    Returns the final knots and their spline, whose nozzle stays within REFINE_SHARE of the
+    path tolerance of the stretch of path it follows, at CHECK_FRACTIONS of every segment
+    (after REFINE_ROUNDS, within the tolerance itself).
+    """
+    machine = solver.robot
+    c = machine.config
+    limit = REFINE_SHARE * c.timing_path_tolerance_mm
+    spline = joint_spline(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
+    deviation = segment_deviation(machine, spline, knots, path.positions)
+    for _ in range(REFINE_ROUNDS):
+        bad = np.flatnonzero(deviation > limit)
+        if not len(bad):
+            return knots, spline
+        knots = insert_knots(solver, knots, path, bad)
+        at = bad + 1 + np.arange(len(bad))               # the new knots' indices
+        deviation = np.insert(deviation, bad + 1, np.nan)   # old values move with their segments
+        spline = joint_spline(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
+        near = np.unique(np.clip((at[:, None] + np.arange(-REACH, REACH)).ravel(), 0,
+                                 len(deviation) - 1))
+        deviation[near] = segment_deviation(machine, spline, knots, path.positions, near)
+    if deviation.max() <= c.timing_path_tolerance_mm:
+        return knots, spline            # within the tolerance, if not within the target share
+    bad = np.flatnonzero(deviation > c.timing_path_tolerance_mm)
+    raise PlanError(f'{machine.name}: the joint path leaves the tool path by '
+                    f'{deviation.max():.4f} mm near knots {bad[:REPORTED_POINTS].tolist()} even '
+                    f'after {REFINE_ROUNDS} refinements (tolerance '
+                    f'{c.timing_path_tolerance_mm} mm)')
+
+
+def segment_deviation(machine: Robot, spline: JointSpline, knots: Knots, path: np.ndarray,
+                      segments: Optional[np.ndarray] = None) -> np.ndarray:
+    """Largest distance mm from the spline's nozzle to the path on each knot segment.
+
+    path : (n, 3) m, world tips of every path point; each segment is measured against the
+    stretch of path between its knots. segments : which (default all m-1)
+    """
+    segments = np.arange(len(spline.u) - 1) if segments is None else segments
+    h = np.diff(spline.u)[segments]
+    fractions = np.asarray(CHECK_FRACTIONS)
+    u = (spline.u[segments, None] + h[:, None] * fractions).ravel()
+    segment = np.repeat(segments, len(fractions))
+    _, tips = machine.forward(spline(u), near=knots.q_ik[segment])
+    first, last = knots.spans()
+    distance = span_distance(tips, path, first[segment], last[segment])
+    return distance.reshape(len(h), len(fractions)).max(axis=1) * 1e3
+
+
+def span_distance(points: np.ndarray, path: np.ndarray, first: np.ndarray,
+                  last: np.ndarray) -> np.ndarray:
+    """Distances (k,) from points (k, 3) to the path polyline (n, 3) from first to last (k,)."""
+    count = np.maximum(last - first, 1)
+    best = np.full(len(points), np.inf)
+    for offset in range(int(count.max(initial=0))):
+        rows = np.flatnonzero(offset < count)
+        start = np.minimum(first[rows] + offset, len(path) - 2)
+        distance = segment_distances(points[rows], path[start], path[start + 1])
+        best[rows] = np.minimum(best[rows], distance)
+    return best
+
+
+def insert_knots(solver: Solver, knots: Knots, path: Knots, segments: np.ndarray) -> Knots:
+    """Add one knot inside each listed segment (see :func:`refine_knots`)."""
+    first, last = (ends[segments] for ends in knots.spans())
+    skipped = last - first >= 2
+    added = [path.take((first[skipped] + last[skipped]) // 2)]
+    between = segments[~skipped]
+    if len(between):
+        targets = [blend((knots.positions[i], knots.directions[i]),
+                         (knots.positions[i + 1], knots.directions[i + 1]), 0.5)
+                   for i in between]
+        positions = np.array([t[0] for t in targets])
+        directions = np.array([t[1] for t in targets])
+        start = 0.5 * (knots.q_ik[between] + knots.q_ik[between + 1])
+        q_ik, ok = solver.solve_batch(start, positions, directions)
+        if not ok.all():
+            i = int(between[np.flatnonzero(~ok)[0]])
+            raise UnreachableError(f'{solver.robot.name}: no IK solution between knots {i} and '
+                                   f'{i + 1} (needed to keep the nozzle on the path)')
+        added.append(Knots(positions, directions, q_ik, solver.robot.actuate(q_ik),
+                           knots.index[between], np.zeros(len(between), dtype=bool)))
+    where = np.concatenate([segments[skipped], between])
+    order = np.argsort(where, kind='stable')
+    new = [np.concatenate([getattr(k, f) for k in added])[order] for f in KNOT_FIELDS]
+    at = where[order] + 1
+    return Knots(*(np.insert(getattr(knots, f), at, values, axis=0)
+                   for f, values in zip(KNOT_FIELDS, new)))
+
+
+def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_positions: np.ndarray,
+           knots: Knots, spline: JointSpline, timing: Timing, ik) -> dict:
+    """Measure the plan: IK accuracy by forward kinematics, path deviation and limits.
+
+    targets : world tips (n, 3) m and nozzle z directions (n, 3) of the path points; the
+        deviation of a sample is its distance to the stretch of path polyline its knot
+        segment follows
+    Raises PlanError if a sample leaves the path tolerance or breaks a joint limit.
+    """
+    c = machine.config
+    rotations, tips = machine.forward(path_positions, near=ik.q)
+    position_error, axis_error = position_axis_errors(rotations, tips, *targets)
+    segment = spline.segment_of(timing.parameter)
+    _, sampled, bent = machine.checked_forward(timing.positions, near=knots.q_ik[segment])
+    first, last = knots.spans()
+    deviation = span_distance(sampled, targets[0], first[segment], last[segment]) * 1e3
+    limits = finite_difference_check(timing.times, timing.positions, machine.limits)
+    if deviation.max() > c.timing_path_tolerance_mm or not limits['ok'] or bent:
+        raise PlanError(f'{machine.name}: the timed trajectory fails its check: path deviation '
+                        f'{deviation.max():.4f} mm (tolerance {c.timing_path_tolerance_mm}), '
+                        f'limit ratios {limits}, joint limits {bent[:1]}')
+    speed = np.linalg.norm(np.diff(sampled, axis=0), axis=1) * 1e3 * c.timing_sample_rate_hz
+    steps = np.abs(np.diff(ik.q, axis=0))
+    prismatic = ~np.array([name in machine.config.ik_joints and
+                           bool(machine.ik_revolute[machine.config.ik_joints.index(name)])
+                           for name in machine.joint_names])
+    report = {
+        'duration_s': timing.duration,
+        'samples': len(timing.times),
+        'sample_rate_hz': c.timing_sample_rate_hz,
+        'print_speed_mm_s': c.print_speed_mm_s,
+        'mean_tool_speed_mm_s': float(speed.mean()) if len(speed) else 0.0,
+        'share_at_print_speed': float(np.mean(speed >= 0.95 * c.print_speed_mm_s))
+        if len(speed) else 0.0,
+        'ik_seconds': ik.seconds,
+        'ik_poses_per_s': len(path_positions) / max(ik.seconds, 1e-9),
+        'ik_max_position_error_mm': float(position_error.max() * 1e3),
+        'ik_max_axis_error_deg': float(np.degrees(axis_error.max())),
+        'max_joint_step_rad': float(steps[:, machine.ik_revolute].max(initial=0.0)),
+        'max_path_deviation_mm': float(deviation.max()),
+        'path_tolerance_mm': c.timing_path_tolerance_mm,
+        'limits_ok': limits['ok'],
+        'limit_usage': {k: limits[k] for k in ('velocity', 'acceleration', 'jerk')},
+        'joint_limits': {'position': np.column_stack([machine.limits.lower,
+                                                      machine.limits.upper]).tolist(),
+                         'velocity': machine.limits.velocity.tolist(),
+                         'acceleration': machine.limits.acceleration.tolist(),
+                         'jerk': machine.limits.jerk.tolist()},
+        'timing_zones': timing.zones,
+        'unreachable': [],
+    }
+    if prismatic.any():
+        report['max_joint_step_m'] = float(np.abs(np.diff(path_positions, axis=0))[:, prismatic]
+                                           .max(initial=0.0))
+    return report

@@ -1,0 +1,195 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""ROS 2 planner node: plan an STL into one continuous deposition path and a joint trajectory.
+
+Offers the service and the action ``plan_deposition`` (curved_deposition_interfaces) and
+publishes, RELIABLE + TRANSIENT_LOCAL so late subscribers still get them, ``/deposition_path``
+(nav_msgs/Path, metres, robot base frame, pose z axis = nozzle axis), ``/deposition_trajectory``
+(trajectory_msgs/JointTrajectory) and ``/deposition_markers`` (MarkerArray coloured by layer).
+One request is planned at a time; another one meanwhile is refused with a message.
+"""
+
+from dataclasses import fields
+import threading
+import time
+from typing import Callable, Optional
+
+from nav_msgs.msg import Path
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from curved_deposition.config import PlannerConfig
+from curved_deposition.errors import PlanCancelled, PlanError
+from curved_deposition.geometry.frames import mm_to_m
+from curved_deposition.outputs.plan_folder import summary_json
+from curved_deposition.ros import conversions as cv
+from curved_deposition.ros.node_support import declare_yaml_parameters, LATCHED, parameter_values
+from curved_deposition.ros.node_support import spin
+from curved_deposition.ros.request import PlanOutcome, PlanRequest, run_request
+from curved_deposition_interfaces.action import PlanDeposition as PlanAction
+from curved_deposition_interfaces.msg import DepositionSummary
+from curved_deposition_interfaces.srv import PlanDeposition
+
+FEEDBACK_PERIOD_S = 0.1
+
+
+class FeedbackThrottle:
+    """Progress callback for an action goal: feedback at most every 0.1 s, and cancellation."""
+
+    def __init__(self, goal_handle, state: dict):
+        self.goal_handle = goal_handle
+        self.state = state
+        self.last = ('', -1.0)
+
+    def __call__(self, stage: str, fraction: float) -> None:
+        """Raise PlanCancelled once a cancel was requested; else maybe publish feedback."""
+        self.state['stage'] = stage
+        if self.goal_handle.is_cancel_requested:
+            raise PlanCancelled(f'cancelled during {stage}')
+        now = time.monotonic()
+        if stage != self.last[0] or now - self.last[1] >= FEEDBACK_PERIOD_S:
+            self.goal_handle.publish_feedback(
+                PlanAction.Feedback(stage=stage, stage_progress=float(min(max(fraction, 0), 1))))
+            self.last = (stage, now)
+
+
+class PlannerNode(Node):
+    """The planner: parameters, service, action and latched publications."""
+
+    def __init__(self):
+        super().__init__('planner')
+        declare_yaml_parameters(self, 'planner')
+        self._busy = threading.Lock()
+        self._current = {'file': '', 'stage': '', 'since': 0.0, 'cancel_asked': 0.0}
+        group = ReentrantCallbackGroup()
+        self._path_pub = self.create_publisher(Path, '/deposition_path', LATCHED)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, '/deposition_trajectory',
+                                                     LATCHED)
+        self._marker_pub = self.create_publisher(MarkerArray, '/deposition_markers', LATCHED)
+        self.create_service(PlanDeposition, 'plan_deposition', self._on_service,
+                            callback_group=group)
+        self._action = ActionServer(self, PlanAction, 'plan_deposition', self._on_goal,
+                                    goal_callback=lambda goal: GoalResponse.ACCEPT,
+                                    cancel_callback=self._on_cancel,
+                                    callback_group=group)
+        self.get_logger().info('planner ready: service and action plan_deposition')
+
+    def config(self) -> PlannerConfig:
+        """Return the planner config from the node's current parameter values."""
+        return PlannerConfig(**parameter_values(self, [f.name for f in fields(PlannerConfig)]))
+
+    def _on_service(self, request, response):
+        """Serve PlanDeposition: plan (or refuse) and fill the response."""
+        self._plan(self._plan_request(request), response, None)
+        return response
+
+    def _on_goal(self, goal_handle):
+        """Run a PlanDeposition action goal with feedback; honour cancellation."""
+        result = PlanAction.Result()
+        progress = FeedbackThrottle(goal_handle, self._current)
+        cancelled = self._plan(self._plan_request(goal_handle.request), result, progress)
+        if cancelled:
+            goal_handle.canceled()
+        elif result.success:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
+
+    def _on_cancel(self, goal_handle) -> CancelResponse:
+        """Accept every cancel request; the running plan stops at its next progress call."""
+        self._current['cancel_asked'] = time.monotonic()
+        return CancelResponse.ACCEPT
+
+    def _plan_request(self, request) -> PlanRequest:
+        """Turn a service request or action goal into a PlanRequest (node defaults filled in)."""
+        pose = cv.pose_to_matrix(request.part_pose) if request.use_part_pose else None
+        return PlanRequest(stl_path=request.stl_path,
+                           robot=request.robot or self.get_parameter('robot').value,
+                           layer_height_mm=request.layer_height_mm,
+                           spacing_mm=request.spacing_mm, part_pose=pose)
+
+    def _plan(self, request: PlanRequest, reply, progress: Optional[Callable]) -> bool:
+        """Plan one request into reply (srv Response or action Result); True if cancelled.
+
+        Every failure becomes success=false with a message; no exception leaves this method.
+        """
+        if not self._busy.acquire(blocking=False):
+            busy = self._current
+            reply.success = False
+            reply.message = (f'planner busy: planning {busy["file"]} ({busy["stage"] or "start"},'
+                             f' {time.monotonic() - busy["since"]:.0f} s so far); retry when it '
+                             'finishes or cancel the running action goal')
+            self.get_logger().warning(f'refused {request.stl_path}: {reply.message}')
+            return False
+        try:
+            self._current.update(file=request.stl_path, stage='', since=time.monotonic())
+            outcome = run_request(request, self.config(),
+                                  self.get_parameter('allowed_directories').value,
+                                  self.get_parameter('output_directory').value, progress)
+            self._publish(outcome, reply)
+            return False
+        except PlanCancelled as exc:
+            waited = time.monotonic() - self._current['cancel_asked']
+            self._fail(reply, f'{exc}, stopped after {waited:.2f} s', request)
+            return True
+        except PlanError as exc:
+            self._fail(reply, str(exc), request)
+        except Exception as exc:  # a bug or resource error must not kill the node
+            self.get_logger().error(f'planning {request.stl_path} crashed: {exc!r}')
+            self._fail(reply, f'internal error ({type(exc).__name__}): {exc}', request)
+        finally:
+            self._busy.release()
+        return False
+
+    def _fail(self, reply, message: str, request: PlanRequest) -> None:
+        """Fill a failed reply and log it."""
+        reply.success = False
+        reply.message = message
+        self.get_logger().warning(f'{request.stl_path}: {message}')
+
+    def _publish(self, outcome: PlanOutcome, reply) -> None:
+        """Convert the outcome to messages, publish them latched and fill the reply."""
+        toolpath, joints = outcome.plan.toolpath, outcome.joints
+        frame = self.get_parameter('frame_id').value or joints.base_frame
+        header = cv.make_header(frame, self.get_clock().now().to_msg())
+        path = cv.toolpath_to_path(toolpath.points, toolpath.axes, joints.part_pose, header)
+        trajectory = cv.joint_trajectory(joints.joint_names, joints.times, joints.positions,
+                                         joints.velocities, joints.accelerations, header)
+        points_m = cv.part_points_in_base(toolpath.points, joints.part_pose)
+        markers = cv.layer_markers(points_m, toolpath.layer, header,
+                                   mm_to_m(self.get_parameter('nozzle_diameter_mm').value))
+        self._path_pub.publish(path)
+        self._trajectory_pub.publish(trajectory)
+        self._marker_pub.publish(markers)
+        summary = summary_message(outcome)
+        reply.success = True
+        reply.path, reply.trajectory, reply.summary = path, trajectory, summary
+        reply.message = (f'planned {summary.path_points} points in {summary.layers} layers, '
+                         f'{summary.path_length_m:.3f} m of bead, {summary.duration_s:.1f} s of '
+                         f'motion; files in {summary.output_directory}')
+        self.get_logger().info(reply.message)
+
+
+def summary_message(outcome: PlanOutcome) -> DepositionSummary:
+    """Return the DepositionSummary of a finished plan (SI units)."""
+    toolpath, joints = outcome.plan.toolpath, outcome.joints
+    summary = dict(outcome.plan.summary, robot=joints.summary())
+    return DepositionSummary(
+        path_points=len(toolpath.points), layers=len(set(toolpath.layer.tolist())),
+        path_length_m=float(mm_to_m(toolpath.length_mm)),
+        travel_moves=toolpath.travel_moves, trajectory_points=len(joints.times),
+        duration_s=float(joints.times[-1]), planning_time_s=outcome.planning_time_s,
+        output_directory=str(outcome.output_directory), summary_json=summary_json(summary))
+
+
+def main(args: Optional[list] = None) -> None:
+    """Run the planner node (console script ``planner``)."""
+    spin(PlannerNode, args)
+
+
+if __name__ == '__main__':
+    main()
