@@ -85,6 +85,7 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
     bead = math.pi * (config.nozzle_diameter_mm / 2.0) ** 2
     tilt = np.degrees(np.arccos(np.clip(toolpath.axes[:, 2], -1.0, 1.0)))
     curved = [s for s in stats if s['kind'] == 'curved']
+    flattened = [s for s in curved if 'eq2_mean' in s]
     return {
         'faces': int(len(mesh.faces)),
         'part_volume_mm3': volume,
@@ -105,8 +106,8 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
         'travel_moves': toolpath.travel_moves,
         'max_step_mm': float(toolpath.steps.max()) if len(toolpath.points) > 1 else 0.0,
         'max_tilt_deg': float(tilt.max()),
-        'eq2_mean_per_face': (float(np.mean([s['eq2_mean'] for s in curved]))
-                              if curved else 0.0),
+        'eq2_mean_per_face': (float(np.mean([s['eq2_mean'] for s in flattened]))
+                              if flattened else None),
         'unfilled_area_mm2': float(sum(s.get('unfilled_area_mm2', 0.0) for s in curved)),
         'stage_seconds': {k: round(v, 4) for k, v in clock.seconds.items()},
         'stage_peak_rss_mib': {k: round(v, 1) for k, v in clock.peak_mib.items()},

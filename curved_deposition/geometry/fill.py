@@ -6,11 +6,13 @@ Rings are inward offsets of the outline at (k + 1/2)·spacing, computed with pyc
 integer offsetting, each ring from the previous one, cleaned so round joins do not pile up
 vertices).  Each ring is cut open at one nozzle width and linked to the adjacent inner ring at the
 point nearest to where the previous ring stopped, as in the paper; rings nest as a tree, walked
-depth first, so a ring with holes returns outward along its hole rings.
+depth first, so a ring with holes returns outward along its hole rings.  The default rings of a
+curved layer are geodesic iso-lines traced on the layer itself (``geodesic_rings``,
+``iso_loops``): the same walk then runs on 3D rings, with no flattening and no map back.
 """
 
 from dataclasses import dataclass
-from typing import List, Optional, Sequence, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 import pyclipper
@@ -20,13 +22,16 @@ from shapely.ops import unary_union
 
 from curved_deposition.config import TOL
 from curved_deposition.geometry.flatten import heat_solver
-from curved_deposition.geometry.meshtools import boundary_edges, sample_segments
+from curved_deposition.geometry.meshtools import boundary_edges, resample_polyline
+from curved_deposition.geometry.meshtools import sample_segments
 
 SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
 LEAF_GAP = 0.05    # the last ring of a chain closes to within this fraction of the spacing
 SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
 NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used
+HOP_SAMPLE = 0.05  # a long hop on a curved layer is checked at samples this × spacing apart
+HOP_CLEARANCE = 0.1  # ... and crosses a ring when a sample comes this × spacing close to one
 
 
 @dataclass(eq=False)
@@ -115,18 +120,33 @@ def _signed_area(points: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
-def ring_tree(levels: List[List[np.ndarray]]) -> List[Ring]:
-    """Nest rings: each ring of level k+1 becomes a child of the level-k ring it lies next to."""
+def ring_tree(levels: List[List[np.ndarray]], up: Optional[np.ndarray] = None) -> List[Ring]:
+    """Nest rings: each ring of level k+1 becomes a child of the level-k ring it lies next to.
+
+    Rings are points (k, 2) in a flat domain or (k, 3) on a curved layer; a hole ring runs
+    clockwise, in the plane or seen from ``up`` (the curved layer's mean normal).  The nearest
+    ring of the level before is found with one k-d tree per level, not ring by ring.
+    """
     roots: List[Ring] = []
     previous: List[Ring] = []
     for depth, level in enumerate(levels):
-        current = [Ring(points=p, depth=depth, hole=_signed_area(p) < 0, children=[])
+        current = [Ring(points=p, depth=depth, hole=_orientation(p, up) < 0, children=[])
                    for p in level]
-        for ring in current:
-            parent = _nearest_ring(previous, ring.points[0]) if previous else None
-            (parent.children if parent else roots).append(ring)
+        if previous:
+            owner = np.concatenate([np.full(len(r.points), i) for i, r in enumerate(previous)])
+            tree = cKDTree(np.concatenate([r.points for r in previous]))
+            nearest = owner[tree.query(np.array([r.points[0] for r in current]))[1]]
+        for i, ring in enumerate(current):
+            (previous[nearest[i]].children if previous else roots).append(ring)
         previous = current
     return roots
+
+
+def _orientation(points: np.ndarray, up: Optional[np.ndarray]) -> float:
+    """Signed area of a closed ring: in the plane (2D), else its vector area along ``up``."""
+    if points.shape[1] == 2:
+        return _signed_area(points)
+    return float(0.5 * np.cross(points, np.roll(points, -1, axis=0)).sum(axis=0) @ up)
 
 
 def _nearest_ring(rings: List[Ring], point: np.ndarray) -> Ring:
@@ -216,8 +236,9 @@ def fill_polygons(polygons: Sequence[Polygon], spacing: float,
     return fill_rings(offset_rings(polygons, spacing), polygons, spacing, start_near)
 
 
-def fill_rings(levels: List[List[np.ndarray]], polygons: Sequence[Polygon], spacing: float,
-               start_near: Optional[np.ndarray] = None) -> Optional[LayerPath2D]:
+def fill_rings(levels: List[List[np.ndarray]], polygons: Optional[Sequence[Polygon]],
+               spacing: float, start_near: Optional[np.ndarray] = None,
+               surface: Optional['Surface'] = None) -> Optional[LayerPath2D]:
     """Cut and join rings into one path, or None if there are none.
 
     Rings are taken level by level, outer rings counter-clockwise, holes clockwise.
@@ -225,10 +246,12 @@ def fill_rings(levels: List[List[np.ndarray]], polygons: Sequence[Polygon], spac
     The walk starts on the outer ring nearest ``start_near``.  A move between consecutive rings
     deposits when they are adjacent (at most ~1.5 spacing apart) or when it stays inside the
     region without crossing other rings; anything else (a jump between islands) is travel.
+    Rings traced on a curved layer (points (k, 3)) come with that layer's ``surface`` instead
+    of flat ``polygons``; the returned points are then 3D.
     """
     if not levels:
         return None
-    roots = ring_tree(levels)
+    roots = ring_tree(levels, None if surface is None else surface.up)
     outer_roots = [r for r in roots if not r.hole] or roots
     position = np.asarray(start_near if start_near is not None else outer_roots[0].points[0],
                           dtype=float)
@@ -248,13 +271,13 @@ def fill_rings(levels: List[List[np.ndarray]], polygons: Sequence[Polygon], spac
                 position = lines[-1][0][-1]
         else:
             position = _walk(root, position, spacing, lines)
-    region = unary_union(list(polygons)).buffer(1e-6)
-    rings = MultiLineString([line for line, _ in lines if len(line) > 1])
+    is_travel = (_flat_hops(polygons, lines, spacing) if surface is None
+                 else _surface_hops(surface, lines, spacing))
     points, travel, depth = [], [], []
     for line, ring_depth in lines:
         flags = np.zeros(len(line), dtype=bool)
         if points:
-            flags[0] = _is_travel(points[-1][-1], line[0], spacing, region, rings)
+            flags[0] = is_travel(points[-1][-1], line[0])
         points.append(line)
         travel.append(flags)
         depth.append(np.full(len(line), ring_depth))
@@ -267,8 +290,9 @@ def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spac
     """Rings as iso-lines of the geodesic distance from the layer's boundary.
 
     ``distance`` (n,) is measured on the curved layer itself (heat method), so the rings are
-    evenly spaced in 3D whatever the flattening stretched; they are traced on the flat mesh
-    (uv (n, 2), faces (m, 3)) because the per-triangle map carries iso-lines to iso-lines.
+    evenly spaced in 3D.  ``uv`` is where they are traced: the layer itself (its vertices
+    (n, 3), the default path, no flattening) or a flat map of it (n, 2), which the per-triangle
+    map carries back iso-line to iso-line.
     Each ring is oriented with the farther region on its left (outer rings counter-clockwise),
     judged on the curved layer (``vertices`` (n, 3)) so a locally flipped flat face cannot break
     a ring.
@@ -319,13 +343,16 @@ def boundary_distance(vertices: np.ndarray, faces: np.ndarray, spacing: float) -
     return weight * straight + (1.0 - weight) * heat
 
 
-def iso_loops(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float,
+def iso_loops(coords: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float,
               vertices: Optional[np.ndarray] = None) -> List[np.ndarray]:
-    """Trace the closed iso-lines field = value on a flat triangle mesh (marching triangles).
+    """Trace the iso-lines field = value of a triangle mesh (marching triangles).
 
+    coords : (n, d) float, where the lines are traced: a flat map (d = 2) or the curved mesh
+        itself (d = 3, pass it as ``vertices`` too); field : (n,) per-vertex values.
     Segments are directed so that the region above ``value`` lies on their left (seen from the
     face normal of ``vertices`` (n, 3) when given, else in the flat map), then chained through
-    the mesh edges they cross.
+    the mesh edges they cross.  Returns polylines (k, d): closed loops do not repeat their first
+    point; a line that ends on the mesh rim is open and keeps both ends.
     """
     f = field - value
     f = np.where(np.abs(f) < 1e-12, 1e-12, f)
@@ -336,27 +363,28 @@ def iso_loops(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float
     a, b = tri, np.roll(tri, -1, axis=1)                    # the three edges of each face
     crosses = (f[a] > 0) != (f[b] > 0)                      # exactly two per face
     t = f[a] / np.where(crosses, f[a] - f[b], 1.0)
-    points = uv[a] + t[..., None] * (uv[b] - uv[a])         # (k, 3, 2)
-    keys = np.minimum(a, b) * len(uv) + np.maximum(a, b)
+    points = coords[a] + t[..., None] * (coords[b] - coords[a])  # (k, 3, d)
+    keys = np.minimum(a, b) * len(coords) + np.maximum(a, b)
     order = np.argsort(~crosses, axis=1, kind='stable')[:, :2]
     rows = np.arange(len(tri))[:, None]
     p0, p1 = points[rows, order[:, :1]][:, 0], points[rows, order[:, 1:]][:, 0]
     k0, k1 = keys[rows, order[:, :1]][:, 0], keys[rows, order[:, 1:]][:, 0]
-    flip = _right_of_gradient(uv if vertices is None else vertices, tri, f, t, order, rows)
+    flip = _right_of_gradient(coords if vertices is None else vertices, tri, f, t, order, rows)
     p0[flip], p1[flip] = p1[flip], p0[flip].copy()
     k0[flip], k1[flip] = k1[flip], k0[flip].copy()
     following = dict(zip(k0.tolist(), range(len(k0))))
     used = np.zeros(len(k0), dtype=bool)
+    heads = ~np.isin(k0, k1)                                # open lines start on the rim
     loops = []
-    for start in range(len(k0)):
+    for start in np.concatenate([np.flatnonzero(heads), np.flatnonzero(~heads)]):
         if used[start]:
             continue
-        loop, i = [], start
+        loop, i = [], int(start)
         while i is not None and not used[i]:
             used[i] = True
             loop.append(i)
             i = following.get(int(k1[i]))
-        loops.append(p0[loop])
+        loops.append(p0[loop] if i is not None else np.vstack([p0[loop], p1[loop[-1:]]]))
     return loops
 
 
@@ -385,6 +413,50 @@ def _face_gradients(corners: np.ndarray, values: np.ndarray) -> np.ndarray:
     gx = (rhs[:, 0] * edges[:, 1, 1] - rhs[:, 1] * edges[:, 0, 1]) / det
     gy = (edges[:, 0, 0] * rhs[:, 1] - edges[:, 1, 0] * rhs[:, 0]) / det
     return np.column_stack([gx, gy])
+
+
+def _flat_hops(polygons: Sequence[Polygon], lines: List[Tuple[np.ndarray, int]],
+               spacing: float) -> Callable[[np.ndarray, np.ndarray], bool]:
+    """Return the travel test of hops between flat rings: leaving the region or crossing rings."""
+    region = unary_union(list(polygons)).buffer(1e-6)
+    rings = MultiLineString([line for line, _ in lines if len(line) > 1])
+    return lambda a, b: _is_travel(a, b, spacing, region, rings)
+
+
+@dataclass(frozen=True)
+class Surface:
+    """The curved layer piece rings were traced on: its vertex k-d tree and mean normal ``up``."""
+
+    tree: cKDTree
+    up: np.ndarray
+
+
+def _surface_hops(surface: Surface, lines: List[Tuple[np.ndarray, int]],
+                  spacing: float) -> Callable[[np.ndarray, np.ndarray], bool]:
+    """Return the travel test of hops between rings traced on a curved layer.
+
+    A hop longer than adjacent beads deposits when its chord stays on the layer (every sample
+    within a spacing of a layer vertex) and crosses no ring: no sample away from its ends comes
+    within HOP_CLEARANCE spacings of a ring (rings resampled finely for that test, once).
+    """
+    step = HOP_SAMPLE * spacing
+    rings: List[cKDTree] = []
+
+    def is_travel(a: np.ndarray, b: np.ndarray) -> bool:
+        length = float(np.linalg.norm(b - a))
+        if length <= 1.5 * spacing:
+            return False
+        samples = resample_polyline(np.stack([a, b]), step)
+        if (surface.tree.query(samples)[0] > spacing).any():
+            return True
+        along = np.linalg.norm(samples - a, axis=1)
+        inner = samples[(along > 0.5 * spacing) & (along < length - 0.5 * spacing)]
+        if not rings:
+            rings.append(cKDTree(np.concatenate([resample_polyline(line, step)
+                                                 for line, _ in lines])))
+        return bool(len(inner)) and bool((rings[0].query(inner)[0]
+                                          < HOP_CLEARANCE * spacing).any())
+    return is_travel
 
 
 def _is_travel(a: np.ndarray, b: np.ndarray, spacing: float, region, rings) -> bool:

@@ -26,6 +26,7 @@ from typing import Callable, List, Optional, Tuple
 import igl
 import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
+from scipy.ndimage import binary_dilation
 from skimage.measure import marching_cubes
 import trimesh
 
@@ -35,6 +36,7 @@ from curved_deposition.geometry.meshtools import boundary_edges, triangle_areas
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
+VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating the deepest point
 
 
 @dataclass(frozen=True)
@@ -280,24 +282,26 @@ def _distance_to(surface: trimesh.Trimesh, points: np.ndarray,
 
 
 def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
-                    z_f: float, config: PlannerConfig) -> Tuple[np.ndarray, np.ndarray]:
+                    z_f: float, config: PlannerConfig,
+                    grid: Optional['DistanceGrid'] = None) -> Tuple[np.ndarray, np.ndarray]:
     """Clip a layer surface to the solid and to z > z_f; drop faces under the area tolerance."""
     vertices, faces = clip_mesh(vertices, faces, vertices[:, 2] - z_f)
     if len(faces) == 0:
         return vertices, faces
-    vertices, faces = clip_mesh(vertices, faces, _inside_field(mesh, vertices, faces))
+    vertices, faces = clip_mesh(vertices, faces, _inside_field(mesh, vertices, faces, grid))
     if len(faces) == 0:
         return vertices, faces
     return vertices, faces[triangle_areas(vertices, faces) > config.area_tolerance_mm2]
 
 
-def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
+                  grid: Optional['DistanceGrid'] = None) -> np.ndarray:
     """Return a field that is positive inside the solid.
 
     It is the exact signed distance on faces that cross the boundary (where the clip interpolates
-    it), the winding-number sign elsewhere.
+    it), the winding-number sign elsewhere (read off the grid where one is given).
     """
-    inside = _inside(mesh, vertices)
+    inside = _inside(mesh, vertices) if grid is None else grid.contains(mesh, vertices)
     field = np.where(inside, 1.0, -1.0)
     crossing = inside[faces].any(axis=1) & ~inside[faces].all(axis=1)
     near = np.unique(faces[crossing])
@@ -324,8 +328,9 @@ def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float) -> float
     lo, hi = mesh.bounds.copy()
     lo[2] = max(lo[2], z_f)
     best, radius = None, float(np.linalg.norm(hi - lo))
+    above = mesh.vertices[mesh.vertices[:, 2] >= z_f]
     candidates = np.concatenate([rng.uniform(lo, hi, size=(8000, 3)),
-                                 mesh.vertices[mesh.vertices[:, 2] >= z_f]])
+                                 above[rng.permutation(len(above))[:VERTEX_SAMPLES]]])
     for _ in range(4):
         pts = candidates[(candidates[:, 2] >= z_f) & _inside(mesh, candidates)]
         if best is not None:
@@ -360,17 +365,41 @@ def level_set_surface(upper: trimesh.Trimesh, grid: 'DistanceGrid',
     if not (values.min() < depth < values.max()):
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
     verts, faces, _, _ = marching_cubes(values, level=depth, spacing=(grid.step,) * 3,
-                                        allow_degenerate=False)
+                                        allow_degenerate=False, mask=grid.cells)
     return verts + grid.origin, faces.astype(np.int64)
 
 
 @dataclass(frozen=True)
 class DistanceGrid:
-    """Distance to the upper surface sampled on a regular grid (values[i, j, k], mm)."""
+    """Distance to the upper surface sampled on a regular grid (values[i, j, k], mm).
+
+    inside : bool grid, nodes inside the solid; cells : bool grid, the cells (by their first
+    corner) that marching cubes visits: the solid's nodes dilated by one.  Values are exact on
+    the nodes of those cells and capped elsewhere, where they are never read.
+    """
 
     origin: np.ndarray
     step: float
     values: np.ndarray
+    inside: np.ndarray
+    cells: np.ndarray
+
+    def contains(self, mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+        """Inside test (k,) bool: the grid's where all 8 corners of a point's cell agree.
+
+        Only points in cells that straddle the part's surface get the winding-number test.
+        """
+        corner = np.clip(np.floor((points - self.origin) / self.step).astype(int), 0,
+                         np.array(self.inside.shape) - 2)
+        votes = np.zeros(len(points), dtype=int)
+        for offset in np.ndindex(2, 2, 2):
+            index = corner + offset
+            votes += self.inside[index[:, 0], index[:, 1], index[:, 2]]
+        inside = votes == 8
+        mixed = (votes > 0) & (votes < 8)
+        if mixed.any():
+            inside[mixed] = _inside(mesh, points[mixed])
+        return inside
 
     def slope(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Sign of the field's change along ``directions`` at ``points``.
@@ -407,11 +436,16 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     shape = np.ceil((extent + 4 * step) / step).astype(int) + 1
     axes = [lo[i] + step * np.arange(shape[i]) for i in range(3)]
     pts = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1).reshape(-1, 3)
-    values = _distance_to(upper, pts, upper_bound=phi_max + 2 * step)
-    values = np.minimum(values, phi_max + 2 * step)
+    inside = _inside(mesh, pts).reshape(shape)
+    cube = np.ones((3, 3, 3), dtype=bool)
+    cells = binary_dilation(inside, cube)
+    read = binary_dilation(cells, cube).ravel()
+    cap = phi_max + 2 * step
+    values = np.full(len(pts), cap)
+    values[read] = np.minimum(_distance_to(upper, pts[read], upper_bound=cap), cap)
     values = _nudge_off_levels(values.reshape(shape), curved_levels(phi_max,
                                config.layer_height_mm), step)
-    return DistanceGrid(origin=lo, step=step, values=values)
+    return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells)
 
 
 def _nudge_off_levels(values: np.ndarray, levels: np.ndarray, step: float) -> np.ndarray:
@@ -467,10 +501,10 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
             if grid is None:
                 grid = distance_grid(mesh, upper, z_f, phi_max, config)
             verts, faces = level_set_surface(upper, grid, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config)
+            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config, grid)
         if len(faces) == 0:
             continue
-        if i == 0 and grid is not None and _thin_remainder(mesh, grid, z_f, depths, verts, faces,
+        if i == 0 and grid is not None and _thin_remainder(grid, z_f, depths, verts, faces,
                                                            config.layer_height_mm):
             LOG.info('deepest curved layer at %.3f mm dropped: too little material below it',
                      depth)
@@ -483,22 +517,20 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
                     'grid_step_mm': None if grid is None else grid.step}
 
 
-def _thin_remainder(mesh: trimesh.Trimesh, grid: DistanceGrid, z_f: float, depths: np.ndarray,
-                    vertices: np.ndarray, faces: np.ndarray, h: float) -> bool:
+def _thin_remainder(grid: DistanceGrid, z_f: float, depths: np.ndarray, vertices: np.ndarray,
+                    faces: np.ndarray, h: float) -> bool:
     """Tell whether the deepest layer's slab is thin.
 
     True when the slab of the deepest layer holds under half the material the layer would lay
-    down (area × h): a sliver of depth left near a rim, not a layer's worth.
+    down (area × h): a sliver of depth left near a rim, not a layer's worth.  The slab's volume
+    is counted on the grid's inside nodes, no point list built.
     """
     if len(depths) < 2:
         return False
     area = triangle_areas(vertices, faces).sum()
-    axes = [grid.origin[i] + grid.step * np.arange(grid.values.shape[i]) for i in range(3)]
-    deep = grid.values > (len(depths) - 1) * h
-    points = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1)[deep]
-    points = points[points[:, 2] > z_f]
-    volume = float(_inside(mesh, points).sum()) * grid.step ** 3 if len(points) else 0.0
-    return volume < 0.5 * area * h
+    above = grid.origin[2] + grid.step * np.arange(grid.values.shape[2]) > z_f
+    deep = (grid.values > (len(depths) - 1) * h) & grid.inside & above[None, None, :]
+    return float(deep.sum()) * grid.step ** 3 < 0.5 * area * h
 
 
 def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,

@@ -6,6 +6,8 @@ Each point is located in a flat triangle A and carried to the matching 3D triang
 per-triangle affine map T_B = V_B · V_A⁻¹ · T_A, where V_A stacks the flat corners in homogeneous
 coordinates.  Point location uses a k-d tree over flat triangle centroids (k nearest candidates,
 then an exact barycentric test), so it scales to large layers instead of looping over triangles.
+Rings traced on the curved layer itself (the default) skip the map: ``SurfaceNormals`` only
+gives their points the layer normal.
 """
 
 from dataclasses import dataclass
@@ -18,6 +20,7 @@ from curved_deposition.config import TOL
 from curved_deposition.geometry.meshtools import split_segments
 
 CANDIDATES = (8, 32)  # k-d tree candidates tried per point before the nearest-triangle fallback
+NORMAL_NEIGHBOURS = 3  # layer vertices whose normals give a traced point's nozzle axis
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,28 @@ class FlatMap:
         xyz = np.einsum('pi,pij->pj', weights, self.vertices[tri])
         normal = np.einsum('pi,pij->pj', weights, self.normals[tri])
         return xyz, normal / np.linalg.norm(normal, axis=1, keepdims=True)
+
+
+@dataclass(frozen=True)
+class SurfaceNormals:
+    """The lift of points that already lie on a curved layer: vertices (n, 3) mm, unit normals.
+
+    Rings traced on the layer itself need no map back, only a nozzle axis per point: the
+    inverse-distance mean of the normals of the NORMAL_NEIGHBOURS nearest layer vertices.
+    """
+
+    vertices: np.ndarray
+    normals: np.ndarray
+    tree: cKDTree
+
+    def to_3d(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return the points (k, 3) unchanged and their unit layer normals (k, 3)."""
+        points = np.asarray(points, dtype=float)
+        distance, index = self.tree.query(points, k=min(NORMAL_NEIGHBOURS, len(self.vertices)))
+        weight = 1.0 / np.maximum(distance, TOL.barycentric_eps).reshape(len(points), -1)
+        index = index.reshape(len(points), -1)
+        normal = np.einsum('pk,pkj->pj', weight, self.normals[index])
+        return points, normal / np.linalg.norm(normal, axis=1, keepdims=True)
 
 
 def densify(points: np.ndarray, labels: np.ndarray, max_step: float,

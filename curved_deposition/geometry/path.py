@@ -212,7 +212,8 @@ def fill_layer(pieces: List[LayerPiece], index: int, config: PlannerConfig,
     while todo:
         piece = todo.pop(int(np.argmin([p.distance(position) for p in todo])))
         flat = clock.run('fill', lambda: fill_rings(piece.rings(spacing), piece.polygons,
-                                                    spacing, piece.flat_hint(position)))
+                                                    spacing, piece.flat_hint(position),
+                                                    piece.surface))
         if flat is None:
             continue
         labels = np.column_stack([flat.travel, flat.ring]).astype(np.int64)

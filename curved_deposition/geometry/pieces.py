@@ -1,12 +1,15 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
 """
-Stage 3 entry: a layer's connected pieces, each flattened and ready to fill.
+Stage 3 entry: a layer's connected pieces, each ready to fill.
 
-Every curved layer is cut into its connected pieces (pinched vertices split), each flattened with
-the configured method (LSCM where that overlaps itself, halved where a piece is not a disk) and
-scored with Eq. 2; a flat layer is one piece. A piece knows its outline, its rings (geodesic
-iso-lines or flat offsets, :mod:`fill`) and the lift of flat points back to 3D (:mod:`mapping`).
+Every curved layer is cut into its connected pieces (pinched vertices split).  With geodesic
+rings (the default) a piece is filled on the layer itself: its rings are traced in 3D and need
+no flattening (a closed piece is halved so that it has a rim).  With offset rings each piece is
+flattened with the configured method (LSCM where that overlaps itself, halved where a piece is
+not a disk) and scored with Eq. 2.  A flat layer is one piece.  A piece knows its outline, its
+rings (geodesic iso-lines or flat offsets, :mod:`fill`, computed once) and the lift of its
+points to 3D with normals (:mod:`mapping`).
 """
 
 from dataclasses import dataclass
@@ -22,10 +25,12 @@ from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.fill import boundary_distance, geodesic_rings, offset_rings
+from curved_deposition.geometry.fill import Surface
 from curved_deposition.geometry.flatten import flatten, is_injective, perimeter_distortion
 from curved_deposition.geometry.flatten import signed_areas
 from curved_deposition.geometry.layers import clip_mesh, Layer, split_pinched_vertices
-from curved_deposition.geometry.mapping import FlatMap
+from curved_deposition.geometry.mapping import FlatMap, SurfaceNormals
+from curved_deposition.geometry.meshtools import boundary_edges
 
 LOG = logging.getLogger(__name__)
 FALLBACK_FLATTENING = 'lscm'  # used when the configured flattening overlaps itself
@@ -34,31 +39,57 @@ MAX_SPLITS = 6  # times a layer piece that is not a disk is halved before planni
 
 @dataclass(frozen=True)
 class LayerPiece:
-    """One connected piece of a layer ready to fill: flat outline and the lift back to 3D."""
+    """One connected piece of a layer ready to fill: its outline or surface, and the lift to 3D.
 
-    polygons: list
-    lift: Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray]]
+    A flat layer has ``polygons``; a flattened curved piece has ``uv`` and ``polygons`` too; a
+    curved piece filled on the layer itself (``uv`` None) has a ``surface`` for its rings.
+    """
+
+    polygons: Optional[list]
+    lift: Optional[Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray]]]
     vertices: Optional[np.ndarray] = None
     uv: Optional[np.ndarray] = None
     faces: Optional[np.ndarray] = None
     boundary_distance: Optional[np.ndarray] = None
+    normals: Optional[np.ndarray] = None
 
     def rings(self, spacing: float) -> List[List[np.ndarray]]:
-        """Ring levels: geodesic iso-lines where a boundary distance is known, else offsets."""
-        if self.boundary_distance is not None:
-            return geodesic_rings(self.uv, self.faces, self.boundary_distance, spacing,
-                                  self.vertices)
-        return offset_rings(self.polygons, spacing)
+        """Ring levels, computed once per spacing: geodesic iso-lines where a boundary distance
+        is known (traced in 3D, or on the flat map when there is one), else flat offsets.
+        """
+        if spacing not in self._rings:
+            if self.boundary_distance is None:
+                self._rings[spacing] = offset_rings(self.polygons, spacing)
+            else:
+                where = self.vertices if self.uv is None else self.uv
+                self._rings[spacing] = geodesic_rings(where, self.faces, self.boundary_distance,
+                                                      spacing, self.vertices)
+        return self._rings[spacing]
 
     def __post_init__(self) -> None:
-        """Build the k-d tree of a curved piece's vertices once (hints and distances use it)."""
+        """Build the k-d tree of a curved piece's vertices once (hints and distances use it).
+
+        A piece filled on the layer itself also gets its ``surface`` (for the hop test) and its
+        lift (the points stay, normals come from the nearest vertices).
+        """
         tree = cKDTree(self.vertices) if self.vertices is not None else None
         object.__setattr__(self, '_tree', tree)
+        object.__setattr__(self, '_rings', {})
+        surface = None
+        if tree is not None and self.uv is None:
+            corners = self.vertices[self.faces]
+            up = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]).sum(0)
+            surface = Surface(tree=tree, up=up)
+            lift = SurfaceNormals(self.vertices, self.normals, tree).to_3d
+            object.__setattr__(self, 'lift', lift)
+        object.__setattr__(self, 'surface', surface)
 
     def flat_hint(self, point: Optional[np.ndarray]) -> Optional[np.ndarray]:
-        """Express a 3D point in this piece's flat coordinates (nearest vertex if curved)."""
+        """Express a 3D point in this piece's ring coordinates (nearest vertex if flattened)."""
         if point is None:
             return None
+        if self.surface is not None:
+            return np.asarray(point, dtype=float)
         if self.uv is None:
             return np.asarray(point[:2], dtype=float)
         return self.uv[int(self._tree.query(point)[1])]
@@ -72,7 +103,7 @@ class LayerPiece:
 
 def layer_pieces(layer: Layer, config: PlannerConfig,
                  clock: StageClock) -> Tuple[List[LayerPiece], dict]:
-    """Flatten a layer's pieces (curved layers) and score them with Eq. 2."""
+    """Split a layer into pieces to fill: on the layer itself (geodesic), else flattened."""
     info = {'index': layer.index, 'kind': layer.kind, 'level_mm': float(layer.level_mm),
             'area_mm2': layer.area_mm2, 'method': layer.method}
     if layer.kind == 'flat':
@@ -82,6 +113,8 @@ def layer_pieces(layer: Layer, config: PlannerConfig,
             return (np.column_stack([points, np.full(len(points), z)]),
                     np.tile([0.0, 0.0, 1.0], (len(points), 1)))
         return [LayerPiece(polygons=list(layer.polygons), lift=lift)], info
+    if config.ring_method == 'geodesic':
+        return surface_pieces(layer, config, clock, info)
     pieces, distortion, faces, methods, skipped = [], 0.0, 0, [], []
     for vertices, tri, normals, uv, method in flat_pieces(layer.vertices, layer.faces,
                                                           layer.normals, config, clock, skipped):
@@ -89,15 +122,53 @@ def layer_pieces(layer: Layer, config: PlannerConfig,
         distortion += perimeter_distortion(vertices, tri, uv)[0]
         faces += len(tri)
         fmap = FlatMap(uv=uv, vertices=vertices, faces=tri, normals=normals)
-        distance = (boundary_distance(vertices, tri, config.path_spacing_mm)
-                    if config.ring_method == 'geodesic'
-                    else None)
         pieces.append(LayerPiece(polygons=outline(uv, tri), lift=fmap.to_3d, vertices=vertices,
-                                 uv=uv, faces=tri, boundary_distance=distance))
+                                 uv=uv, faces=tri))
     info.update({'eq2_total': distortion, 'eq2_mean': distortion / max(faces, 1),
                  'components': len(pieces), 'flatten_methods': methods,
                  'unfilled_area_mm2': float(sum(skipped))})
     return pieces, info
+
+
+def surface_pieces(layer: Layer, config: PlannerConfig, clock: StageClock,
+                   info: dict) -> Tuple[List[LayerPiece], dict]:
+    """Pieces of a curved layer whose geodesic rings are traced on the layer itself."""
+    pieces = []
+    for piece in components(layer.vertices, layer.faces, layer.normals):
+        for vertices, faces, normals in with_rim(*piece):
+            distance = clock.run('fill', boundary_distance, vertices, faces,
+                                 config.path_spacing_mm)
+            pieces.append(LayerPiece(polygons=None, lift=None, vertices=vertices, faces=faces,
+                                     boundary_distance=distance, normals=normals))
+    info.update({'components': len(pieces), 'flatten_methods': []})
+    return pieces, info
+
+
+def with_rim(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
+    """Yield the piece as it is when it has a rim, else its halves across its longest extent.
+
+    A closed piece (a bubble around a local maximum of depth) has no rim to measure the ring
+    distance from.
+    """
+    if len(boundary_edges(faces)):
+        yield vertices, faces, normals
+        return
+    for half in halves(vertices, faces, normals, 0):
+        yield from components(*half)
+
+
+def halves(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, splits: int):
+    """Yield the two halves (vertices, faces, normals) of a piece cut at the median of its
+    ``splits % 3``-th longest extent.
+    """
+    axis = int(np.argsort(-np.ptp(vertices, axis=0))[splits % 3])
+    middle = float(np.median(vertices[:, axis]))
+    for sign in (1.0, -1.0):
+        half_v, half_f = clip_mesh(np.column_stack([vertices, normals]), faces,
+                                   sign * (vertices[:, axis] - middle))
+        if len(half_f):
+            half_n = half_v[:, 3:] / np.linalg.norm(half_v[:, 3:], axis=1, keepdims=True)
+            yield half_v[:, :3], half_f, half_n
 
 
 def flatten_injective(vertices: np.ndarray, faces: np.ndarray,
@@ -152,15 +223,9 @@ def flat_pieces(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
                 log('layer piece of %.3f mm^2 left unfilled: %s', area, exc)
                 skipped.append(area)
                 continue
-            axis = int(np.argsort(-np.ptp(piece_v, axis=0))[splits % 3])
-            middle = float(np.median(piece_v[:, axis]))
-            for sign in (1.0, -1.0):
-                half_v, half_f = clip_mesh(np.column_stack([piece_v, piece_n]), piece_f,
-                                           sign * (piece_v[:, axis] - middle))
-                if len(half_f):
-                    half_n = half_v[:, 3:] / np.linalg.norm(half_v[:, 3:], axis=1, keepdims=True)
-                    yield from flat_pieces(half_v[:, :3], half_f, half_n, config, clock,
-                                           skipped, splits + 1)
+            for half_v, half_f, half_n in halves(piece_v, piece_f, piece_n, splits):
+                yield from flat_pieces(half_v, half_f, half_n, config, clock, skipped,
+                                       splits + 1)
             continue
         yield piece_v, piece_f, piece_n, uv, method
 
