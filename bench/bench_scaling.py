@@ -1,53 +1,80 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Time and peak memory per planner stage for parts from ~1k to ~100k faces.
+"""Planning time and peak memory from 1k to 1M faces, with the fitted exponent of time in faces.
 
-Usage: .venv/bin/python bench/bench_scaling.py
-Parts: subdivided 20 mm spheres (1k, 10k, 100k faces) and, where ../shared/meshes exists, the
-c_bench_* meshes. Each plan runs in its own process so peak RSS is that plan's alone.
+Usage: nice -n 10 .venv/bin/python bench/bench_scaling.py [--faces 1000 10000 ...] [--only ...]
+Two families of the same geometry at growing resolution: a 20 mm geodesic sphere and a 200 mm
+flat-top dome (a 2 mm disk under a 3 mm spherical cap: a 200 mm part whose path, ~700 m, fits in
+memory).  Each plan runs in its own fresh process, so its peak RSS is that plan's alone.  Per
+family it prints the least-squares slope of log(seconds) over log(faces) for the sizes from 10k
+faces up (the acceptance: at most 1.2) and the largest peak RSS (under 4 GB at 1M faces).  The
+time of a part of fixed shape is mostly the path, which the volume sets, not the faces.
 """
 
+import argparse
 from concurrent.futures import ProcessPoolExecutor
 import json
-from pathlib import Path
+import math
 import resource
 import time
 
-SHARED = Path(__file__).resolve().parents[2] / 'shared' / 'meshes'
+import numpy as np
+
+DOME_AREA_MM2 = 64000.0  # surface of the 200 mm flat-top dome, for its edge length per face count
 
 
-def run(job):
-    """Plan one part in this (fresh) process; return its figures."""
-    name, source = job
+def make(family: str, faces: int):
+    """Return the family's part meshed with about ``faces`` triangles."""
     from curved_deposition.geometry import parts
+    if family == 'sphere_20':
+        return parts.subdivided_sphere(faces)
+    edge = math.sqrt(DOME_AREA_MM2 / (0.433 * faces))
+    return parts.flat_top_dome(diameter=200.0, wall_height=2.0, cap_height=3.0, edge_mm=edge)
+
+
+def run(job) -> dict:
+    """Plan one part in this fresh process; return its size, seconds and peak memory."""
+    family, faces = job
     from curved_deposition.config import PlannerConfig
-    from curved_deposition.pipeline import plan_file, plan_mesh
-    config = PlannerConfig.load(up_axis='y' if 'pawn' in name else 'z')
+    from curved_deposition.pipeline import plan_mesh
+    mesh = make(family, faces)
     start = time.perf_counter()
-    if isinstance(source, int):
-        plan = plan_mesh(parts.subdivided_sphere(source), config)
-    else:
-        plan = plan_file(source, config)
-    seconds = time.perf_counter() - start
-    s = plan.summary
-    return {'part': name, 'faces': s['faces'], 'layers': s['layers'],
+    s = plan_mesh(mesh, PlannerConfig.load()).summary
+    return {'part': family, 'faces': s['faces'], 'layers': s['layers'],
             'path_points': s['path_points'], 'volume_ratio': round(s['volume_ratio'], 4),
-            'seconds': round(seconds, 1), 'peak_rss_MiB': round(
-                resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024),
-            'stage_seconds': s['stage_seconds'], 'stage_peak_rss_MiB': s['stage_peak_rss_mib']}
+            'travel': s['travel_moves'], 'seconds': round(time.perf_counter() - start, 2),
+            'peak_rss_MiB': round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024),
+            'stage_seconds': s['stage_seconds']}
+
+
+def exponent(rows: list) -> float:
+    """Least-squares slope of log(seconds) against log(faces) over rows from 10k faces up."""
+    big = [r for r in rows if r['faces'] >= 10000 and 'seconds' in r]
+    if len(big) < 2:
+        return float('nan')
+    return float(np.polyfit(np.log([r['faces'] for r in big]),
+                            np.log([r['seconds'] for r in big]), 1)[0])
 
 
 def main() -> None:
-    """Run every part in a separate worker process, one at a time."""
-    jobs = [(f'sphere_{n // 1000}k', n) for n in (1000, 10000, 100000)]
-    if SHARED.is_dir():
-        jobs += [(p.stem, str(p)) for p in sorted(SHARED.glob('c_bench_*'))]
-    for job in jobs:
-        with ProcessPoolExecutor(max_workers=1) as pool:
-            try:
-                print(json.dumps(pool.submit(run, job).result()), flush=True)
-            except Exception as exc:  # a part the planner refuses is a figure too
-                print(json.dumps({'part': job[0], 'error': str(exc)}), flush=True)
+    """Plan every family at every size, one fresh process each; print rows and the fits."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--faces', type=int, nargs='*',
+                        default=[1000, 10000, 100000, 1000000])
+    parser.add_argument('--only', nargs='*', default=['sphere_20', 'dome_200'])
+    args = parser.parse_args()
+    for family in args.only:
+        rows = []
+        for faces in args.faces:
+            with ProcessPoolExecutor(max_workers=1) as pool:
+                try:
+                    rows.append(pool.submit(run, (family, faces)).result())
+                except Exception as exc:  # a part the planner refuses is a figure too
+                    rows.append({'part': family, 'faces': faces, 'error': str(exc)})
+            print(json.dumps(rows[-1]), flush=True)
+        peak = max((r.get('peak_rss_MiB', 0) for r in rows), default=0)
+        print(f'{family}: time ~ faces^{exponent(rows):.2f} from 10k faces up; '
+              f'peak RSS {peak} MiB', flush=True)
 
 
 if __name__ == '__main__':

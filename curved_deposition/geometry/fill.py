@@ -337,8 +337,8 @@ def boundary_distance(vertices: np.ndarray, faces: np.ndarray, spacing: float) -
     heat = heat_solver(vertices, faces).compute_distance_multisource(
         np.unique(rim_edges).tolist())
     rim = sample_segments(vertices[rim_edges[:, 0]], vertices[rim_edges[:, 1]], 0.05 * spacing)
-    straight = cKDTree(rim).query(vertices)[0]
     near, far = NEAR_RIM * spacing, 2 * NEAR_RIM * spacing
+    straight = np.minimum(cKDTree(rim).query(vertices, distance_upper_bound=far)[0], far)
     weight = np.clip((far - straight) / (far - near), 0.0, 1.0)
     return weight * straight + (1.0 - weight) * heat
 

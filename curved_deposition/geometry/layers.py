@@ -25,8 +25,8 @@ from typing import Callable, List, Optional, Tuple
 
 import igl
 import numpy as np
-from shapely.geometry import MultiPolygon, Polygon
 from scipy.ndimage import binary_dilation
+from shapely.geometry import MultiPolygon, Polygon
 from skimage.measure import marching_cubes
 import trimesh
 

@@ -54,8 +54,10 @@ class LayerPiece:
     normals: Optional[np.ndarray] = None
 
     def rings(self, spacing: float) -> List[List[np.ndarray]]:
-        """Ring levels, computed once per spacing: geodesic iso-lines where a boundary distance
-        is known (traced in 3D, or on the flat map when there is one), else flat offsets.
+        """Ring levels, computed once per spacing.
+
+        Geodesic iso-lines where a boundary distance is known (traced in 3D, or on the flat map
+        when there is one), else flat offsets.
         """
         if spacing not in self._rings:
             if self.boundary_distance is None:
@@ -158,8 +160,9 @@ def with_rim(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
 
 
 def halves(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, splits: int):
-    """Yield the two halves (vertices, faces, normals) of a piece cut at the median of its
-    ``splits % 3``-th longest extent.
+    """Yield the two halves of a piece (as vertices, faces, normals) cut across one extent.
+
+    The cut is at the median of the ``splits % 3``-th longest extent.
     """
     axis = int(np.argsort(-np.ptp(vertices, axis=0))[splits % 3])
     middle = float(np.median(vertices[:, axis]))
