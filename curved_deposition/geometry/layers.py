@@ -36,6 +36,7 @@ from curved_deposition.geometry.meshtools import boundary_edges, triangle_areas
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
+GRID_SHIFT = 1e-3 * math.sqrt(2.0)  # grid origin offset (× step) off the mesh's round coordinates
 VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating the deepest point
 
 
@@ -432,20 +433,55 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     extent = hi - lo
     step = float(np.clip((float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0),
                          config.layer_height_mm / 4.0, config.layer_height_mm))
-    lo = lo - 2 * step
+    lo = lo - (2.0 - GRID_SHIFT) * step
     shape = np.ceil((extent + 4 * step) / step).astype(int) + 1
     axes = [lo[i] + step * np.arange(shape[i]) for i in range(3)]
-    pts = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1).reshape(-1, 3)
-    inside = _inside(mesh, pts).reshape(shape)
+    inside = inside_nodes(mesh, axes)
     cube = np.ones((3, 3, 3), dtype=bool)
     cells = binary_dilation(inside, cube)
-    read = binary_dilation(cells, cube).ravel()
+    read = np.argwhere(binary_dilation(cells, cube))
     cap = phi_max + 2 * step
-    values = np.full(len(pts), cap)
-    values[read] = np.minimum(_distance_to(upper, pts[read], upper_bound=cap), cap)
-    values = _nudge_off_levels(values.reshape(shape), curved_levels(phi_max,
-                               config.layer_height_mm), step)
+    values = np.full(shape, cap)
+    values[tuple(read.T)] = np.minimum(_distance_to(upper, lo + step * read, upper_bound=cap), cap)
+    values = _nudge_off_levels(values, curved_levels(phi_max, config.layer_height_mm), step)
     return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells)
+
+
+def inside_nodes(mesh: trimesh.Trimesh, axes: List[np.ndarray]) -> np.ndarray:
+    """Inside test of every node of a regular grid at once, by ray parity along z.
+
+    axes : three (k_i,) float arrays, mm, the grid's node coordinates.  Each triangle is crossed
+    by the vertical lines through the grid columns under its xy footprint; a node is inside when
+    an odd number of crossings lie below it (a closed surface, nested shells as cavities).  The
+    grid is shifted off round coordinates (GRID_SHIFT) so no line meets an edge exactly.
+    Returns a bool array of shape (k_x, k_y, k_z).
+    """
+    x, y, z = axes
+    step = x[1] - x[0]
+    tri = mesh.vertices[mesh.faces]
+    first = np.ceil((tri[:, :, :2].min(axis=1) - [x[0], y[0]]) / step).astype(int)
+    last = np.floor((tri[:, :, :2].max(axis=1) - [x[0], y[0]]) / step).astype(int)
+    count = np.maximum(last - first + 1, 0)
+    per_face = count[:, 0] * count[:, 1]                     # grid columns under each face
+    face = np.repeat(np.arange(len(tri)), per_face)
+    k = np.arange(len(face)) - np.repeat(np.cumsum(per_face) - per_face, per_face)
+    i = first[face, 0] + k // count[face, 1]
+    j = first[face, 1] + k % count[face, 1]
+    a, b, c = tri[face, 0], tri[face, 1], tri[face, 2]
+    px, py = x[i] - a[:, 0], y[j] - a[:, 1]
+    ux, uy, vx, vy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1], c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]
+    det = ux * vy - uy * vx
+    safe = np.where(det == 0, 1.0, det)
+    s, t = (px * vy - py * vx) / safe, (ux * py - uy * px) / safe
+    hit = (det != 0) & (s >= 0) & (t >= 0) & (s + t <= 1)
+    height = (a[:, 2] + s * (b[:, 2] - a[:, 2]) + t * (c[:, 2] - a[:, 2]))[hit]
+    column = (i * len(y) + j)[hit]
+    span = float(z[-1] - z[0]) + 1.0
+    crossings = np.sort(column * span + np.clip(height - z[0], -0.5, span - 0.5))
+    columns = np.arange(len(x) * len(y))
+    before = np.searchsorted(crossings, columns[:, None] * span + (z - z[0])[None, :])
+    start = np.searchsorted(crossings, columns * span - 0.5)
+    return ((before - start[:, None]) % 2 == 1).reshape(len(x), len(y), len(z))
 
 
 def _nudge_off_levels(values: np.ndarray, levels: np.ndarray, step: float) -> np.ndarray:
