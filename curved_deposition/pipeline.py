@@ -5,10 +5,14 @@
 Each stage lives in its own module; this one only sequences them, times them and reports.
 """
 
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from itertools import repeat
 import math
+import multiprocessing
 from pathlib import Path
-from typing import Callable, List, Optional, Sequence
+import sys
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 import trimesh
@@ -19,9 +23,10 @@ from curved_deposition.errors import PlanError
 from curved_deposition.geometry.layers import build_layers, Layer
 from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import fill_layers, join_layers, Toolpath
-from curved_deposition.geometry.pieces import layer_pieces
+from curved_deposition.geometry.pieces import layer_pieces, LayerPiece
 
 Progress = Callable[[str, float], None]
+POOL_MIN_FACES = 20000  # curved-layer faces below which a process pool costs more than it saves
 
 
 @dataclass
@@ -53,12 +58,7 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
         repairs = list(repairs) + list(more)
     notify('layers', 0.0)
     layers, layer_info = clock.run('layers', build_layers, mesh, config, notify)
-    pieces, stats = [], []
-    for i, layer in enumerate(layers):
-        notify('flatten', i / len(layers))
-        found, info = layer_pieces(layer, config, clock)
-        pieces.append(found)
-        stats.append(info)
+    pieces, stats = all_pieces(layers, config, clock, notify)
     paths = fill_layers(layers, pieces, config, clock, notify)
     if not paths:
         raise PlanError('no layer is wide enough for one bead: the part is smaller than the '
@@ -73,6 +73,37 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
                         f'part volume with {config.layer_method} layers: they do not fit this '
                         "part's shape; try layer_method 'flat'")
     return Plan(toolpath=toolpath, layers=layers, summary=summary, part=mesh, layer_stats=stats)
+
+
+def all_pieces(layers: List[Layer], config: PlannerConfig, clock: StageClock,
+               notify: Progress) -> Tuple[List[List[LayerPiece]], List[dict]]:
+    """Every layer's pieces, their rings traced, and per-layer stats, in layer order.
+
+    Layers are independent once built, so with ``config.workers`` > 1 and enough curved faces
+    to pay for the start-up, a process pool does them (its wall time is charged to 'fill').
+    Workers fork, unless rclpy is loaded (the planner node): forking after DDS threads started
+    can hang, so there they come from a fork server.
+    """
+    curved_faces = sum(len(layer.faces) for layer in layers if layer.kind == 'curved')
+    if config.workers <= 1 or curved_faces < POOL_MIN_FACES:
+        done = []
+        for i, layer in enumerate(layers):
+            notify('flatten', i / len(layers))
+            done.append(traced_pieces(layer, config, clock))
+    else:
+        context = multiprocessing.get_context('forkserver' if 'rclpy' in sys.modules else 'fork')
+        with ProcessPoolExecutor(config.workers, mp_context=context) as pool:
+            done = clock.run('fill', list, pool.map(traced_pieces, layers, repeat(config)))
+    return [found for found, _ in done], [info for _, info in done]
+
+
+def traced_pieces(layer: Layer, config: PlannerConfig,
+                  clock: Optional[StageClock] = None) -> Tuple[List[LayerPiece], dict]:
+    """One layer's pieces with their rings computed (a pool worker's job), and its stats."""
+    found, info = layer_pieces(layer, config, clock or StageClock())
+    for piece in found:
+        piece.rings(config.path_spacing_mm)
+    return found, info
 
 
 def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],

@@ -31,7 +31,6 @@ LEAF_GAP = 0.05    # the last ring of a chain closes to within this fraction of 
 SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
 NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used
 HOP_SAMPLE = 0.05  # a long hop on a curved layer is checked at samples this × spacing apart
-HOP_CLEARANCE = 0.1  # ... and crosses a ring when a sample comes this × spacing close to one
 
 
 @dataclass(eq=False)
@@ -425,9 +424,10 @@ def _flat_hops(polygons: Sequence[Polygon], lines: List[Tuple[np.ndarray, int]],
 
 @dataclass(frozen=True)
 class Surface:
-    """The curved layer piece rings were traced on: its vertex k-d tree and mean normal ``up``."""
+    """The curved layer piece rings were traced on: vertex tree, unit normals (n, 3), mean up."""
 
     tree: cKDTree
+    normals: np.ndarray
     up: np.ndarray
 
 
@@ -435,27 +435,41 @@ def _surface_hops(surface: Surface, lines: List[Tuple[np.ndarray, int]],
                   spacing: float) -> Callable[[np.ndarray, np.ndarray], bool]:
     """Return the travel test of hops between rings traced on a curved layer.
 
-    A hop longer than adjacent beads deposits when its chord stays on the layer (every sample
-    within a spacing of a layer vertex) and crosses no ring: no sample away from its ends comes
-    within HOP_CLEARANCE spacings of a ring (rings resampled finely for that test, once).
+    As on a flat layer: a hop longer than adjacent beads deposits when it stays on the layer
+    (samples HOP_SAMPLE spacings apart, each within a spacing of a layer vertex) and crosses no
+    ring.  Crossing is judged in the layer's tangent plane at the hop's middle, against the ring
+    segments near the hop (found with one k-d tree of segment middles, built on first use).
     """
-    step = HOP_SAMPLE * spacing
-    rings: List[cKDTree] = []
+    segments: List[Tuple[np.ndarray, np.ndarray, cKDTree, float]] = []
 
-    def is_travel(a: np.ndarray, b: np.ndarray) -> bool:
-        length = float(np.linalg.norm(b - a))
+    def nearby_segments(middle: np.ndarray, radius: float) -> Tuple[np.ndarray, np.ndarray]:
+        if not segments:
+            a = np.concatenate([line[:-1] for line, _ in lines if len(line) > 1])
+            b = np.concatenate([line[1:] for line, _ in lines if len(line) > 1])
+            longest = float(np.linalg.norm(b - a, axis=1).max())
+            segments.append((a, b, cKDTree(0.5 * (a + b)), longest))
+        a, b, tree, longest = segments[0]
+        index = np.asarray(tree.query_ball_point(middle, radius + longest), dtype=np.int64)
+        return a[index], b[index]
+
+    def is_travel(start: np.ndarray, end: np.ndarray) -> bool:
+        length = float(np.linalg.norm(end - start))
         if length <= 1.5 * spacing:
             return False
-        samples = resample_polyline(np.stack([a, b]), step)
+        samples = resample_polyline(np.stack([start, end]), HOP_SAMPLE * spacing)
         if (surface.tree.query(samples)[0] > spacing).any():
             return True
-        along = np.linalg.norm(samples - a, axis=1)
-        inner = samples[(along > 0.5 * spacing) & (along < length - 0.5 * spacing)]
-        if not rings:
-            rings.append(cKDTree(np.concatenate([resample_polyline(line, step)
-                                                 for line, _ in lines])))
-        return bool(len(inner)) and bool((rings[0].query(inner)[0]
-                                          < HOP_CLEARANCE * spacing).any())
+        middle = 0.5 * (start + end)
+        normal = surface.normals[surface.tree.query(middle)[1]]
+        along = (end - start) / length
+        side = np.cross(normal, along)
+        a, b = nearby_segments(middle, 0.5 * length)
+        ya, yb = (a - start) @ side, (b - start) @ side
+        xa, xb = (a - start) @ along, (b - start) @ along
+        straddle = ya * yb < 0
+        x = xa[straddle] - ya[straddle] * (xb[straddle] - xa[straddle]) / (
+            yb[straddle] - ya[straddle])
+        return bool(((x > HOP_SAMPLE * spacing) & (x < length - HOP_SAMPLE * spacing)).any())
     return is_travel
 
 

@@ -36,7 +36,7 @@ from curved_deposition.geometry.meshtools import boundary_edges, triangle_areas
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
-GRID_SHIFT = 1e-3 * math.sqrt(2.0)  # grid origin offset (× step) off the mesh's round coordinates
+RAY_SHIFT = 1e-3 * np.sqrt([2.0, 3.0])  # parity rays beside the nodes (× step), off round values
 VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating the deepest point
 
 
@@ -433,7 +433,7 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     extent = hi - lo
     step = float(np.clip((float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0),
                          config.layer_height_mm / 4.0, config.layer_height_mm))
-    lo = lo - (2.0 - GRID_SHIFT) * step
+    lo = lo - 2 * step
     shape = np.ceil((extent + 4 * step) / step).astype(int) + 1
     axes = [lo[i] + step * np.arange(shape[i]) for i in range(3)]
     inside = inside_nodes(mesh, axes)
@@ -453,11 +453,13 @@ def inside_nodes(mesh: trimesh.Trimesh, axes: List[np.ndarray]) -> np.ndarray:
     axes : three (k_i,) float arrays, mm, the grid's node coordinates.  Each triangle is crossed
     by the vertical lines through the grid columns under its xy footprint; a node is inside when
     an odd number of crossings lie below it (a closed surface, nested shells as cavities).  The
-    grid is shifted off round coordinates (GRID_SHIFT) so no line meets an edge exactly.
+    lines run RAY_SHIFT steps beside the nodes, off round coordinates, so none meets an edge
+    exactly.
     Returns a bool array of shape (k_x, k_y, k_z).
     """
     x, y, z = axes
     step = x[1] - x[0]
+    x, y = x + RAY_SHIFT[0] * step, y + RAY_SHIFT[1] * step
     tri = mesh.vertices[mesh.faces]
     first = np.ceil((tri[:, :, :2].min(axis=1) - [x[0], y[0]]) / step).astype(int)
     last = np.floor((tri[:, :, :2].max(axis=1) - [x[0], y[0]]) / step).astype(int)

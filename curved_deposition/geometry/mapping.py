@@ -82,6 +82,18 @@ class FlatMap:
 
 
 @dataclass(frozen=True)
+class PlaneLift:
+    """The lift of a flat layer's points (k, 2) to the plane z = ``z`` mm, normals +Z."""
+
+    z: float
+
+    def to_3d(self, points: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return points (k, 3) mm on the plane and their normals (k, 3), all +Z."""
+        return (np.column_stack([points, np.full(len(points), self.z)]),
+                np.tile([0.0, 0.0, 1.0], (len(points), 1)))
+
+
+@dataclass(frozen=True)
 class SurfaceNormals:
     """The lift of points that already lie on a curved layer: vertices (n, 3) mm, unit normals.
 

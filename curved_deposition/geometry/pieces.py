@@ -29,7 +29,7 @@ from curved_deposition.geometry.fill import Surface
 from curved_deposition.geometry.flatten import flatten, is_injective, perimeter_distortion
 from curved_deposition.geometry.flatten import signed_areas
 from curved_deposition.geometry.layers import clip_mesh, Layer, split_pinched_vertices
-from curved_deposition.geometry.mapping import FlatMap, SurfaceNormals
+from curved_deposition.geometry.mapping import FlatMap, PlaneLift, SurfaceNormals
 from curved_deposition.geometry.meshtools import boundary_edges
 
 LOG = logging.getLogger(__name__)
@@ -81,7 +81,7 @@ class LayerPiece:
         if tree is not None and self.uv is None:
             corners = self.vertices[self.faces]
             up = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]).sum(0)
-            surface = Surface(tree=tree, up=up)
+            surface = Surface(tree=tree, normals=self.normals, up=up)
             lift = SurfaceNormals(self.vertices, self.normals, tree).to_3d
             object.__setattr__(self, 'lift', lift)
         object.__setattr__(self, 'surface', surface)
@@ -109,11 +109,7 @@ def layer_pieces(layer: Layer, config: PlannerConfig,
     info = {'index': layer.index, 'kind': layer.kind, 'level_mm': float(layer.level_mm),
             'area_mm2': layer.area_mm2, 'method': layer.method}
     if layer.kind == 'flat':
-        z = float(layer.level_mm)
-
-        def lift(points):
-            return (np.column_stack([points, np.full(len(points), z)]),
-                    np.tile([0.0, 0.0, 1.0], (len(points), 1)))
+        lift = PlaneLift(float(layer.level_mm)).to_3d
         return [LayerPiece(polygons=list(layer.polygons), lift=lift)], info
     if config.ring_method == 'geodesic':
         return surface_pieces(layer, config, clock, info)
