@@ -26,8 +26,6 @@ planner:
     ring_method: geodesic       # geodesic (heat-method iso-lines on the layer) | offset (flat polygon offsets)
     # --- path ---
     max_tilt_deg: 60.0          # nozzle axis is limited to this angle from +Z
-    # --- speed ---
-    workers: 2                  # processes that trace the layers' rings in parallel (1 = in-process)
     # --- ROS planner node only (the library and the CLI ignore these) ---
     robot: ur5                  # robot of a request that names none (config/<robot>.yaml)
     frame_id: ''                # frame of /deposition_path and markers; '' = the robot's base frame

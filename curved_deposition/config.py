@@ -103,7 +103,6 @@ class PlannerConfig:
     fill_percent: float
     ring_method: str
     max_tilt_deg: float
-    workers: int
 
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':

@@ -5,13 +5,9 @@
 Each stage lives in its own module; this one only sequences them, times them and reports.
 """
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from itertools import repeat
 import math
-import multiprocessing
 from pathlib import Path
-import sys
 from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -26,7 +22,6 @@ from curved_deposition.geometry.path import fill_layers, join_layers, Toolpath
 from curved_deposition.geometry.pieces import layer_pieces, LayerPiece
 
 Progress = Callable[[str, float], None]
-POOL_MIN_FACES = 20000  # curved-layer faces below which a process pool costs more than it saves
 
 
 @dataclass
@@ -77,33 +72,18 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
 
 def all_pieces(layers: List[Layer], config: PlannerConfig, clock: StageClock,
                notify: Progress) -> Tuple[List[List[LayerPiece]], List[dict]]:
-    """Every layer's pieces, their rings traced, and per-layer stats, in layer order.
+    """Every layer's pieces and per-layer stats, in layer order.
 
-    Layers are independent once built, so with ``config.workers`` > 1 and enough curved faces
-    to pay for the start-up, a process pool does them (its wall time is charged to 'fill').
-    Workers fork, unless rclpy is loaded (the planner node): forking after DDS threads started
-    can hang, so there they come from a fork server.
+    Layers are independent once built; a process pool over them was measured slower here (see
+    bench/bench_vs_cura.py): pickling the pieces back cost more than the second core gave.
     """
-    curved_faces = sum(len(layer.faces) for layer in layers if layer.kind == 'curved')
-    if config.workers <= 1 or curved_faces < POOL_MIN_FACES:
-        done = []
-        for i, layer in enumerate(layers):
-            notify('flatten', i / len(layers))
-            done.append(traced_pieces(layer, config, clock))
-    else:
-        context = multiprocessing.get_context('forkserver' if 'rclpy' in sys.modules else 'fork')
-        with ProcessPoolExecutor(config.workers, mp_context=context) as pool:
-            done = clock.run('fill', list, pool.map(traced_pieces, layers, repeat(config)))
-    return [found for found, _ in done], [info for _, info in done]
-
-
-def traced_pieces(layer: Layer, config: PlannerConfig,
-                  clock: Optional[StageClock] = None) -> Tuple[List[LayerPiece], dict]:
-    """One layer's pieces with their rings computed (a pool worker's job), and its stats."""
-    found, info = layer_pieces(layer, config, clock or StageClock())
-    for piece in found:
-        piece.rings(config.path_spacing_mm)
-    return found, info
+    pieces, stats = [], []
+    for i, layer in enumerate(layers):
+        notify('flatten', i / len(layers))
+        found, info = layer_pieces(layer, config, clock)
+        pieces.append(found)
+        stats.append(info)
+    return pieces, stats
 
 
 def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
