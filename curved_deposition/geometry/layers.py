@@ -110,27 +110,29 @@ def top_cap(mesh: trimesh.Trimesh, up: np.ndarray) -> np.ndarray:
 
 
 def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> List[Layer]:
-    """Planar sections at (k + 1/2)·h above the bed, up to ``z_top``."""
+    """Planar sections at (k + 1/2)·h above the bed, up to ``z_top``, all cut in one pass."""
     z0 = mesh.bounds[0, 2]
     h = config.layer_height_mm
-    count = int(round((z_top - z0) / h))
+    heights = (np.arange(int(round((z_top - z0) / h))) + 0.5) * h
+    if len(heights) == 0:
+        return []
+    sections = mesh.section_multiplane(plane_origin=[0.0, 0.0, z0], plane_normal=[0.0, 0.0, 1.0],
+                                       heights=heights)
     layers = []
-    for k in range(count):
-        z = z0 + (k + 0.5) * h
-        polygons = section_polygons(mesh, z)
+    for height, section in zip(heights, sections):
+        polygons = section_polygons(section)
         if polygons:
-            layers.append(Layer(index=len(layers), kind='flat', level_mm=z, polygons=polygons))
+            layers.append(Layer(index=len(layers), kind='flat', level_mm=float(z0 + height),
+                                polygons=polygons))
     return layers
 
 
-def section_polygons(mesh: trimesh.Trimesh, z: float) -> Tuple[Polygon, ...]:
-    """Cross-section of the solid at height z as XY polygons with holes."""
-    section = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
+def section_polygons(section: Optional[trimesh.path.Path2D]) -> Tuple[Polygon, ...]:
+    """Return a planar cross-section (XY, from ``section_multiplane``) as polygons with holes."""
     if section is None:
         return ()
-    planar, transform = section.to_2D(to_2D=np.eye(4))
     polys = []
-    for poly in planar.polygons_full:
+    for poly in section.polygons_full:
         fixed = poly.buffer(0)
         parts = fixed.geoms if isinstance(fixed, MultiPolygon) else [fixed]
         polys.extend(p for p in parts if p.area > 0)
