@@ -206,27 +206,47 @@ def _chain(ring: Ring) -> Optional[List[Ring]]:
     return chain if not chain[-1].children else None
 
 
-def _ring_distance(ring: Ring, point: np.ndarray) -> float:
-    return float(np.min(np.linalg.norm(ring.points - point, axis=1)))
+class _Roots:
+    """The root rings still to walk, with one k-d tree over all their entry points.
 
-
-def _next_root(roots: List[Ring], position: np.ndarray) -> Tuple[Ring, bool]:
-    """Return the root to walk next and whether to walk its chain innermost first.
-
-    Only chains that start at a hole may be walked innermost first: they lead back out to the
-    hole, which keeps an outside-in walk of the outer rings continuous.
+    A root is entered on its own ring (walked outside-in) or, for a chain that starts at a hole,
+    on the chain's innermost ring (walked innermost first: it leads back out to the hole, which
+    keeps an outside-in walk of the outer rings continuous).
     """
-    best = (np.inf, roots[0], False)
-    for root in roots:
-        forward = _ring_distance(root, position)
-        if forward < best[0]:
-            best = (forward, root, False)
-        chain = _chain(root) if root.hole else None
-        if chain and len(chain) > 1:
-            backward = _ring_distance(chain[-1], position)
-            if backward < best[0]:
-                best = (backward, root, True)
-    return best[1], best[2]
+
+    def __init__(self, roots: List[Ring]) -> None:
+        """Index the entry points of every root once."""
+        self.roots = list(roots)
+        self.left = np.ones(len(roots), dtype=bool)
+        points, owner, inward = [], [], []
+        for i, root in enumerate(roots):
+            entries = [(root, False)]
+            chain = _chain(root) if root.hole else None
+            if chain and len(chain) > 1:
+                entries.append((chain[-1], True))
+            for ring, reverse in entries:
+                points.append(ring.points)
+                owner.append(np.full(len(ring.points), i))
+                inward.append(np.full(len(ring.points), reverse))
+        if roots:
+            self.owner, self.inward = np.concatenate(owner), np.concatenate(inward)
+            self.tree = cKDTree(np.concatenate(points))
+
+    def take(self, position: np.ndarray) -> Tuple[Ring, bool]:
+        """Remove and return the root nearest ``position`` and whether to walk it inward first."""
+        k = 1
+        while True:
+            k = min(4 * k, self.tree.n)
+            index = np.asarray(self.tree.query(position, k=k)[1]).reshape(-1)
+            alive = index[self.left[self.owner[index]]]
+            if len(alive) or k == self.tree.n:
+                break
+        self.left[self.owner[alive[0]]] = False
+        return self.roots[self.owner[alive[0]]], bool(self.inward[alive[0]])
+
+    def __bool__(self) -> bool:
+        """Tell whether roots are left to walk."""
+        return bool(self.left.any())
 
 
 def fill_polygons(polygons: Sequence[Polygon], spacing: float,
@@ -255,13 +275,11 @@ def fill_rings(levels: List[List[np.ndarray]], polygons: Optional[Sequence[Polyg
     position = np.asarray(start_near if start_near is not None else outer_roots[0].points[0],
                           dtype=float)
     lines: List[Tuple[np.ndarray, int]] = []
-    remaining = list(roots)
     first = _nearest_ring(outer_roots, position)
-    remaining.remove(first)
+    remaining = _Roots([r for r in roots if r is not first])
     position = _walk(first, position, spacing, lines)
     while remaining:
-        root, reverse = _next_root(remaining, position)
-        remaining.remove(root)
+        root, reverse = remaining.take(position)
         if reverse:
             chain = _chain(root)[::-1]
             for i, ring in enumerate(chain):
