@@ -69,7 +69,7 @@ def write_plan_folder(folder: Path, toolpath: Toolpath, trajectory: bool = False
         'stage_seconds': {'load': 0.1, 'layers': 0.5, 'flatten': 1.0, 'fill': 0.3},
         'repairs': [],
         'nozzle_diameter_mm': 0.4,
-        'layer_stats': [{'index': k, 'kind': 'curved', 'level_mm': k * LAYER,
+        'layer_stats': [{'index': k, 'kind': 'curved', 'depth_mm': k * LAYER,
                          'area_mm2': 200.0, 'method': 'level_set', 'eq2_total': 12.0 + k,
                          'eq2_mean': 0.01 + 0.002 * k, 'components': 1} for k in range(layers)],
     }

@@ -50,3 +50,19 @@ def test_bad_input_exits_2_with_one_line_and_no_traceback(tmp_path):
         lines = [line for line in run.stderr.splitlines() if 'error' in line]
         assert len(lines) == 1 and part.name in lines[0], run.stderr
         assert 'Traceback' not in run.stderr
+
+
+def test_a_partial_config_file_changes_only_its_parameters(tmp_path):
+    parts.sphere().export(tmp_path / 'sphere.stl')
+    partial = tmp_path / 'partial.yaml'
+    partial.write_text('planner:\n  ros__parameters:\n    layer_height_mm: 0.5\n')
+    assert main(['plan', str(tmp_path / 'sphere.stl'), '--out', str(tmp_path / 'plan'),
+                 '--config', str(partial)]) == 0
+    summary = json.loads((tmp_path / 'plan' / 'summary.json').read_text())
+    assert summary['layer_height_mm'] == 0.5 and summary['spacing_mm'] == 0.4
+    partial.write_text('planner:\n  ros__parameters:\n    layer_hieght_mm: 0.5\n')
+    run = subprocess.run([sys.executable, '-m', 'curved_deposition.cli', 'plan',
+                          str(tmp_path / 'sphere.stl'), '--config', str(partial), '--out',
+                          str(tmp_path / 'bad')], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and 'layer_hieght_mm' in run.stderr
+    assert 'Traceback' not in run.stderr

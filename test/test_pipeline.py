@@ -68,7 +68,7 @@ def test_mixed_layers_flat_below_the_curved_top():
     flat = [layer for layer in plan.layers if layer.kind == 'flat']
     curved = [layer for layer in plan.layers if layer.kind == 'curved']
     assert flat and curved
-    assert max(layer.level_mm for layer in flat) < min(layer.vertices[:, 2].min()
+    assert max(layer.height_mm for layer in flat) < min(layer.vertices[:, 2].min()
                                                        for layer in curved) + 1e-6
     assert [layer.index for layer in plan.layers] == list(range(len(plan.layers)))
 
@@ -120,7 +120,7 @@ def test_propagation_and_level_set_layers_agree_on_a_convex_cap():
             if len(interior) == 0:
                 continue
             radius = np.linalg.norm(interior - centre, axis=1)
-            assert np.abs(radius - (3.0 - layer.level_mm)).max() < 0.03, method
+            assert np.abs(radius - (3.0 - layer.depth_mm)).max() < 0.03, method
 
 
 def test_contour_parallel_fill_of_a_disk_is_one_spiral_like_path():

@@ -1,12 +1,18 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Stage 4: fill a flat layer with contour-parallel rings and join them into one path.
+"""Stage 4: fill a layer piece with contour-parallel rings and join them into one path.
 
-Rings are inward offsets of the outline at (k + 1/2)·spacing, computed with pyclipper (Clipper's
-integer offsetting, each ring from the previous one, cleaned so round joins do not pile up
-vertices).  Each ring is cut open at one nozzle width and linked to the adjacent inner ring at the
-point nearest to where the previous ring stopped, as in the paper; rings nest as a tree, walked
-depth first, so a ring with holes returns outward along its hole rings.
+Rings sit at (k + 1/2)·spacing from the piece's rim, made one of two ways (``ring_method``):
+
+* ``geodesic`` (default): iso-lines of the geodesic distance from the rim computed on the curved
+  layer itself (potpourri3d heat method; near the rim the straight rim distance), traced on the
+  piece's flat map by marching triangles, so their 3D spacing is the bead spacing;
+* ``offset`` (the paper's): inward offsets of the flat outline with pyclipper (Clipper's integer
+  offsetting, each ring from the previous one, cleaned so round joins do not pile up vertices).
+
+Each ring is cut open at one nozzle width and linked to the adjacent inner ring at the point
+nearest to where the previous ring stopped, as in the paper; rings nest as a tree, walked depth
+first, so a ring with holes returns outward along its hole rings.
 """
 
 from dataclasses import dataclass

@@ -12,7 +12,8 @@ surfaces:
   unit normals of its faces; boundary vertices get the extra row [0 0 -1] with right-hand side 0,
   so the rim stays at its height), which offsets every face plane by exactly the depth;
 * ``level_set`` -- iso-surfaces of the Euclidean distance to U sampled on a grid (marching cubes).
-  They never fold, so they take over where Eq. 1 folds over itself (concave parts).
+  They never fold where Eq. 1 folds over itself (creases, tips, concave parts), which is why
+  they are the default; ``layer_method`` chooses, there is no automatic switch between them.
 
 Both give layers that are equidistant along their normal, which is what makes path length × spacing
 × layer height equal the part volume.
@@ -25,6 +26,8 @@ from typing import Callable, List, Optional, Tuple
 
 import igl
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from shapely.geometry import MultiPolygon, Polygon
 from skimage.measure import marching_cubes
 import trimesh
@@ -41,16 +44,17 @@ Progress = Callable[[str, float], None]
 class Layer:
     """One layer to fill, in print order.
 
-    kind : 'flat' (a planar section, ``polygons`` in XY at height ``level_mm``) or 'curved'
+    kind : 'flat' (a planar section, ``polygons`` in XY at height ``height_mm``) or 'curved'
         (a triangle mesh ``vertices`` (n, 3) mm, ``faces`` (m, 3), ``normals`` (n, 3) unit,
-        pointing away from the material deposited before; ``level_mm`` is its depth below the
-        upper surface).
+        pointing away from the material deposited before, at ``depth_mm`` below the upper
+        surface).
     method : how a curved layer was built ('propagation' or 'level_set'); '' for flat layers.
     """
 
     index: int
     kind: str
-    level_mm: float
+    height_mm: Optional[float] = None
+    depth_mm: Optional[float] = None
     polygons: Tuple[Polygon, ...] = ()
     vertices: Optional[np.ndarray] = None
     faces: Optional[np.ndarray] = None
@@ -116,7 +120,7 @@ def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> L
         z = z0 + (k + 0.5) * h
         polygons = section_polygons(mesh, z)
         if polygons:
-            layers.append(Layer(index=len(layers), kind='flat', level_mm=z, polygons=polygons))
+            layers.append(Layer(index=len(layers), kind='flat', height_mm=z, polygons=polygons))
     return layers
 
 
@@ -234,19 +238,12 @@ def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.
 
 def _fans(around: np.ndarray, v: int) -> List[np.ndarray]:
     """Group faces around vertex v into fans connected through edges that contain v."""
-    label = np.arange(len(around))
-    for _ in range(len(around)):
-        changed = False
-        for i in range(len(around)):
-            for j in range(i + 1, len(around)):
-                shared = set(around[i]) & set(around[j])
-                if v in shared and len(shared) == 2 and label[i] != label[j]:
-                    low = min(label[i], label[j])
-                    label[label == max(label[i], label[j])] = low
-                    changed = True
-        if not changed:
-            break
-    return [np.flatnonzero(label == k) for k in np.unique(label)]
+    others = np.sort(np.where(around == v, -1, around), axis=1)[:, 1:]   # the two other corners
+    rows = np.repeat(np.arange(len(around)), 2)
+    _, edge = np.unique(others.ravel(), return_inverse=True)               # edge (v, other)
+    link = coo_matrix((np.ones(len(rows)), (rows, edge.ravel())))
+    count, label = connected_components(link @ link.T, directed=False)
+    return [np.flatnonzero(label == k) for k in range(count)]
 
 
 def _signed_inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
@@ -476,7 +473,7 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
                      depth)
             continue
         faces, normals = orient_layer(verts, faces, grid if method == 'level_set' else None)
-        layers.append(Layer(index=first_index + len(layers), kind='curved', level_mm=float(depth),
+        layers.append(Layer(index=first_index + len(layers), kind='curved', depth_mm=float(depth),
                             vertices=verts, faces=faces, normals=normals, method=method))
     return layers, {'curved_method': config.layer_method, 'folded_layers': folded_layers,
                     'max_depth_mm': phi_max,

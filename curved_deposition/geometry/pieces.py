@@ -73,10 +73,12 @@ class LayerPiece:
 def layer_pieces(layer: Layer, config: PlannerConfig,
                  clock: StageClock) -> Tuple[List[LayerPiece], dict]:
     """Flatten a layer's pieces (curved layers) and score them with Eq. 2."""
-    info = {'index': layer.index, 'kind': layer.kind, 'level_mm': float(layer.level_mm),
-            'area_mm2': layer.area_mm2, 'method': layer.method}
+    info = {'index': layer.index, 'kind': layer.kind, 'area_mm2': layer.area_mm2,
+            'method': layer.method}
+    info.update({'height_mm': layer.height_mm} if layer.kind == 'flat' else
+                {'depth_mm': layer.depth_mm})
     if layer.kind == 'flat':
-        z = float(layer.level_mm)
+        z = float(layer.height_mm)
 
         def lift(points):
             return (np.column_stack([points, np.full(len(points), z)]),

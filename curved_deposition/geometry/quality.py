@@ -62,7 +62,7 @@ def layer_spacing(layers: List[Layer]) -> Dict[str, float]:
     curved = [layer for layer in layers if layer.kind == 'curved']
     samples = []
     for below, above in zip(curved, curved[1:]):
-        height = below.level_mm - above.level_mm
+        height = below.depth_mm - above.depth_mm
         squared, _, foot = igl.point_mesh_squared_distance(above.vertices, below.vertices,
                                                            below.faces)
         rim = _rim_points(below, 0.01 * height)
