@@ -51,7 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument('--layer-height', type=float, metavar='MM', help='layer height, mm')
     plan.add_argument('--spacing', type=float, metavar='MM', help='ring spacing, mm')
     plan.add_argument('--up', choices=('z', 'y'), help="the part file's up axis")
-    plan.add_argument('--config', type=Path, help='planner parameter file, merged over config/planner.yaml')
+    plan.add_argument('--config', type=Path,
+                      help='planner parameter file, merged over config/planner.yaml')
     plan.add_argument('--no-preview', action='store_true', help='skip preview.png')
     plan.add_argument('--robot', help='also solve joints for this robot (config/<robot>.yaml)')
     plan.add_argument('--gcode', type=Path, metavar='FILE',

@@ -69,7 +69,7 @@ def test_mixed_layers_flat_below_the_curved_top():
     curved = [layer for layer in plan.layers if layer.kind == 'curved']
     assert flat and curved
     assert max(layer.height_mm for layer in flat) < min(layer.vertices[:, 2].min()
-                                                       for layer in curved) + 1e-6
+                                                        for layer in curved) + 1e-6
     assert [layer.index for layer in plan.layers] == list(range(len(plan.layers)))
 
 
