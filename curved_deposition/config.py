@@ -39,9 +39,9 @@ def read_ros_parameters(path: Path, node: str) -> dict:
     return dict(data.get(node, {}).get('ros__parameters', {}))
 
 
-def section_values(cls: type, file_name: str, node: str, path: Optional[Path] = None) -> dict:
+def load_section(cls: type, file_name: str, node: str, path: Optional[Path] = None) -> Any:
     """
-    Read a config dataclass's YAML section: the package defaults, merged with ``path`` if given.
+    Build a config dataclass from its YAML section: package defaults merged with ``path``.
 
     As with ROS parameter files, a partial file changes only the parameters it names; a name
     the dataclass does not have is refused.
@@ -56,7 +56,7 @@ def section_values(cls: type, file_name: str, node: str, path: Optional[Path] = 
     missing = {f.name for f in fields(cls)} - values.keys()
     if missing:
         raise PlanError(f'{file_name} lacks parameters: {sorted(missing)}')
-    return {f.name: values[f.name] for f in fields(cls)}
+    return cls(**{f.name: typed_value(f.type, values[f.name]) for f in fields(cls)})
 
 
 def typed_value(kind: Any, value: Any) -> Any:
@@ -107,10 +107,7 @@ class PlannerConfig:
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':
         """Build the config from the YAML file (default: the package's), then apply overrides."""
-        values = section_values(cls, 'planner.yaml', 'planner', path)
-        kinds = {f.name: f.type for f in fields(cls)}
-        config = cls(**{k: typed_value(kinds[k], v) for k, v in values.items()})
-        return config.with_overrides(**overrides)
+        return load_section(cls, 'planner.yaml', 'planner', path).with_overrides(**overrides)
 
     def with_overrides(self, **overrides: Any) -> 'PlannerConfig':
         """Return a copy with the given fields replaced (None values are ignored), type-checked."""

@@ -17,7 +17,7 @@ near vertical, where it is undefined. The G-code carries machine axes (no tool-c
 control is assumed): G21, G90, relative E (M83), inverse-time feed (G93) or units per minute.
 """
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 import logging
 from pathlib import Path
 import re
@@ -25,7 +25,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from curved_deposition.config import PlannerConfig, section_values, typed_value, with_fields
+from curved_deposition.config import load_section, PlannerConfig, with_fields
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.path import Toolpath
 
@@ -69,9 +69,7 @@ class MachineConfig:
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'MachineConfig':
         """Read the machine from the YAML file (default: the package's), then apply overrides."""
-        values = section_values(cls, 'gcode.yaml', 'gcode', path)
-        return cls(**{f.name: typed_value(f.type, values[f.name]) for f in fields(cls)}
-                   ).with_overrides(**overrides)
+        return load_section(cls, 'gcode.yaml', 'gcode', path).with_overrides(**overrides)
 
     def __post_init__(self) -> None:
         """Refuse a machine description the writer cannot honour, saying which field."""
