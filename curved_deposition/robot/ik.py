@@ -27,6 +27,7 @@ from scipy.interpolate import CubicSpline
 from scipy.linalg import lapack
 
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.frames import mm_to_m
 from curved_deposition.robot.model import Robot
 
 MAX_UPDATE = 0.25          # largest change of any IK variable in one DLS iteration
@@ -56,7 +57,7 @@ class IKSettings:
     def of(cls, robot: Robot) -> 'IKSettings':
         """Return the settings of ``robot.config``."""
         c = robot.config
-        return cls(c.ik_max_iterations, c.ik_position_tolerance_mm * 1e-3,
+        return cls(c.ik_max_iterations, float(mm_to_m(c.ik_position_tolerance_mm)),
                    math.radians(c.ik_axis_tolerance_deg), c.ik_damping, c.ik_null_gain,
                    max(1, c.ik_stride))
 

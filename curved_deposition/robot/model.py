@@ -33,6 +33,7 @@ import yaml
 
 from curved_deposition.config import config_dir, typed_value, with_fields
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.frames import mm_to_m
 from curved_deposition.robot.timing import Limits
 
 LOG = logging.getLogger(__name__)
@@ -239,7 +240,7 @@ class Robot:
             raise PlanError(f'{self.name}: no frame {parent_name!r} for the nozzle')
         parent_id = model.getFrameId(parent_name)
         parent = model.frames[parent_id]
-        offset = pin.SE3(pose_matrix(np.asarray(self.config.tool_offset_mm) * 1e-3,
+        offset = pin.SE3(pose_matrix(mm_to_m(self.config.tool_offset_mm),
                                      np.radians(self.config.tool_rpy_deg)))
         return model.addFrame(pin.Frame('nozzle', parent.parentJoint, parent_id,
                                         parent.placement * offset, pin.FrameType.OP_FRAME))
