@@ -47,7 +47,7 @@ def test_an_open_iso_line_keeps_both_ends_on_the_rim():
 
 def test_geodesic_rings_on_the_layer_are_one_spacing_apart_in_3d_and_nest():
     mesh = spherical_cap()
-    layer = Layer(index=0, kind='curved', level_mm=0.2, vertices=np.asarray(mesh.vertices),
+    layer = Layer(index=0, kind='curved', depth_mm=0.2, vertices=np.asarray(mesh.vertices),
                   faces=np.asarray(mesh.faces), normals=np.asarray(mesh.vertex_normals))
     config = PlannerConfig.load()
     (piece,), info = layer_pieces(layer, config, StageClock())
@@ -95,7 +95,7 @@ def test_flat_layers_cut_in_one_pass_match_single_sections():
     layers = flat_layers(mesh, 2.0, PlannerConfig.load())
     assert len(layers) == 5
     for layer in layers:
-        single = mesh.section(plane_origin=[0, 0, layer.level_mm], plane_normal=[0, 0, 1])
+        single = mesh.section(plane_origin=[0, 0, layer.height_mm], plane_normal=[0, 0, 1])
         planar, _ = single.to_2D(to_2D=np.eye(4))
         expected = sum(p.area for p in planar.polygons_full)
         assert abs(layer.area_mm2 - expected) < 1e-9

@@ -1,14 +1,19 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Stage 4: fill a flat layer with contour-parallel rings and join them into one path.
+"""Stage 4: fill a layer piece with contour-parallel rings and join them into one path.
 
-Rings are inward offsets of the outline at (k + 1/2)·spacing, computed with pyclipper (Clipper's
-integer offsetting, each ring from the previous one, cleaned so round joins do not pile up
-vertices).  Each ring is cut open at one nozzle width and linked to the adjacent inner ring at the
-point nearest to where the previous ring stopped, as in the paper; rings nest as a tree, walked
-depth first, so a ring with holes returns outward along its hole rings.  The default rings of a
-curved layer are geodesic iso-lines traced on the layer itself (``geodesic_rings``,
-``iso_loops``): the same walk then runs on 3D rings, with no flattening and no map back.
+Rings sit at (k + 1/2)·spacing from the piece's rim, made one of two ways (``ring_method``):
+
+* ``geodesic`` (default): iso-lines of the geodesic distance from the rim computed on the curved
+  layer itself (potpourri3d heat method; near the rim the straight rim distance), traced on the
+  layer itself by marching triangles (``geodesic_rings``, ``iso_loops``), so their 3D spacing is
+  the bead spacing and the walk below runs on 3D rings: no flattening, no map back;
+* ``offset`` (the paper's): inward offsets of the flat outline with pyclipper (Clipper's integer
+  offsetting, each ring from the previous one, cleaned so round joins do not pile up vertices).
+
+Each ring is cut open at one nozzle width and linked to the adjacent inner ring at the point
+nearest to where the previous ring stopped, as in the paper; rings nest as a tree, walked depth
+first, so a ring with holes returns outward along its hole rings.
 """
 
 from dataclasses import dataclass

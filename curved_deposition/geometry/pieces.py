@@ -106,10 +106,12 @@ class LayerPiece:
 def layer_pieces(layer: Layer, config: PlannerConfig,
                  clock: StageClock) -> Tuple[List[LayerPiece], dict]:
     """Split a layer into pieces to fill: on the layer itself (geodesic), else flattened."""
-    info = {'index': layer.index, 'kind': layer.kind, 'level_mm': float(layer.level_mm),
-            'area_mm2': layer.area_mm2, 'method': layer.method}
+    info = {'index': layer.index, 'kind': layer.kind, 'area_mm2': layer.area_mm2,
+            'method': layer.method}
+    info.update({'height_mm': layer.height_mm} if layer.kind == 'flat' else
+                {'depth_mm': layer.depth_mm})
     if layer.kind == 'flat':
-        lift = PlaneLift(float(layer.level_mm)).to_3d
+        lift = PlaneLift(float(layer.height_mm)).to_3d
         return [LayerPiece(polygons=list(layer.polygons), lift=lift)], info
     if config.ring_method == 'geodesic':
         return surface_pieces(layer, config, clock, info)
