@@ -1,6 +1,6 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""The planner: mesh -> layers -> flat -> fill -> map back -> one path, with a summary.
+"""The planner: mesh -> layers -> pieces (flattened for offset rings) -> fill -> one path.
 
 Each stage lives in its own module; this one only sequences them, times them and reports.
 """
@@ -74,8 +74,9 @@ def all_pieces(layers: List[Layer], config: PlannerConfig, clock: StageClock,
                notify: Progress) -> Tuple[List[List[LayerPiece]], List[dict]]:
     """Every layer's pieces and per-layer stats, in layer order.
 
-    Layers are independent once built; a process pool over them was measured slower here (see
-    bench/bench_vs_cura.py): pickling the pieces back cost more than the second core gave.
+    Layers are independent once built, but a process pool over them measured slower on the
+    2-core bench machine (50 mm dome shell: fill 2.8-3.6 s in-process, 7-10 s with two
+    workers): pickling the pieces back cost more than the second core gave.
     """
     pieces, stats = [], []
     for i, layer in enumerate(layers):
