@@ -4,8 +4,9 @@
 
 Usage: nice -n 10 .venv/bin/python bench/bench_scaling.py [--faces 1000 10000 ...] [--only ...]
 Two families of the same geometry at growing resolution: a 20 mm geodesic sphere and a 200 mm
-flat-top dome (a 2 mm disk under a 3 mm spherical cap: a 200 mm part whose path, ~700 m, fits in
-memory).  Each plan runs in its own fresh process, so its peak RSS is that plan's alone.  Per
+bar (10 mm wide, a 2 mm slab under a 3 mm half-elliptic top: a 200 mm part whose path, ~55 m,
+plans in seconds).  Each plan runs in its own fresh process, so its peak RSS is that plan's
+alone.  Per
 family it prints the least-squares slope of log(seconds) over log(faces) for the sizes from 10k
 faces up (the acceptance: at most 1.2) and the largest peak RSS (under 4 GB at 1M faces).  The
 time of a part of fixed shape is mostly the path, which the volume sets, not the faces.
@@ -20,7 +21,7 @@ import time
 
 import numpy as np
 
-DOME_AREA_MM2 = 64000.0  # surface of the 200 mm flat-top dome, for its edge length per face count
+BAR_MM = (200.0, 10.0, 2.0, 3.0)  # length, width, slab and top height of the 200 mm bar
 
 
 def make(family: str, faces: int):
@@ -28,8 +29,23 @@ def make(family: str, faces: int):
     from curved_deposition.geometry import parts
     if family == 'sphere_20':
         return parts.subdivided_sphere(faces)
-    edge = math.sqrt(DOME_AREA_MM2 / (0.433 * faces))
-    return parts.flat_top_dome(diameter=200.0, wall_height=2.0, cap_height=3.0, edge_mm=edge)
+    return bar(faces)
+
+
+def bar(faces: int):
+    """Return the 200 mm bar: a grid-triangulated curved top over a slab, ~``faces`` faces."""
+    from curved_deposition.geometry import parts
+    length, width, slab, top = BAR_MM
+    rows = max(2, round(math.sqrt(faces / (4.0 * length / width))))
+    columns = round(rows * length / width)
+    x, y = np.meshgrid(np.linspace(-length / 2, length / 2, columns + 1),
+                       np.linspace(-width / 2, width / 2, rows + 1), indexing='ij')
+    plane = np.column_stack([x.ravel(), y.ravel()])
+    corner = (np.arange(columns)[:, None] * (rows + 1) + np.arange(rows)[None]).ravel()
+    faces_2d = np.concatenate([np.stack([corner, corner + rows + 1, corner + rows + 2], axis=1),
+                               np.stack([corner, corner + rows + 2, corner + 1], axis=1)])
+    height = slab + top * np.sqrt(np.clip(1.0 - (2.0 * plane[:, 1] / width) ** 2, 0.0, 1.0))
+    return parts.height_field_prism(plane, faces_2d, height, width / rows)
 
 
 def run(job) -> dict:
@@ -61,7 +77,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--faces', type=int, nargs='*',
                         default=[1000, 10000, 100000, 1000000])
-    parser.add_argument('--only', nargs='*', default=['sphere_20', 'dome_200'])
+    parser.add_argument('--only', nargs='*', default=['sphere_20', 'bar_200'])
     args = parser.parse_args()
     for family in args.only:
         rows = []
