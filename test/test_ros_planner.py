@@ -13,6 +13,7 @@ import time
 import weakref
 
 from action_msgs.msg import GoalStatus
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 import numpy as np
 import pytest
@@ -32,7 +33,7 @@ from curved_deposition_interfaces.srv import PlanDeposition
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / 'samples' / 'domed_star.stl'
-COARSE = {'layer_height_mm': 0.8, 'spacing_mm': 0.8}
+COARSE = {'layer_height_m': 0.0008, 'spacing_m': 0.0008}
 PLANNER = 'curved_deposition.ros.planner_node'
 DISCOVERY_SETTLE_S = 1.0  # s for a server to match a new client's readers
 SERVICE_CLIENTS = weakref.WeakKeyDictionary()  # test node -> its plan_deposition client
@@ -79,10 +80,13 @@ def test_service_plans_publishes_latched_and_executor_tracks(start_node, ros_cli
     ros_client.node.create_subscription(JointState, '/joint_states', states.append, 10)
     ros_client.node.create_subscription(ExecutionStatus, '/deposition_execution',
                                         statuses.append, LATCHED)
-    response = call(ros_client, PlanDeposition.Request(stl_path=str(part), **COARSE), 120,
-                    planner)
-    assert response.success, response.message
+    response = call(ros_client, PlanDeposition.Request(part_path=str(part), return_trajectory=True,
+                                                       **COARSE), 120, planner)
+    assert response.success and response.error_code == response.SUCCESS, response.message
     summary = response.summary
+    assert sorted(Path(f).name for f in response.output_files) == [
+        'summary.json', 'toolpath.csv', 'trajectory.csv']
+    assert all(Path(f).parent == Path(summary.output_directory) for f in response.output_files)
     folder = read_plan_folder(Path(summary.output_directory))
     placement = np.asarray(json.loads(summary.summary_json)['robot']['part_pose'])
 
@@ -145,13 +149,15 @@ def test_action_feedback_cancel_and_busy_refusal(start_node, ros_client, tmp_pat
     ros_client.spin_until(lambda: time.monotonic() > settled, 10, 'discovery', planner)
 
     feedback = []
-    goal = PlanAction.Goal(stl_path=str(part), **COARSE)
+    goal = PlanAction.Goal(part_path=str(part), **COARSE)
     handle = ros_client.wait_for(client.send_goal_async(goal, feedback_callback=feedback.append),
                                  30, 'goal acceptance', planner)
     assert handle.accepted
     result = ros_client.wait_for(handle.get_result_async(), 120, 'action result', planner)
     assert result.status == GoalStatus.STATUS_SUCCEEDED, result.result.message
-    assert result.result.success and len(result.result.path.poses) > 0
+    assert result.result.success and result.result.error_code == result.result.SUCCESS
+    assert len(result.result.path.poses) == 0       # not asked for: only on the latched topic
+    assert result.result.summary.path_points > 0 and len(result.result.output_files) == 3
     stages = [f.feedback.stage for f in feedback]
     assert {'layers', 'fill', 'path'} <= set(stages), stages
     assert all(0.0 <= f.feedback.stage_progress <= 1.0 for f in feedback)
@@ -159,23 +165,25 @@ def test_action_feedback_cancel_and_busy_refusal(start_node, ros_client, tmp_pat
     # Fine settings take seconds: cancel once planning is under way; meanwhile a service call is
     # refused as busy.
     feedback.clear()
-    slow = PlanAction.Goal(stl_path=str(part), layer_height_mm=0.3, spacing_mm=0.3)
+    slow = PlanAction.Goal(part_path=str(part), layer_height_m=0.0003, spacing_m=0.0003)
     handle = ros_client.wait_for(client.send_goal_async(slow, feedback_callback=feedback.append),
                                  30, 'goal acceptance', planner)
     ros_client.spin_until(lambda: feedback, 30, 'feedback', planner)
-    busy = call(ros_client, PlanDeposition.Request(stl_path=str(part), **COARSE), 30, planner)
-    assert not busy.success and busy.message.startswith('planner busy'), busy.message
+    busy = call(ros_client, PlanDeposition.Request(part_path=str(part), **COARSE), 30, planner)
+    assert not busy.success and busy.error_code == busy.BUSY, busy.message
+    assert busy.message.startswith('planner busy'), busy.message
     asked = time.monotonic()
     ros_client.wait_for(handle.cancel_goal_async(), 10, 'cancel reply', planner)
     result = ros_client.wait_for(handle.get_result_async(), 30, 'cancelled result', planner)
     waited = time.monotonic() - asked
     assert result.status == GoalStatus.STATUS_CANCELED, result.result.message
     assert not result.result.success and 'cancelled' in result.result.message
+    assert result.result.error_code == result.result.CANCELLED
     stopped_after = float(result.result.message.rsplit('after ', 1)[1].split(' s')[0])
     assert stopped_after < 1.0 and waited < 3.0, (stopped_after, waited)
 
     # The node still plans afterwards.
-    ok = call(ros_client, PlanDeposition.Request(stl_path=str(part), **COARSE), 120, planner)
+    ok = call(ros_client, PlanDeposition.Request(part_path=str(part), **COARSE), 120, planner)
     assert ok.success, ok.message
 
 
@@ -204,30 +212,40 @@ def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ro
     parts.sphere().export(outside)
     planner = start_node(PLANNER, *planner_args(tmp_path, files['good'].parent,
                                                 extra=('-p', 'max_file_mb:=1.0')))
-    far = cv.Pose()
-    far.position.x = 1.2                 # beyond the UR5 reach of 0.85 m
+    far = PoseStamped()
+    far.pose.position.x = 1.2            # beyond the UR5 reach of 0.85 m
+    far.pose.orientation.w = 1.0
+    elsewhere = PoseStamped()
+    elsewhere.header.frame_id = 'world'
+    elsewhere.pose.orientation.w = 1.0
+    good = str(files['good'])
+    code = PlanDeposition.Response
     cases = [
-        ({'stl_path': ''}, 'stl_path is empty'),
-        ({'stl_path': 'parts/sphere.stl'}, 'must be absolute'),
-        ({'stl_path': str(outside)}, 'outside the allowed directories'),
-        ({'stl_path': str(files['good'].parent / 'missing.stl')}, 'no such file'),
-        ({'stl_path': str(files['dir'])}, 'not a regular file'),
-        ({'stl_path': str(files['text'])}, 'unsupported format'),
-        ({'stl_path': str(files['garbage'])}, 'holds no triangles'),
-        ({'stl_path': str(files['truncated'])}, 'truncated'),
-        ({'stl_path': str(files['open'])}, 'not watertight'),
-        ({'stl_path': str(files['big'])}, 'above max_file_mb'),
-        ({'stl_path': str(files['good']), 'robot': 'abb_irb'}, 'unknown robot'),
-        ({'stl_path': str(files['good']), 'use_part_pose': True, 'part_pose': far, **COARSE},
-         'ur5 cannot follow'),
+        ({'part_path': ''}, code.NOT_ALLOWED, 'part_path is empty'),
+        ({'part_path': 'parts/sphere.stl'}, code.NOT_ALLOWED, 'must be absolute'),
+        ({'part_path': str(outside)}, code.NOT_ALLOWED, 'outside the allowed directories'),
+        ({'part_path': str(files['good'].parent / 'missing.stl')}, code.FILE_NOT_FOUND,
+         'no such file'),
+        ({'part_path': str(files['dir'])}, code.FILE_NOT_FOUND, 'not a regular file'),
+        ({'part_path': str(files['text'])}, code.BAD_MESH, 'unsupported format'),
+        ({'part_path': str(files['garbage'])}, code.BAD_MESH, 'holds no triangles'),
+        ({'part_path': str(files['truncated'])}, code.BAD_MESH, 'truncated'),
+        ({'part_path': str(files['open'])}, code.BAD_MESH, 'not watertight'),
+        ({'part_path': str(files['big'])}, code.BAD_MESH, 'above max_file_mb'),
+        ({'part_path': good, 'robot': 'abb_irb'}, code.INVALID_REQUEST, 'unknown robot'),
+        ({'part_path': good, 'layer_height_m': -0.001}, code.INVALID_REQUEST, 'must be > 0'),
+        ({'part_path': good, 'use_part_pose': True, 'part_pose': elsewhere},
+         code.INVALID_REQUEST, "in frame 'world'"),
+        ({'part_path': good, 'use_part_pose': True, 'part_pose': far, **COARSE},
+         code.UNREACHABLE, 'ur5 cannot follow'),
     ]
-    for fields, expected in cases:
+    for fields, error_code, expected in cases:
         response = call(ros_client, PlanDeposition.Request(**fields), 60, planner)
-        assert not response.success, fields
+        assert not response.success and response.error_code == error_code, (fields, response)
         assert expected in response.message, (fields, response.message)
         assert len(response.path.poses) == 0
         assert planner.alive(), planner.tail()
-    good = call(ros_client, PlanDeposition.Request(stl_path=str(files['good']), **COARSE), 120,
-                planner)
-    assert good.success, good.message
-    assert len(good.path.poses) == good.summary.path_points > 0
+    ok = call(ros_client, PlanDeposition.Request(part_path=good, return_trajectory=True,
+                                                 **COARSE), 120, planner)
+    assert ok.success, ok.message
+    assert len(ok.path.poses) == ok.summary.path_points > 0

@@ -20,7 +20,10 @@ from typing import List, Optional
 
 from domain_coordinator import domain_id
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 
+from curved_deposition.geometry.frames import mm_to_m
+from curved_deposition.ros.client import call_service, CallFailed
 from curved_deposition.ros.node_support import LATCHED
 from curved_deposition_interfaces.msg import ExecutionStatus
 from curved_deposition_interfaces.srv import PlanDeposition
@@ -62,6 +65,8 @@ def call_and_watch(args: argparse.Namespace, part: Path) -> int:
     """Call the planner service, then wait for the executor's DONE status; print the results."""
     rclpy.init()
     node = rclpy.create_node('deposition_demo')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
         done = []
 
@@ -73,16 +78,15 @@ def call_and_watch(args: argparse.Namespace, part: Path) -> int:
         if not client.wait_for_service(timeout_sec=60.0):
             print('demo: the planner service did not appear within 60 s', file=sys.stderr)
             return 1
-        request = PlanDeposition.Request(stl_path=str(part), robot=args.robot,
-                                         layer_height_mm=args.layer_height,
-                                         spacing_mm=args.spacing)
+        request = PlanDeposition.Request(part_path=str(part), robot=args.robot,
+                                         layer_height_m=float(mm_to_m(args.layer_height)),
+                                         spacing_m=float(mm_to_m(args.spacing)))
         print(f'demo: planning {part} for {args.robot or "the default robot"} ...', flush=True)
         start = time.monotonic()
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
-        response = future.result()
-        if response is None:
-            print(f'demo: no reply within {args.timeout:.0f} s', file=sys.stderr)
+        try:
+            response = call_service(executor, client, request, args.timeout)
+        except CallFailed as exc:
+            print(f'demo: {exc}', file=sys.stderr)
             return 1
         if not response.success:
             print(f'demo: planning failed: {response.message}', file=sys.stderr)
@@ -91,7 +95,7 @@ def call_and_watch(args: argparse.Namespace, part: Path) -> int:
         print(json.dumps(summary_view(response.summary), indent=2))
         deadline = time.monotonic() + args.timeout
         while not done and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
         if not done:
             print('demo: the executor did not finish in time', file=sys.stderr)
             return 1
@@ -102,6 +106,7 @@ def call_and_watch(args: argparse.Namespace, part: Path) -> int:
         print(f'demo: plan files in {response.summary.output_directory}')
         return 0
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
 
@@ -126,7 +131,7 @@ def summary_view(summary) -> dict:
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options of the demo."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('part', type=Path, help='part file (STL, mm)')
+    parser.add_argument('part', type=Path, help='part file (STL, OBJ, PLY or 3MF; mm)')
     parser.add_argument('--out', type=Path, default=Path('out/demo'), help='output folder')
     parser.add_argument('--robot', default='', help='robot name; default: the planner parameter')
     parser.add_argument('--layer-height', type=float, default=0.0, help='mm; 0 = planner.yaml')

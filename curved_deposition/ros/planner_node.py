@@ -1,12 +1,14 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""ROS 2 planner node: plan an STL into one continuous deposition path and a joint trajectory.
+"""ROS 2 planner node: plan a part into one continuous deposition path and a joint trajectory.
 
 Offers the service and the action ``plan_deposition`` (curved_deposition_interfaces) and
 publishes, RELIABLE + TRANSIENT_LOCAL so late subscribers still get them, ``/deposition_path``
 (nav_msgs/Path, metres, robot base frame, pose z axis = nozzle axis), ``/deposition_trajectory``
 (trajectory_msgs/JointTrajectory) and ``/deposition_markers`` (MarkerArray coloured by layer).
-One request is planned at a time; another one meanwhile is refused with a message.
+The reply carries the summary, the output files and an error code; the Path and the trajectory
+only when the request sets ``return_trajectory``. One request is planned at a time; another one
+meanwhile is refused with error code BUSY.
 """
 
 from dataclasses import fields
@@ -22,13 +24,13 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from curved_deposition.config import PlannerConfig
-from curved_deposition.errors import PlanCancelled, PlanError
-from curved_deposition.geometry.frames import mm_to_m
+from curved_deposition.errors import PlanCancelled
+from curved_deposition.geometry.frames import m_to_mm, mm_to_m
 from curved_deposition.outputs.plan_folder import summary_json
 from curved_deposition.ros import conversions as cv
 from curved_deposition.ros.node_support import declare_yaml_parameters, LATCHED, parameter_values
 from curved_deposition.ros.node_support import spin
-from curved_deposition.ros.request import PlanOutcome, PlanRequest, run_request
+from curved_deposition.ros.request import failure_kind, PlanOutcome, PlanRequest, run_request
 from curved_deposition_interfaces.action import PlanDeposition as PlanAction
 from curved_deposition_interfaces.msg import DepositionSummary
 from curved_deposition_interfaces.srv import PlanDeposition
@@ -83,15 +85,14 @@ class PlannerNode(Node):
 
     def _on_service(self, request, response):
         """Serve PlanDeposition: plan (or refuse) and fill the response."""
-        self._plan(self._plan_request(request), response, None)
+        self._plan(request, response, None)
         return response
 
     def _on_goal(self, goal_handle):
         """Run a PlanDeposition action goal with feedback; honour cancellation."""
         result = PlanAction.Result()
-        progress = FeedbackThrottle(goal_handle, self._current)
-        cancelled = self._plan(self._plan_request(goal_handle.request), result, progress)
-        if cancelled:
+        self._plan(goal_handle.request, result, FeedbackThrottle(goal_handle, self._current))
+        if result.error_code == result.CANCELLED:
             goal_handle.canceled()
         elif result.success:
             goal_handle.succeed()
@@ -105,54 +106,76 @@ class PlannerNode(Node):
         return CancelResponse.ACCEPT
 
     def _plan_request(self, request) -> PlanRequest:
-        """Turn a service request or action goal into a PlanRequest (node defaults filled in)."""
-        pose = cv.pose_to_matrix(request.part_pose) if request.use_part_pose else None
-        return PlanRequest(stl_path=request.stl_path,
+        """Turn a service request or action goal (SI units) into a PlanRequest (mm)."""
+        pose = request.part_pose
+        return PlanRequest(part_path=request.part_path,
                            robot=request.robot or self.get_parameter('robot').value,
-                           layer_height_mm=request.layer_height_mm,
-                           spacing_mm=request.spacing_mm, part_pose=pose)
+                           layer_height_mm=float(m_to_mm(request.layer_height_m)),
+                           spacing_mm=float(m_to_mm(request.spacing_m)),
+                           part_pose=cv.pose_to_matrix(pose.pose) if request.use_part_pose
+                           else None,
+                           part_frame=pose.header.frame_id if request.use_part_pose else '')
 
-    def _plan(self, request: PlanRequest, reply, progress: Optional[Callable]) -> bool:
-        """Plan one request into reply (srv Response or action Result); True if cancelled.
+    def _plan(self, message, reply, progress: Optional[Callable]) -> None:
+        """Plan one request (srv Request or action Goal) into reply (Response or Result).
 
-        Every failure becomes success=false with a message; no exception leaves this method.
+        Every failure becomes success=false, an error code and a message; no exception leaves
+        this method.
         """
         if not self._busy.acquire(blocking=False):
             busy = self._current
-            reply.success = False
-            reply.message = (f'planner busy: planning {busy["file"]} ({busy["stage"] or "start"},'
-                             f' {time.monotonic() - busy["since"]:.0f} s so far); retry when it '
-                             'finishes or cancel the running action goal')
-            self.get_logger().warning(f'refused {request.stl_path}: {reply.message}')
-            return False
+            self._fail(reply, 'busy', f'planner busy: planning {busy["file"]} '
+                       f'({busy["stage"] or "start"}, {time.monotonic() - busy["since"]:.0f} s '
+                       'so far); retry when it finishes or cancel the running action goal',
+                       message.part_path)
+            return
         try:
-            self._current.update(file=request.stl_path, stage='', since=time.monotonic())
+            self._current.update(file=message.part_path, stage='', since=time.monotonic())
+            request = self._plan_request(message)
             outcome = run_request(request, self.config(),
                                   self.get_parameter('allowed_directories').value,
                                   self.get_parameter('output_directory').value, progress)
-            self._publish(outcome, reply)
-            return False
+            self._reply(outcome, reply, message.return_trajectory)
         except PlanCancelled as exc:
             waited = time.monotonic() - self._current['cancel_asked']
-            self._fail(reply, f'{exc}, stopped after {waited:.2f} s', request)
-            return True
-        except PlanError as exc:
-            self._fail(reply, str(exc), request)
+            self._fail(reply, 'cancelled', f'{exc}, stopped after {waited:.2f} s',
+                       message.part_path)
         except Exception as exc:  # a bug or resource error must not kill the node
-            self.get_logger().error(f'planning {request.stl_path} crashed: {exc!r}')
-            self._fail(reply, f'internal error ({type(exc).__name__}): {exc}', request)
+            kind = failure_kind(exc)
+            if kind == 'internal_error':
+                self.get_logger().error(f'planning {message.part_path} crashed: {exc!r}')
+                exc = f'internal error ({type(exc).__name__}): {exc}'
+            self._fail(reply, kind, str(exc), message.part_path)
         finally:
             self._busy.release()
-        return False
 
-    def _fail(self, reply, message: str, request: PlanRequest) -> None:
-        """Fill a failed reply and log it."""
+    def _fail(self, reply, kind: str, text: str, part_path: str) -> None:
+        """Fill a failed reply with the error code of kind and log it."""
         reply.success = False
-        reply.message = message
-        self.get_logger().warning(f'{request.stl_path}: {message}')
+        reply.error_code = getattr(type(reply), kind.upper())
+        reply.message = text
+        self.get_logger().warning(f'{part_path}: {text}')
 
-    def _publish(self, outcome: PlanOutcome, reply) -> None:
-        """Convert the outcome to messages, publish them latched and fill the reply."""
+    def _reply(self, outcome: PlanOutcome, reply, return_trajectory: bool) -> None:
+        """Publish the plan latched and fill the reply; path and trajectory only on request."""
+        path, trajectory = self._publish_latched(outcome)
+        summary = summary_message(outcome)
+        reply.success = True
+        reply.error_code = type(reply).SUCCESS
+        reply.summary = summary
+        reply.output_files = outcome.output_files()
+        if return_trajectory:
+            reply.path, reply.trajectory = path, trajectory
+        reply.message = (f'planned {summary.path_points} points in {summary.layers} layers, '
+                         f'{summary.path_length_m:.3f} m of bead, {summary.duration_s:.1f} s of '
+                         f'motion; files in {summary.output_directory}')
+        self.get_logger().info(reply.message)
+
+    def _publish_latched(self, outcome: PlanOutcome) -> tuple:
+        """Publish every latched topic of a plan once; return its Path and JointTrajectory.
+
+        The one place the plan's big messages are built and published.
+        """
         toolpath, joints = outcome.plan.toolpath, outcome.joints
         frame = self.get_parameter('frame_id').value or joints.base_frame
         header = cv.make_header(frame, self.get_clock().now().to_msg())
@@ -165,13 +188,7 @@ class PlannerNode(Node):
         self._path_pub.publish(path)
         self._trajectory_pub.publish(trajectory)
         self._marker_pub.publish(markers)
-        summary = summary_message(outcome)
-        reply.success = True
-        reply.path, reply.trajectory, reply.summary = path, trajectory, summary
-        reply.message = (f'planned {summary.path_points} points in {summary.layers} layers, '
-                         f'{summary.path_length_m:.3f} m of bead, {summary.duration_s:.1f} s of '
-                         f'motion; files in {summary.output_directory}')
-        self.get_logger().info(reply.message)
+        return path, trajectory
 
 
 def summary_message(outcome: PlanOutcome) -> DepositionSummary:

@@ -3,7 +3,8 @@
 """One planning request of the ROS planner node, checked and run without rclpy.
 
 The node turns service and action requests into :class:`PlanRequest`, calls :func:`run_request`
-and turns the :class:`PlanOutcome` (or the PlanError raised) into a reply.
+and turns the :class:`PlanOutcome` (or the error raised, sorted by :func:`failure_kind`) into a
+reply whose error code is the kind's constant in the interfaces (``BUSY``, ``FILE_NOT_FOUND``...).
 """
 
 from dataclasses import dataclass
@@ -16,32 +17,54 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from curved_deposition.config import PlannerConfig
-from curved_deposition.errors import PlanError
+from curved_deposition.errors import MeshError, PlanCancelled, PlanError, UnreachableError
 from curved_deposition.outputs.plan_folder import write_plan_folder, write_summary
 from curved_deposition.pipeline import Plan, plan_file
 from curved_deposition.robot.joints import JointPlan, plan_joints
-from curved_deposition.robot.model import robot_config_path
+from curved_deposition.robot.model import robot_config_path, RobotConfig
 
 LOG = logging.getLogger(__name__)
 ROBOT_NAME = re.compile(r'^[a-z][a-z0-9_]*$')
+OUTPUT_FILES = ('toolpath.csv', 'trajectory.csv', 'summary.json')
+
+
+class RequestError(PlanError):
+    """A request the node refuses before planning; kind names the reply's error code."""
+
+    def __init__(self, kind: str, message: str):
+        super().__init__(message)
+        self.kind = kind
+
+
+def failure_kind(exc: BaseException) -> str:
+    """Return the error-code name (lower case) of an exception raised while serving a request."""
+    if isinstance(exc, RequestError):
+        return exc.kind
+    for kind, error in (('cancelled', PlanCancelled), ('bad_mesh', MeshError),
+                        ('unreachable', UnreachableError), ('plan_failed', PlanError)):
+        if isinstance(exc, error):
+            return kind
+    return 'internal_error'
 
 
 @dataclass(frozen=True)
 class PlanRequest:
     """What a client asked for.
 
-    stl_path : part file, absolute
+    part_path : part file (STL, OBJ, PLY, 3MF), absolute
     robot : robot name (config/<robot>.yaml)
     layer_height_mm, spacing_mm : > 0 overrides the node's parameter, else ignored
-    part_pose : (4, 4) float, part frame in the robot base frame (m), or None for the robot's
-        default placement
+    part_pose : (4, 4) float, part frame in part_frame (m), or None for the robot's default
+        placement
+    part_frame : frame of part_pose: the robot's base frame, or '' for the same
     """
 
-    stl_path: str
+    part_path: str
     robot: str
     layer_height_mm: float = 0.0
     spacing_mm: float = 0.0
     part_pose: Optional[np.ndarray] = None
+    part_frame: str = ''
 
 
 @dataclass(frozen=True)
@@ -53,40 +76,67 @@ class PlanOutcome:
     output_directory: Path
     planning_time_s: float
 
+    def output_files(self) -> list:
+        """Return the absolute paths of the files written for this plan."""
+        return [str(self.output_directory / name) for name in OUTPUT_FILES
+                if (self.output_directory / name).is_file()]
 
-def check_part_file(stl_path: str, allowed_directories: Sequence[str]) -> Path:
-    """Return the resolved part path, or raise PlanError if it may not be read.
+
+def check_part_file(part_path: str, allowed_directories: Sequence[str]) -> Path:
+    """Return the resolved part path, or raise RequestError if it may not or cannot be read.
 
     The path must be absolute and lie, after resolving links, inside one of
-    allowed_directories. Existence, size and format are checked when the mesh is loaded.
+    allowed_directories (checked before existence, so nothing outside them is revealed), and be
+    a regular file. Size and format are checked when the mesh is loaded.
     """
-    if not stl_path:
-        raise PlanError('stl_path is empty: give the absolute path of an STL file')
-    path = Path(stl_path).expanduser()
+    if not part_path:
+        raise RequestError('not_allowed', 'part_path is empty: give the absolute path of a part '
+                           'file (STL, OBJ, PLY or 3MF)')
+    path = Path(part_path).expanduser()
     if not path.is_absolute():
-        raise PlanError(f'stl_path must be absolute, got {stl_path!r}')
+        raise RequestError('not_allowed', f'part_path must be absolute, got {part_path!r}')
     roots = [Path(d).expanduser().resolve() for d in allowed_directories if d]
     if not roots:
-        raise PlanError('no allowed_directories are configured: set the planner parameter '
-                        'allowed_directories to the folders parts may be read from')
+        raise RequestError('not_allowed', 'no allowed_directories are configured: set the '
+                           'planner parameter allowed_directories to the folders parts may be '
+                           'read from')
     resolved = path.resolve()
     if not any(resolved.is_relative_to(root) for root in roots):
-        raise PlanError(f'{stl_path} is outside the allowed directories '
-                        f'{[str(r) for r in roots]}: move the part there or add its folder to '
-                        'the planner parameter allowed_directories')
+        raise RequestError('not_allowed', f'{part_path} is outside the allowed directories '
+                           f'{[str(r) for r in roots]}: move the part there or add its folder '
+                           'to the planner parameter allowed_directories')
+    if not resolved.exists():
+        raise RequestError('file_not_found', f'{path.name}: no such file ({part_path})')
+    if not resolved.is_file():
+        raise RequestError('file_not_found', f'{path.name}: not a regular file ({part_path})')
     return resolved
 
 
 def check_robot(robot: str) -> str:
     """Return the robot name if it is a plain name with a config/<robot>.yaml, else raise."""
     if not ROBOT_NAME.match(robot or ''):
-        raise PlanError(f'unknown robot {robot!r}: give a robot name such as ur5')
-    robot_config_path(robot)
+        raise RequestError('invalid_request',
+                           f'unknown robot {robot!r}: give a robot name such as ur5')
+    try:
+        robot_config_path(robot)
+    except PlanError as exc:
+        raise RequestError('invalid_request', str(exc)) from exc
     return robot
 
 
-def positive_or_none(value: float) -> Optional[float]:
-    """Return value if it is > 0 (an override), else None (keep the configured value)."""
+def check_part_frame(frame: str, robot: str) -> None:
+    """Raise RequestError unless the part pose's frame is '' or the robot's base frame."""
+    base = RobotConfig.load(robot).base_frame
+    if frame not in ('', base):
+        raise RequestError('invalid_request', f'part_pose is in frame {frame!r}: give it in the '
+                           f'{robot} base frame {base!r} (the planner does not look up TF)')
+
+
+def positive_or_none(name: str, value: float) -> Optional[float]:
+    """Return value if it is > 0 (an override), None if 0 (keep the configured value)."""
+    if not value >= 0.0:
+        raise RequestError('invalid_request', f'{name} must be > 0 (or 0 for the planner '
+                           f'default), got {value:g} mm')
     return float(value) if value > 0.0 else None
 
 
@@ -98,10 +148,12 @@ def run_request(request: PlanRequest, config: PlannerConfig, allowed_directories
     Raises PlanError (or a subclass) for anything the client can fix and PlanCancelled when the
     progress callback raises it.
     """
-    path = check_part_file(request.stl_path, allowed_directories)
+    path = check_part_file(request.part_path, allowed_directories)
     robot = check_robot(request.robot)
-    config = config.with_overrides(layer_height_mm=positive_or_none(request.layer_height_mm),
-                                   spacing_mm=positive_or_none(request.spacing_mm))
+    check_part_frame(request.part_frame, robot)
+    config = config.with_overrides(
+        layer_height_mm=positive_or_none('layer_height', request.layer_height_mm),
+        spacing_mm=positive_or_none('spacing', request.spacing_mm))
     start = time.perf_counter()
     plan = plan_file(path, config, progress)
     joints = plan_joints(plan.toolpath, robot, progress, request.part_pose)
