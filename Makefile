@@ -11,6 +11,11 @@ ABS_VENV := $(abspath $(VENV))
 INTERFACES := $(wildcard interfaces/CMakeLists.txt interfaces/package.xml interfaces/*/*.msg \
 	interfaces/*/*.srv interfaces/*/*.action)
 ROS_BUILD_ENV := PATH=$(ABS_VENV)/bin:$$PATH AMENT_PREFIX_PATH=$(ABS_VENV) CMAKE_PREFIX_PATH=$(ABS_VENV)
+CMAKE_INTO_VENV := -DCMAKE_INSTALL_PREFIX=$(ABS_VENV) -DPython3_EXECUTABLE=$(ABS_VENV)/bin/python \
+	-DBUILD_TESTING=OFF --log-level=WARNING
+# launch and launch_ros are not on PyPI: their Jazzy sources, and composition_interfaces that
+# launch_ros imports, come from the vendored copy beside the repository when it is there.
+LAUNCH_VENDOR ?= $(wildcard $(abspath ../shared/vendor/ros2-launch-jazzy))
 
 # Network rule: every ROS process started from here keeps DDS discovery on loopback.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -25,10 +30,21 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml $(INTERFACES)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r requirements.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
-	$(ROS_BUILD_ENV) cmake -S interfaces -B build/interfaces -DCMAKE_INSTALL_PREFIX=$(ABS_VENV) \
-		-DPython3_EXECUTABLE=$(ABS_VENV)/bin/python -DBUILD_TESTING=OFF --log-level=WARNING >/dev/null
+	$(ROS_BUILD_ENV) cmake -S interfaces -B build/interfaces $(CMAKE_INTO_VENV) >/dev/null
 	$(ROS_BUILD_ENV) cmake --build build/interfaces -j2 >/dev/null
 	cmake --install build/interfaces >/dev/null
+ifneq ($(LAUNCH_VENDOR),)
+	$(ROS_BUILD_ENV) cmake -S $(LAUNCH_VENDOR)/rcl_interfaces/composition_interfaces \
+		-B build/composition_interfaces $(CMAKE_INTO_VENV) \
+		-DCMAKE_PROJECT_INCLUDE=$(LAUNCH_VENDOR)/cmake/pypi_wheels_include_fix.cmake >/dev/null
+	$(ROS_BUILD_ENV) cmake --build build/composition_interfaces -j2 >/dev/null
+	cmake --install build/composition_interfaces >/dev/null
+	rm -rf build/launch_py && mkdir -p build/launch_py
+	cp -r $(LAUNCH_VENDOR)/launch/launch $(LAUNCH_VENDOR)/launch_ros/launch_ros build/launch_py/
+	chmod -R u+w build/launch_py
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation build/launch_py/launch \
+		build/launch_py/launch_ros
+endif
 	touch $(STAMP)
 
 demo: setup

@@ -5,7 +5,7 @@
   <version>0.1.0</version>
   <description>
     Curved-layer, contour-parallel continuous deposition paths for 6-DOF printing robots:
-    STL in, one continuous toolpath, Pinocchio IK and ruckig-timed joint trajectories out, over ROS 2.
+    A part file in, one continuous toolpath, Pinocchio IK and ruckig-timed joint trajectories out, over ROS 2.
   </description>
   <maintainer email="maintainers@curved-deposition.invalid">curved_deposition maintainers</maintainer>
   <license>Apache-2.0</license>
@@ -36,22 +36,19 @@
   <exec_depend>python3-shapely</exec_depend>
   <exec_depend>python3-sklearn</exec_depend>
   <exec_depend>python3-skimage</exec_depend>
-  <exec_depend>python3-trimesh-pip</exec_depend>
   <exec_depend>python3-pyclipper</exec_depend>
-  <exec_depend>python3-potpourri3d-pip</exec_depend>
-  <exec_depend>python3-libigl-pip</exec_depend>
-  <exec_depend>python3-ruckig-pip</exec_depend>
   <exec_depend>python3-lxml</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>pinocchio</exec_depend>
-  <exec_depend>example-robot-data</exec_depend>
+  <!-- No rosdep rule for Jazzy on Ubuntu 24.04, or only a pip one (which stops at PEP 668):
+       trimesh, potpourri3d, libigl, ruckig (Python module), example-robot-data, rosbags.
+       They are the README's pip step ("Jazzy workspace"), pinned in requirements.txt. -->
 
   <test_depend>ament_copyright</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>action_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <test_depend>chromium</test_depend>
+  <test_depend>python3-rosdep</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
