@@ -85,7 +85,7 @@ def run(command: str, cwd: Path, env: dict, timeout: float) -> str:
 
 def as_run_here(command: str, ws: Path) -> str:
     """Adapt one README command to this machine: the local repository, rosdep offline."""
-    command = command.replace('~/ws', str(ws)).replace('<repo>', str(ws / 'repo'))
+    command = command.replace('~/ws', str(ws)).replace('<repo>', str(ws.parent / 'remote'))
     if command.split()[:2] == ['rosdep', 'install']:
         # No apt here, no network: print what would be installed for Jazzy on noble.
         command += ' --simulate --os=ubuntu:noble --rosdistro jazzy'
@@ -100,7 +100,8 @@ def workspace(tmp_path_factory) -> dict:
     """Run the README's Jazzy workspace commands in a new workspace; return paths and outputs."""
     tmp = tmp_path_factory.mktemp('jazzy')
     ws = tmp / 'ws'
-    repo = ws / 'repo'              # stands for the remote: the files a clone would get
+    ws.mkdir()
+    repo = tmp / 'remote'           # stands for the remote: the files a clone would get
     for name in tracked_files():
         (repo / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / name, repo / name)
@@ -146,11 +147,14 @@ def test_rosdep_resolves_every_key_of_both_packages_for_jazzy_on_noble(workspace
     assert '[pip]' not in resolved, resolved
 
 
-def test_colcon_finds_both_packages_from_the_workspace_root(workspace, tmp_path):
+def test_colcon_lists_both_packages_from_the_workspace_root(workspace):
     command = next(c for c in readme_commands() if c.startswith('colcon build'))
     listed = run(command.replace('colcon build', 'colcon list --names-only'), workspace['ws'],
                  workspace['env'], 60).split()
     assert sorted(listed) == ['curved_deposition', 'curved_deposition_interfaces']
+    # Without the README's paths colcon stops at the root package (README: Known limits).
+    plain = run('colcon list --names-only', workspace['ws'], workspace['env'], 60).split()
+    assert plain == ['curved_deposition']
 
 
 def installed_env(workspace: dict, ros_env: dict) -> dict:
@@ -218,17 +222,33 @@ sys.exit(service.run())
 """
 
 
-def launch_process(workspace: dict, env: dict, tmp_path: Path, name: str, *arguments: str):
-    """Run the installed deposition.launch.py through launch.LaunchService in a subprocess."""
+@pytest.fixture
+def launch(workspace, ros_env, tmp_path):
+    """Return a function running the installed deposition.launch.py through LaunchService.
+
+    Each runs in a subprocess with the built install over the venv; after the test the launch
+    and any node left behind (found by the test's ROS_LOG_DIR) are stopped.
+    """
     pytest.importorskip('launch_ros', reason='launch/launch_ros not installed: make setup '
                         'installs them from ../shared/vendor/ros2-launch-jazzy')
     launch_file = (workspace['install'] / 'curved_deposition' / 'share' / 'curved_deposition' /
                    'launch' / 'deposition.launch.py')
-    return NodeProcess(name, ['-c', LAUNCH, str(launch_file), *arguments], env, tmp_path)
+    env = installed_env(workspace, ros_env)
+    started = []
+
+    def start(*arguments: str) -> NodeProcess:
+        started.append(NodeProcess('launch', ['-c', LAUNCH, str(launch_file), *arguments], env,
+                                   tmp_path))
+        return started[-1]
+
+    yield start
+    for process in started:
+        process.stop()
+    stop_leftovers(env['ROS_LOG_DIR'])
 
 
-def our_processes(log_dir: str) -> list:
-    """Return the pids of running processes started with this ROS_LOG_DIR (launched nodes)."""
+def stop_leftovers(log_dir: str) -> list:
+    """Kill the processes still running with this ROS_LOG_DIR (launched nodes); return pids."""
     marker = f'ROS_LOG_DIR={log_dir}'.encode()
     pids = []
     for proc in Path('/proc').iterdir():
@@ -238,19 +258,19 @@ def our_processes(log_dir: str) -> list:
                     pids.append(int(proc.name))
             except OSError:
                 continue
+    for pid in pids:
+        os.kill(pid, signal.SIGKILL)
     return pids
 
 
-def test_launch_file_runs_serves_a_plan_and_shuts_down(workspace, ros_env, ros_client, tmp_path):
+def test_launch_file_runs_serves_a_plan_and_shuts_down(launch, ros_env, ros_client, tmp_path):
     parts = tmp_path / 'parts'
     parts.mkdir()
     trimesh.creation.box((4.0, 4.0, 2.0)).export(parts / 'box.stl')
     params = tmp_path / 'params.yaml'
     params.write_text(f'planner:\n  ros__parameters:\n    allowed_directories: ["{parts}"]\n'
                       f'    output_directory: "{tmp_path / "out"}"\n')
-    env = installed_env(workspace, ros_env)
-    launched = launch_process(workspace, env, tmp_path, 'launch', 'robot:=ur5',
-                              'use_robot_state_publisher:=false', f'params_file:={params}')
+    launched = launch('robot:=ur5', 'use_robot_state_publisher:=false', f'params_file:={params}')
     try:
         wait_for_output(launched, 'planner ready', 60)
         wait_for_output(launched, 'executor ready: ur5', 60)
@@ -266,32 +286,24 @@ def test_launch_file_runs_serves_a_plan_and_shuts_down(workspace, ros_env, ros_c
         assert launched.process.wait(30) == 0, launched.tail()
     finally:
         launched.stop()
-    assert our_processes(env['ROS_LOG_DIR']) == [], launched.tail()
+    assert stop_leftovers(ros_env['ROS_LOG_DIR']) == [], launched.tail()
 
 
-def test_a_launch_that_cannot_start_robot_state_publisher_starts_nothing(workspace, ros_env,
-                                                                         tmp_path):
-    env = installed_env(workspace, ros_env)
-    launched = launch_process(workspace, env, tmp_path, 'launch', 'robot:=ur5')
-    try:
-        assert launched.process.wait(60) == 1, launched.tail()
-    finally:
-        launched.stop()
+def test_a_launch_that_cannot_start_robot_state_publisher_starts_nothing(launch, ros_env):
+    launched = launch('robot:=ur5')
+    returncode = launched.process.wait(60)
+    launched.stop()
     output = launched.log_path.read_text(encoding='utf-8')
-    assert "package 'robot_state_publisher' not found" in output, output
+    assert returncode == 1 and "package 'robot_state_publisher' not found" in output, output
     assert 'process started' not in output, output
-    assert our_processes(env['ROS_LOG_DIR']) == [], output
+    assert stop_leftovers(ros_env['ROS_LOG_DIR']) == [], output
 
 
-def test_a_launch_whose_node_fails_stops_the_other_one(workspace, ros_env, tmp_path):
-    env = installed_env(workspace, ros_env)
-    launched = launch_process(workspace, env, tmp_path, 'launch', 'robot:=no_such_robot',
-                              'use_robot_state_publisher:=false')
-    try:
-        launched.process.wait(60)       # the executor cannot load the robot and exits
-    finally:
-        launched.stop()
+def test_a_launch_whose_node_fails_stops_the_other_one(launch, ros_env):
+    launched = launch('robot:=no_such_robot', 'use_robot_state_publisher:=false')
+    launched.process.wait(60)       # the executor cannot load the robot and exits
+    launched.stop()
     output = launched.log_path.read_text(encoding='utf-8')
     assert re.search(r'executor-\d+\]: process has died', output), output
     assert 'executor exited: stopping the launch' in output, output
-    assert our_processes(env['ROS_LOG_DIR']) == [], output
+    assert stop_leftovers(ros_env['ROS_LOG_DIR']) == [], output
