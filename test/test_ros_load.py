@@ -89,7 +89,8 @@ def test_two_requests_at_once_one_is_refused_busy_none_lost(start_node, ros_clie
                                                             parts_dir):
     planner = start_planner(start_node, tmp_path, parts_dir)
     first, second = service_client(ros_client, planner), service_client(ros_client, planner)
-    request = PlanDeposition.Request(part_path=str(parts_dir / 'ball.stl'), **TINY)
+    request = PlanDeposition.Request(part_path=str(parts_dir / 'ball.stl'),
+                                     layer_height_m=0.0008, spacing_m=0.0008)
     futures = [first.call_async(request), second.call_async(request)]
     ros_client.spin_until(lambda: all(f.done() for f in futures), 120, 'both replies', planner)
     replies = [f.result() for f in futures]

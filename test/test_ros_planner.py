@@ -218,6 +218,8 @@ def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ro
     elsewhere = PoseStamped()
     elsewhere.header.frame_id = 'world'
     elsewhere.pose.orientation.w = 1.0
+    zero = PoseStamped()
+    zero.pose.orientation.w = 0.0
     good = str(files['good'])
     code = PlanDeposition.Response
     cases = [
@@ -236,6 +238,8 @@ def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ro
         ({'part_path': good, 'layer_height_m': -0.001}, code.INVALID_REQUEST, 'must be > 0'),
         ({'part_path': good, 'use_part_pose': True, 'part_pose': elsewhere},
          code.INVALID_REQUEST, "in frame 'world'"),
+        ({'part_path': good, 'use_part_pose': True, 'part_pose': zero}, code.INVALID_REQUEST,
+         'zero quaternion'),
         ({'part_path': good, 'use_part_pose': True, 'part_pose': far, **COARSE},
          code.UNREACHABLE, 'ur5 cannot follow'),
     ]

@@ -30,7 +30,8 @@ from curved_deposition.outputs.plan_folder import summary_json
 from curved_deposition.ros import conversions as cv
 from curved_deposition.ros.node_support import declare_yaml_parameters, LATCHED, parameter_values
 from curved_deposition.ros.node_support import spin
-from curved_deposition.ros.request import failure_kind, PlanOutcome, PlanRequest, run_request
+from curved_deposition.ros.request import failure_kind, PlanOutcome, PlanRequest, RequestError
+from curved_deposition.ros.request import run_request
 from curved_deposition_interfaces.action import PlanDeposition as PlanAction
 from curved_deposition_interfaces.msg import DepositionSummary
 from curved_deposition_interfaces.srv import PlanDeposition
@@ -107,14 +108,18 @@ class PlannerNode(Node):
 
     def _plan_request(self, request) -> PlanRequest:
         """Turn a service request or action goal (SI units) into a PlanRequest (mm)."""
-        pose = request.part_pose
+        pose, frame = None, ''
+        if request.use_part_pose:
+            try:
+                pose = cv.pose_to_matrix(request.part_pose.pose)
+            except ValueError as exc:
+                raise RequestError('invalid_request', str(exc)) from exc
+            frame = request.part_pose.header.frame_id
         return PlanRequest(part_path=request.part_path,
                            robot=request.robot or self.get_parameter('robot').value,
                            layer_height_mm=float(m_to_mm(request.layer_height_m)),
                            spacing_mm=float(m_to_mm(request.spacing_m)),
-                           part_pose=cv.pose_to_matrix(pose.pose) if request.use_part_pose
-                           else None,
-                           part_frame=pose.header.frame_id if request.use_part_pose else '')
+                           part_pose=pose, part_frame=frame)
 
     def _plan(self, message, reply, progress: Optional[Callable]) -> None:
         """Plan one request (srv Request or action Goal) into reply (Response or Result).
