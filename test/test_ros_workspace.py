@@ -2,11 +2,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """The README's "Jazzy workspace" commands, run in a temporary workspace against the venv's ROS.
 
-The repository is cloned (its committed state) into ``ws/src``; rosdep resolves every key of
-both package.xml files for Jazzy on Ubuntu 24.04 against the rosdistro copy in test/data (it
-cannot install apt packages here, so it runs with ``--simulate``); colcon builds both packages
-with the venv as the ROS underlay; the built install starts the planner, and
-``launch/deposition.launch.py`` runs through ``launch.LaunchService``.
+The repository (its tracked and new files, as a stand-in remote) is cloned into ``ws/src``;
+rosdep resolves every key of both package.xml files for Jazzy on Ubuntu 24.04 against the
+rosdistro copy in test/data (it cannot install apt packages here, so it runs with
+``--simulate``); colcon builds both packages with the venv as the ROS underlay; the built
+install starts the planner, and ``launch/deposition.launch.py`` runs through
+``launch.LaunchService``.
 """
 
 import gzip
@@ -52,7 +53,7 @@ def tracked_files() -> list:
 
 
 def rosdep_env(tmp: Path) -> dict:
-    """Environment for rosdep reading the test/data rosdistro copy (unpacked into tmp)."""
+    """Return the variables pointing rosdep at the test/data rosdistro copy (unpacked in tmp)."""
     data = tmp / 'rosdistro'
     for packed in ROSDISTRO.rglob('*.gz'):
         target = data / packed.relative_to(ROSDISTRO).with_suffix('')
@@ -62,8 +63,8 @@ def rosdep_env(tmp: Path) -> dict:
     sources.mkdir()
     (sources / '20-default.list').write_text(
         f'yaml file://{data}/rosdep/base.yaml\nyaml file://{data}/rosdep/python.yaml\n')
-    return dict(os.environ, ROSDEP_SOURCE_PATH=str(sources), ROS_HOME=str(tmp / 'ros_home'),
-                ROSDISTRO_INDEX_URL=f'file://{data}/index-v4.yaml')
+    return {'ROSDEP_SOURCE_PATH': str(sources), 'ROS_HOME': str(tmp / 'ros_home'),
+            'ROSDISTRO_INDEX_URL': f'file://{data}/index-v4.yaml'}
 
 
 def ros_build_env(tmp: Path) -> dict:
@@ -107,9 +108,7 @@ def workspace(tmp_path_factory) -> dict:
         shutil.copy2(ROOT / name, repo / name)
     run('git init -q && git add -A && git -c user.name=t -c user.email=t@t commit -qm t', repo,
         dict(os.environ), 60)
-    env = ros_build_env(tmp)
-    env.update({k: v for k, v in rosdep_env(tmp).items() if k.startswith(('ROSDEP', 'ROS_H',
-                                                                         'ROSDISTRO'))})
+    env = dict(ros_build_env(tmp), **rosdep_env(tmp))
     run('rosdep update --rosdistro jazzy', ws, env, 120)
     outputs = [run(as_run_here(command, ws), ws, env, 600) for command in readme_commands()]
     return {'ws': ws, 'env': env, 'outputs': outputs, 'install': ws / 'install'}
