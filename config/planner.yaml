@@ -26,6 +26,13 @@ planner:
     ring_method: geodesic       # geodesic (heat-method iso-lines on the layer) | offset (flat polygon offsets)
     # --- path ---
     max_tilt_deg: 60.0          # nozzle axis is limited to this angle from +Z
+    # --- mode ---
+    mode: solid                 # solid (curved layers filling a closed part) | shell (one wall climbing an open surface)
+    # --- shell mode (the surface is the wall's mid-surface; see geometry/shell.py) ---
+    walls: 1                    # beads side by side across the wall (1 = one continuous spiral)
+    min_layer_height_mm: 0.2    # thinnest bead between consecutive wall turns
+    max_layer_height_mm: 0.6    # thickest bead; the turn count is chosen to stay within both
+    start_boundary: lowest      # rim the wall starts from: lowest, or a loop number (0 = lowest point)
     # --- ROS planner node only (the library and the CLI ignore these) ---
     robot: ur5                  # robot of a request that names none (config/<robot>.yaml)
     frame_id: ''                # frame of /deposition_path and markers; '' = the robot's base frame

@@ -41,6 +41,14 @@ class StageBars:
             self.bar = None
 
 
+SOLID_KEYS = ('faces', 'part_volume_mm3', 'layers', 'curved_layers', 'flat_layers',
+              'path_points', 'path_length_mm', 'volume_ratio', 'paper_volume_ratio',
+              'travel_moves', 'max_step_mm', 'max_tilt_deg', 'stage_seconds', 'repairs')
+SHELL_KEYS = ('mode', 'faces', 'surface_area_mm2', 'turns', 'branches', 'walls', 'path_points',
+              'path_length_mm', 'bead_height_mm', 'area_ratio', 'travel_moves', 'max_step_mm',
+              'max_tilt_deg', 'stage_seconds', 'repairs')
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser for all subcommands."""
     parser = argparse.ArgumentParser(prog='curved-deposition', description=__doc__)
@@ -51,6 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument('--layer-height', type=float, metavar='MM', help='layer height, mm')
     plan.add_argument('--spacing', type=float, metavar='MM', help='ring spacing, mm')
     plan.add_argument('--up', choices=('z', 'y'), help="the part file's up axis")
+    plan.add_argument('--mode', choices=('solid', 'shell'),
+                      help='solid: fill a closed part; shell: one wall up an open surface')
+    plan.add_argument('--walls', type=int, metavar='N', help='shell mode: beads across the wall')
     plan.add_argument('--config', type=Path, help='planner YAML (default: config/planner.yaml)')
     plan.add_argument('--no-preview', action='store_true', help='skip preview.png')
     plan.add_argument('--robot', help='also solve joints for this robot (config/<robot>.yaml)')
@@ -86,7 +97,8 @@ def write_extras(args: argparse.Namespace, plan, joints, summary: dict,
 def run_plan(args: argparse.Namespace) -> dict:
     """Plan the part and write the plan folder; returns the summary."""
     config = PlannerConfig.load(args.config, layer_height_mm=args.layer_height,
-                                spacing_mm=args.spacing, up_axis=args.up)
+                                spacing_mm=args.spacing, up_axis=args.up, mode=args.mode,
+                                walls=args.walls)
     bars = StageBars()
     try:
         plan = plan_file(args.part, config, progress=bars)
@@ -120,9 +132,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         print('curved-deposition: interrupted', file=sys.stderr)
         return 130
-    keys = ('faces', 'part_volume_mm3', 'layers', 'curved_layers', 'flat_layers', 'path_points',
-            'path_length_mm', 'volume_ratio', 'paper_volume_ratio', 'travel_moves',
-            'max_step_mm', 'max_tilt_deg', 'stage_seconds', 'repairs')
+    keys = SHELL_KEYS if summary.get('mode') == 'shell' else SOLID_KEYS
     shown = {k: summary[k] for k in keys}
     if 'robot' in summary:
         shown['robot'] = summary['robot']

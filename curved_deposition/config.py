@@ -103,6 +103,11 @@ class PlannerConfig:
     fill_percent: float
     ring_method: str
     max_tilt_deg: float
+    mode: str
+    walls: int
+    min_layer_height_mm: float
+    max_layer_height_mm: float
+    start_boundary: str
 
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':

@@ -20,8 +20,10 @@ from curved_deposition.geometry.layers import build_layers, Layer
 from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import fill_layers, join_layers, Toolpath
 from curved_deposition.geometry.pieces import layer_pieces
+from curved_deposition.geometry.shell import plan_shell, ShellPath
 
 Progress = Callable[[str, float], None]
+MODES = ('solid', 'shell')
 
 
 @dataclass
@@ -45,12 +47,20 @@ def plan_file(path, config: PlannerConfig, progress: Optional[Progress] = None) 
 def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
               progress: Optional[Progress] = None, repairs: Sequence[str] = (),
               clock: Optional[StageClock] = None) -> Plan:
-    """Plan one continuous curved-layer path for a watertight part mesh in mm."""
+    """Plan one continuous path for a part mesh in mm: curved layers, or a wall in shell mode."""
     clock = clock or StageClock()
     notify = progress or (lambda stage, fraction: None)
+    if config.mode not in MODES:
+        raise PlanError(f"mode must be one of {', '.join(MODES)}, not {config.mode!r}")
     if 'load' not in clock.seconds:
         mesh, more = clock.run('load', validate_mesh, mesh, config, 'part')
         repairs = list(repairs) + list(more)
+    if config.mode == 'shell':
+        notify('shell', 0.0)
+        shell = clock.run('shell', plan_shell, mesh, config)
+        notify('shell', 1.0)
+        summary = summarise_shell(mesh, config, shell, clock, repairs)
+        return Plan(toolpath=shell.toolpath, layers=[], summary=summary, part=mesh)
     notify('layers', 0.0)
     layers, layer_info = clock.run('layers', build_layers, mesh, config, notify)
     pieces, stats = [], []
@@ -86,6 +96,7 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
     tilt = np.degrees(np.arccos(np.clip(toolpath.axes[:, 2], -1.0, 1.0)))
     curved = [s for s in stats if s['kind'] == 'curved']
     return {
+        'mode': 'solid',
         'faces': int(len(mesh.faces)),
         'part_volume_mm3': volume,
         'bbox_mm': (mesh.bounds[1] - mesh.bounds[0]).tolist(),
@@ -112,4 +123,42 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
         'stage_peak_rss_mib': {k: round(v, 1) for k, v in clock.peak_mib.items()},
         'repairs': list(repairs),
         'layer_stats': stats,
+    }
+
+
+def summarise_shell(mesh: trimesh.Trimesh, config: PlannerConfig, shell: ShellPath,
+                    clock: StageClock, repairs: Sequence[str]) -> dict:
+    """Build summary.json for a wall: sizes, bead heights laid, path quality, stage timings.
+
+    ``area_ratio`` is deposited length x mean bead height / (walls x surface area), about 1
+    when the wall covers the surface once.
+    """
+    toolpath, beads = shell.toolpath, shell.bead_heights
+    tilt = np.degrees(np.arccos(np.clip(toolpath.axes[:, 2], -1.0, 1.0)))
+    mean_bead = float(beads.mean()) if len(beads) else config.layer_height_mm
+    area = float(mesh.area)
+    return {
+        'mode': 'shell',
+        'faces': int(len(mesh.faces)),
+        'surface_area_mm2': area,
+        'bbox_mm': (mesh.bounds[1] - mesh.bounds[0]).tolist(),
+        **shell.info,
+        'walls': config.walls,
+        'path_points': int(len(toolpath.points)),
+        'path_length_mm': toolpath.length_mm,
+        'spacing_mm': config.path_spacing_mm,
+        'layer_height_mm': config.layer_height_mm,
+        'min_layer_height_mm': config.min_layer_height_mm,
+        'max_layer_height_mm': config.max_layer_height_mm,
+        'bead_height_mm': ({'min': float(beads.min()), 'max': float(beads.max()),
+                            'p5': float(np.percentile(beads, 5)),
+                            'p95': float(np.percentile(beads, 95)), 'mean': mean_bead,
+                            'samples': int(len(beads))} if len(beads) else {'samples': 0}),
+        'area_ratio': toolpath.length_mm * mean_bead / (config.walls * area),
+        'travel_moves': toolpath.travel_moves,
+        'max_step_mm': float(toolpath.steps[toolpath.extrude[1:]].max(initial=0.0)),
+        'max_tilt_deg': float(tilt.max()),
+        'stage_seconds': {k: round(v, 4) for k, v in clock.seconds.items()},
+        'stage_peak_rss_mib': {k: round(v, 1) for k, v in clock.peak_mib.items()},
+        'repairs': list(repairs),
     }

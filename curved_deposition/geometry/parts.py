@@ -15,7 +15,9 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
+from scipy.spatial import cKDTree, Delaunay
+import shapely
+from shapely.geometry import Point, Polygon
 import trimesh
 
 from curved_deposition.geometry.mesh import boundary_loops
@@ -253,6 +255,11 @@ def revolve(segments: list[np.ndarray], edge_mm: float) -> trimesh.Trimesh:
     on_axis = profile[:, 0] <= WELD_MM
     if not (on_axis[0] and on_axis[-1]) or on_axis[1:-1].any():
         raise ValueError('a revolved profile must start and end on the axis, and only there')
+    return finish(*revolved_surface(profile, edge_mm))
+
+
+def revolved_surface(profile: np.ndarray, edge_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Revolve resampled (r, z) points about +Z: vertices (n, 3) mm and faces (m, 3) int."""
     rings, vertices, start = [], [], 0
     for r, z in profile:
         count = 1 if r <= WELD_MM else max(MIN_RING, math.ceil(2.0 * math.pi * r / edge_mm))
@@ -262,7 +269,7 @@ def revolve(segments: list[np.ndarray], edge_mm: float) -> trimesh.Trimesh:
         rings.append(np.arange(start, start + count))
         start += count
     faces = [stitch(lower, upper) for lower, upper in zip(rings[:-1], rings[1:])]
-    return finish(np.vstack(vertices), np.vstack(faces))
+    return np.vstack(vertices), np.vstack(faces)
 
 
 def stitch(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
@@ -335,3 +342,94 @@ def height_field_prism(plane: np.ndarray, faces: np.ndarray, top: np.ndarray,
     vertices = np.vstack([np.column_stack([plane, top]),
                           np.column_stack([plane, np.zeros(count)]), wall])
     return finish(vertices, np.vstack([faces, faces[:, ::-1] + count, walls]))
+
+
+def open_revolved(segments: list[np.ndarray], edge_mm: float) -> trimesh.Trimesh:
+    """Revolve an (r, z) profile into an OPEN surface; its ends may lie off the axis (rims)."""
+    return trimesh.Trimesh(*revolved_surface(resample(segments, edge_mm), edge_mm),
+                           process=False)
+
+
+def open_cylinder(diameter: float = 20.0, height: float = 20.0,
+                  edge_mm: float = 0.8) -> trimesh.Trimesh:
+    """Return an open tube (no base, no lid) standing on z = 0: the simplest shell wall."""
+    radius = diameter / 2.0
+    return open_revolved([line((radius, 0.0), (radius, height))], edge_mm)
+
+
+def open_cone(bottom_diameter: float = 30.0, top_diameter: float = 10.0, height: float = 20.0,
+              edge_mm: float = 0.8) -> trimesh.Trimesh:
+    """Return an open truncated cone (a lampshade) standing on its wide rim at z = 0."""
+    return open_revolved([line((bottom_diameter / 2.0, 0.0), (top_diameter / 2.0, height))],
+                         edge_mm)
+
+
+def hemisphere_cap(diameter: float = 20.0, edge_mm: float = 0.6) -> trimesh.Trimesh:
+    """Return an open hemisphere (one rim, at z = 0) closing over its pole."""
+    radius = diameter / 2.0
+    phi = np.linspace(0.0, math.pi / 2.0, PROFILE_SAMPLES)
+    return open_revolved([np.stack([radius * np.cos(phi), radius * np.sin(phi)], axis=1)],
+                         edge_mm)
+
+
+def wavy_vase(diameter: float = 30.0, height: float = 30.0, waves: int = 6,
+              amplitude: float = 1.0, bulge: float = 0.15,
+              edge_mm: float = 0.8) -> trimesh.Trimesh:
+    """Return an open vase wall: a bulging tube with ``waves`` radial ripples round it.
+
+    The radius is r(z) (1 + bulge sin(pi z / height)) + amplitude sin(waves theta), mm.
+    """
+    radius = diameter / 2.0
+    z = np.linspace(0.0, height, PROFILE_SAMPLES)
+    profile = np.stack([radius * (1.0 + bulge * np.sin(math.pi * z / height)), z], axis=1)
+    mesh = open_revolved([profile], edge_mm)
+    vertices = mesh.vertices.copy()
+    theta = np.arctan2(vertices[:, 1], vertices[:, 0])
+    radial = np.linalg.norm(vertices[:, :2], axis=1)
+    vertices[:, :2] *= ((radial + amplitude * np.sin(waves * theta)) / radial)[:, None]
+    return trimesh.Trimesh(vertices, mesh.faces, process=False)
+
+
+def sheet_with_hole(width: float = 30.0, height: float = 20.0, hole_diameter: float = 8.0,
+                    wave_amplitude: float = 2.0, wavelength: float = 15.0,
+                    edge_mm: float = 0.8) -> trimesh.Trimesh:
+    """Return a vertical wavy panel standing on z = 0 with a teardrop hole in its middle.
+
+    The panel is y = wave_amplitude sin(2 pi x / wavelength) over 0 <= x <= width; the hole is
+    a circle with 45-degree sides meeting above it (the shape a wall prints without bridging).
+    Its boundary loops: the panel's outline and the hole.
+    """
+    rows = math.ceil(height / (edge_mm * math.sqrt(3.0) / 2.0))
+    columns = math.ceil(width / edge_mm)
+    s, z = np.meshgrid(np.linspace(0.0, width, columns + 1), np.linspace(0.0, height, rows + 1))
+    s = np.clip(s + np.where(np.arange(rows + 1)[:, None] % 2, 0.5 * width / columns, 0.0),
+                0.0, width)
+    grid = np.unique(np.column_stack([s.ravel(), z.ravel()]), axis=0)
+    hole = teardrop(np.array([width / 2.0, height / 2.0]), hole_diameter / 2.0)
+    keep = shapely.distance(hole, shapely.points(grid)) > 0.5 * edge_mm
+    rim = np.asarray(hole.exterior.coords)
+    plane = np.vstack([grid[keep], resample([rim], edge_mm)[:-1]])
+    faces = Delaunay(plane).simplices
+    faces = faces[~shapely.contains(hole, shapely.points(plane[faces].mean(axis=1)))]
+    x = plane[:, 0]
+    vertices = np.column_stack([x, wave_amplitude * np.sin(2.0 * math.pi * x / wavelength),
+                                plane[:, 1]])
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def teardrop(centre: np.ndarray, radius: float) -> Polygon:
+    """Return a circle of ``radius`` whose upper half ends in a 45-degree point (a polygon)."""
+    side = radius / math.sqrt(2.0)
+    point = Polygon([centre + [-side, side], centre + [0.0, radius * math.sqrt(2.0)],
+                     centre + [side, side], centre])
+    return Point(centre).buffer(radius, quad_segs=64).union(point)
+
+
+OPEN_PARTS: dict[str, Callable[..., trimesh.Trimesh]] = {
+    'open_cylinder': open_cylinder,
+    'open_cone': open_cone,
+    'wavy_vase': wavy_vase,
+    'hemisphere_cap': hemisphere_cap,
+    'sheet_with_hole': sheet_with_hole,
+}
+"""The five open acceptance surfaces of shell mode by name."""

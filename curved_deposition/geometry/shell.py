@@ -1,0 +1,516 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Shell mode: one continuous wall climbing an open surface from its start boundary.
+
+The surface is the wall's mid-surface.  The climbing field is the heat-method geodesic distance
+d0 from the start boundary (potpourri3d); where the surface has a top boundary (a rim the
+surface reaches from below) it is interpolated towards it, u = d0 / (d0 + d1), as compas_slicer's
+interpolation slicer does, and the number of turns n is chosen so that the local bead height
+1 / (n |grad u|) stays within ``min_layer_height_mm``..``max_layer_height_mm`` on every face
+(the count nearest the target ``layer_height_mm`` among those that fit).  When no count fits
+(the top is far from parallel to the start), the field is d0 / layer height: beads keep the
+target height and the top boundary cuts the last turns short.
+
+Turns are the iso-lines at levels k + 1/2.  Stacked closed loops are printed as one spiral that
+climbs one bead per turn (level first and last rings); stacked open lines (a sheet between side
+edges) back and forth; where the iso-lines split or merge (a hole, two tops) each stack is a
+branch printed once those below it are, the branch change counted as travel when it is not an
+adjacent hop.  The nozzle axis is the local build direction (the surface tangent up the field),
+limited to ``max_tilt_deg``.
+"""
+
+from dataclasses import dataclass
+import logging
+import math
+from typing import List, Optional, Tuple
+
+import igl
+import numpy as np
+from scipy.spatial import cKDTree
+import trimesh
+
+from curved_deposition.errors import PlanError
+from curved_deposition.geometry.flatten import heat_solver
+from curved_deposition.geometry.mesh import boundary_loops
+from curved_deposition.geometry.meshtools import (boundary_edges, resample_polyline,
+                                                  sample_segments, triangle_areas)
+from curved_deposition.geometry.path import limit_tilt, Toolpath
+
+LOG = logging.getLogger(__name__)
+
+UPWARD = 0.3       # a rim vertex whose inward surface direction has z above this starts the wall
+TOP_SHARE = 0.75   # a loop with this share of downward-facing vertices is a top (end boundary)
+LINK = 1.6         # iso-line pieces closer than this x max layer height are stacked; hops
+#                    between branches up to this length deposit, longer ones are travel
+STACK_HOP = 3.0    # inside a stack, hops up to this x LINK x max layer height deposit (the
+#                    next line's end lies further along an oblique rim); longer ones are travel
+STEP = 0.9         # path points are resampled at this x spacing (steps stay under the spacing)
+END = 3.0          # bead heights are measured this x max layer height away from turn ends
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One connected iso-line: points (k, 3) mm, higher field on its left; closed or open."""
+
+    points: np.ndarray
+    closed: bool
+    level: int
+
+
+@dataclass(frozen=True)
+class ShellPath:
+    """A planned wall: the toolpath, bead heights sampled along it (mm) and summary facts."""
+
+    toolpath: Toolpath
+    bead_heights: np.ndarray
+    info: dict
+
+
+def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
+    """Plan one continuous wall over an open surface (mm, Z up) as a climbing spiral."""
+    vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
+    faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    start, end, number, loops = boundary_sets(vertices, faces, str(config.start_boundary))
+    field, turns, interpolated = climbing_field(vertices, faces, start, end, config)
+    normals = trimesh.Trimesh(vertices, faces, process=False).face_normals
+    step = STEP * config.path_spacing_mm
+    levels = stacked_levels(vertices, faces, normals, field, turns,
+                            config.min_layer_height_mm, step)
+    stacks, rests_on = branches(levels, LINK * config.max_layer_height_mm)
+    if not stacks:
+        raise PlanError('the surface is lower than half a bead above its start boundary: '
+                        'nothing to print')
+    rim_edges = boundary_edges(faces)
+    rim = cKDTree(sample_segments(vertices[rim_edges[:, 0]], vertices[rim_edges[:, 1]], step))
+    walk = walk_stacks(stacks, rests_on, vertices[start].mean(axis=0), rim, config)
+    toolpath = lay_on_surface(walk, vertices, faces, field, config)
+    info = {'turns': turns, 'branches': len(stacks), 'start_boundary': number,
+            'boundary_loops': loops, 'interpolated_to_top': interpolated}
+    return ShellPath(toolpath=toolpath, bead_heights=walk.bead_heights, info=info)
+
+
+def inward_directions(vertices: np.ndarray, faces: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Return unit directions (k, 3) into the surface, in its tangent plane, at a rim loop.
+
+    ``loop`` runs the way its faces traverse their boundary edges, so the surface lies on the
+    left: inward = face normal x edge direction, averaged over the two edges at each vertex.
+    """
+    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    owner = dict(zip(map(tuple, edges.tolist()), np.repeat(np.arange(len(faces)), 3).tolist()))
+    ends = np.roll(loop, -1)
+    normals = trimesh.Trimesh(vertices, faces, process=False).face_normals[
+        [owner[(a, b)] for a, b in zip(loop.tolist(), ends.tolist())]]
+    inward = unit(np.cross(normals, vertices[ends] - vertices[loop]))
+    return unit(inward + np.roll(inward, 1, axis=0))
+
+
+def unit(vectors: np.ndarray) -> np.ndarray:
+    """Rows (k, 3) scaled to unit length (zero rows stay zero)."""
+    return vectors / np.maximum(np.linalg.norm(vectors, axis=1, keepdims=True), 1e-12)
+
+
+def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
+                  choice: str) -> Tuple[np.ndarray, np.ndarray, int, int]:
+    """Start and end vertices of the wall, the start loop's number and the number of loops.
+
+    Loops are numbered by their lowest point (0 = lowest); ``choice`` is 'lowest' or a number.
+    The start is the chosen loop's part from which the surface rises (inward direction up; the
+    whole loop if no part does).  The end (top) is every part from which the surface falls, on
+    the start loop and on loops that mostly face down (a hole's lower arc is not a top).
+    """
+    loops = sorted(boundary_loops(faces), key=lambda loop: float(vertices[loop, 2].min()))
+    if not loops:
+        raise PlanError('shell mode needs an open surface with a rim to start from; this mesh '
+                        'is closed: plan it in solid mode (mode: solid)')
+    number = 0 if choice == 'lowest' else int(choice) if choice.isdigit() else -1
+    if not 0 <= number < len(loops):
+        raise PlanError(f"start_boundary must be 'lowest' or a loop number from 0 (lowest) to "
+                        f'{len(loops) - 1}, not {choice!r}')
+    start, end = [], []
+    for i, loop in enumerate(loops):
+        rise = inward_directions(vertices, faces, loop)[:, 2]
+        if i == number:
+            start.append(loop[rise > UPWARD] if (rise > UPWARD).any() else loop)
+        if i == number or np.mean(rise < -UPWARD) >= TOP_SHARE:
+            end.append(loop[rise < -UPWARD])
+    return (np.unique(np.concatenate(start)), np.unique(np.concatenate(end)).astype(np.int64),
+            number, len(loops))
+
+
+def face_gradients(vertices: np.ndarray, faces: np.ndarray, field: np.ndarray) -> np.ndarray:
+    """Gradients (m, 3) of a piecewise-linear vertex field (n,) over the triangles."""
+    return np.reshape(igl.grad(vertices, faces) @ field, (3, len(faces))).T
+
+
+def climbing_field(vertices: np.ndarray, faces: np.ndarray, start: np.ndarray, end: np.ndarray,
+                   config) -> Tuple[np.ndarray, int, bool]:
+    """Return the field F (n,) whose levels k + 1/2 are the turns, and the turn count.
+
+    Also returns whether F interpolates to the top boundary (else it is d0 / layer height).
+    """
+    solver = heat_solver(vertices, faces)
+    d0 = solver.compute_distance_multisource(start.tolist())
+    if len(end):
+        d1 = solver.compute_distance_multisource(end.tolist())
+        u = d0 / np.maximum(d0 + d1, 1e-12)
+        span = 1.0 / np.maximum(np.linalg.norm(face_gradients(vertices, faces, u), axis=1),
+                                1e-12)
+        areas = triangle_areas(vertices, faces)
+        turns = choose_turns(span, areas, config)
+        if turns is not None:
+            return u * turns, turns, True
+        LOG.info('no turn count keeps the beads within %g-%g mm up to the top boundary; '
+                 'following the start distance', config.min_layer_height_mm,
+                 config.max_layer_height_mm)
+    field = d0 / config.layer_height_mm
+    return field, max(1, int(math.floor(field.max() + 0.5))), False
+
+
+def choose_turns(span: np.ndarray, areas: np.ndarray, config) -> Optional[int]:
+    """Return the turn count n keeping every face's bead height span / n in the limits, or None.
+
+    span (m,) mm is the local start-to-top extent 1 / |grad u| per face; among the counts that
+    fit, the one nearest the target layer height (area-weighted mean span / layer height).
+    """
+    low, high = config.min_layer_height_mm, config.max_layer_height_mm
+    fewest = max(1, int(math.ceil(span.max() / high)))
+    most = int(math.floor(span.min() / low))
+    if fewest > most:
+        return None
+    target = float(np.average(span, weights=areas)) / config.layer_height_mm
+    return int(np.clip(round(target), fewest, most))
+
+
+def stacked_levels(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+                   field: np.ndarray, turns: int, low: float, step: float) -> List[List[Piece]]:
+    """Iso-line pieces of the levels k + 1/2 (k < turns), level by level.
+
+    A piece lying closer than ``low`` mm to the level below along most of its length is
+    dropped: a sliver squeezed against a boundary the iso-lines run into, which the turn below
+    already covers.
+    """
+    levels: List[List[Piece]] = []
+    for k in range(turns):
+        if k + 0.5 >= field.max():
+            break
+        pieces = trace_level(vertices, faces, normals, field, k + 0.5, k)
+        if levels and levels[-1]:
+            below = [polyline(q) for q in levels[-1]]
+            pieces = [p for p in pieces if np.median(np.min(
+                [nearest_on_polyline(line, p.points, step)[0] for line in below], axis=0)) >= low]
+        levels.append(pieces)
+    return levels
+
+
+def polyline(piece: Piece) -> np.ndarray:
+    """Return the piece's points as a polyline, repeating the first point of a loop."""
+    return np.vstack([piece.points, piece.points[:1]]) if piece.closed else piece.points
+
+
+def trace_level(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+                field: np.ndarray, value: float, level: int) -> List[Piece]:
+    """Trace field = value on the surface (marching triangles): loops and open lines.
+
+    Each face crossing gives one segment, directed with the higher field on its left seen from
+    the face normal, so all turns run the same way round; segments are chained through the
+    edges they share, open lines from the segment that no other one leads into.
+    """
+    f = field - value
+    f = np.where(np.abs(f) < 1e-9, 1e-9, f)
+    above = f[faces] > 0
+    hit = np.flatnonzero(above.any(axis=1) & ~above.all(axis=1))
+    if len(hit) == 0:
+        return []
+    tri = faces[hit]
+    a, b = tri, np.roll(tri, -1, axis=1)
+    crosses = (f[a] > 0) != (f[b] > 0)
+    t = f[a] / np.where(crosses, f[a] - f[b], 1.0)
+    points = vertices[a] + t[..., None] * (vertices[b] - vertices[a])
+    keys = np.minimum(a, b) * len(vertices) + np.maximum(a, b)
+    order = np.argsort(~crosses, axis=1, kind='stable')[:, :2]
+    rows = np.arange(len(tri))[:, None]
+    p0, p1 = points[rows, order[:, :1]][:, 0], points[rows, order[:, 1:]][:, 0]
+    k0, k1 = keys[rows, order[:, :1]][:, 0], keys[rows, order[:, 1:]][:, 0]
+    high = vertices[tri[np.arange(len(tri)), np.argmax(f[tri], axis=1)]]
+    flip = np.einsum('ij,ij->i', np.cross(normals[hit], p1 - p0), high - p0) < 0
+    p0[flip], p1[flip] = p1[flip], p0[flip].copy()
+    k0[flip], k1[flip] = k1[flip], k0[flip].copy()
+    following = dict(zip(k0.tolist(), range(len(k0))))
+    entered = np.isin(k0, k1)
+    used = np.zeros(len(k0), dtype=bool)
+    pieces = []
+    for first in np.concatenate([np.flatnonzero(~entered), np.flatnonzero(entered)]).tolist():
+        chain, i = [], first
+        while i is not None and not used[i]:
+            used[i] = True
+            chain.append(i)
+            i = following.get(int(k1[i]))
+        if not chain:
+            continue
+        closed = i == first
+        line = p0[chain] if closed else np.vstack([p0[chain], p1[chain[-1]:chain[-1] + 1]])
+        if len(line) >= (3 if closed else 2):
+            pieces.append(Piece(points=line, closed=closed, level=level))
+    return pieces
+
+
+def branches(levels: List[List[Piece]], link: float) -> Tuple[List[List[Piece]], List[set]]:
+    """Group the pieces into stacks (one piece per level, no split or merge inside).
+
+    A piece continues the stack of the one piece below it (closer than ``link`` mm) when that
+    piece has no other piece above it and both are loops or both lines; otherwise it starts a
+    new stack, which rests on the stacks of the pieces below it.
+    """
+    stack_of, stacks, rests_on = {}, [], []
+    below: List[Tuple[Piece, cKDTree]] = []
+    for level in levels:
+        trees = [(piece, cKDTree(piece.points)) for piece in level]
+        parents = {id(p): [q for q, tree in below
+                           if tree.query(p.points, distance_upper_bound=link)[0].min() < link]
+                   for p in level}
+        children: dict = {}
+        for p in level:
+            for q in parents[id(p)]:
+                children.setdefault(id(q), []).append(p)
+        for p in level:
+            under = parents[id(p)]
+            if len(under) == 1 and len(children[id(under[0])]) == 1 \
+                    and under[0].closed == p.closed:
+                stack = stack_of[id(under[0])]
+                stacks[stack].append(p)
+            else:
+                stack = len(stacks)
+                stacks.append([p])
+                rests_on.append({stack_of[id(q)] for q in under})
+            stack_of[id(p)] = stack
+        below = trees
+    return stacks, rests_on
+
+
+@dataclass(frozen=True)
+class Walk:
+    """The wall before it is laid on the surface.
+
+    points (k, 3) mm, labels (k,) turn index, extrude (k,) bool (the move into the point
+    deposits), offsets (k,) mm along the surface normal (for walls > 1), bead_heights (j,) mm.
+    """
+
+    points: np.ndarray
+    labels: np.ndarray
+    extrude: np.ndarray
+    offsets: np.ndarray
+    bead_heights: np.ndarray
+
+
+def walk_stacks(stacks: List[List[Piece]], rests_on: List[set], position: np.ndarray,
+                rim: cKDTree, config) -> Walk:
+    """Print every stack once the stacks it rests on are printed, nearest first.
+
+    One wall of closed loops is a spiral; open lines, or several walls, are passes back and
+    forth.  A hop from one stack to the next deposits when it is adjacent (up to LINK x the
+    max layer height), else it is travel.
+    """
+    step, reach = STEP * config.path_spacing_mm, LINK * config.max_layer_height_mm
+    parts: List[Tuple[np.ndarray, ...]] = []
+    beads, done = [], set()
+    while len(done) < len(stacks):
+        todo = [i for i in range(len(stacks)) if i not in done]
+        ready = [i for i in todo if rests_on[i] <= done] or todo
+        chosen = min(ready, key=lambda i: float(np.min(np.linalg.norm(
+            stacks[i][0].points - position, axis=1))))
+        stack = stacks[chosen]
+        if config.walls == 1 and stack[0].closed:
+            points, labels = spiral(stack, position, step)
+            travel, offsets = np.zeros(len(points), dtype=bool), np.zeros(len(points))
+        else:
+            points, labels, travel, offsets = passes(stack, position, step, reach, config)
+        beads.append(turn_spacing(points, labels, END * config.max_layer_height_mm, step,
+                                  ramps=int(config.walls == 1 and stack[0].closed), rim=rim))
+        if parts:
+            points, labels, travel, offsets = join(parts[-1][0][-1], points, labels, travel,
+                                                   offsets, step, reach)
+        parts.append((points, labels + stack[0].level, travel, offsets))
+        position = points[-1]
+        done.add(chosen)
+    return Walk(points=np.concatenate([p[0] for p in parts]),
+                labels=np.concatenate([p[1] for p in parts]).astype(np.int64),
+                extrude=~np.concatenate([p[2] for p in parts]),
+                offsets=np.concatenate([p[3] for p in parts]), bead_heights=np.concatenate(beads))
+
+
+def join(previous: np.ndarray, points: np.ndarray, labels: np.ndarray, travel: np.ndarray,
+         offsets: np.ndarray, step: float, reach: float) -> Tuple[np.ndarray, ...]:
+    """Prefix a branch with the hop from ``previous``: deposited when short, else travel."""
+    travel = travel.copy()
+    if np.linalg.norm(points[0] - previous) > reach:
+        travel[0] = True
+        return points, labels, travel, offsets
+    bridge = resample_polyline(np.vstack([previous, points[0]]), step)[1:-1]
+    count = len(bridge)
+    return (np.vstack([bridge, points]), np.concatenate([np.full(count, labels[0]), labels]),
+            np.concatenate([np.zeros(count, dtype=bool), travel]),
+            np.concatenate([np.full(count, offsets[0]), offsets]))
+
+
+def resample_closed(points: np.ndarray, start: np.ndarray, step: float) -> np.ndarray:
+    """Open a loop (k, 3) at its point nearest ``start``; resample it, both ends there."""
+    closed = np.vstack([points, points[:1]])
+    foot = nearest_on_polyline(closed, start[None], step)[1][0]
+    i = int(np.argmin(np.linalg.norm(closed[:-1] - foot, axis=1)
+                      + np.linalg.norm(closed[1:] - foot, axis=1)
+                      - np.linalg.norm(np.diff(closed, axis=0), axis=1)))
+    ring = np.vstack([foot, np.roll(points, -(i + 1), axis=0), foot])
+    return resample_polyline(ring, step)
+
+
+def spiral(stack: List[Piece], position: np.ndarray,
+           step: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Points (k, 3) and turn labels (k,) of one spiral climbing a stack of loops.
+
+    The first and last loops are printed level (a flat start on the bed, a level rim); in
+    between, turn k walks loop k and moves towards the nearest points of loop k + 1 in
+    proportion to the arc length walked, so it ends where turn k + 1 starts: no seam hop.
+    """
+    ring = resample_closed(stack[0].points, position, step)
+    out, labels = [ring], [np.zeros(len(ring), dtype=np.int64)]
+    for k, upper in enumerate(stack[1:], start=1):
+        target = nearest_on_polyline(polyline(upper), ring, step)[1]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
+        climb = resample_polyline(ring + (arc / arc[-1])[:, None] * (target - ring), step)[1:]
+        out.append(climb)
+        labels.append(np.full(len(climb), k))
+        ring = resample_closed(upper.points, target[-1], step)
+    out.append(ring[1:])
+    labels.append(np.full(len(ring) - 1, len(stack)))
+    return np.concatenate(out), np.concatenate(labels)
+
+
+def passes(stack: List[Piece], position: np.ndarray, step: float, reach: float,
+           config) -> Tuple[np.ndarray, ...]:
+    """Points, turn labels, travel flags and normal offsets of a stack walked pass by pass.
+
+    Each piece is printed ``walls`` times side by side (offsets of one spacing about the
+    surface), lines back and forth and loops from the point nearest the previous end; the wall
+    order alternates between levels so each level change is a short hop.  A hop longer than
+    ``reach`` is travel rather than a cut through the air.
+    """
+    walls = config.walls
+    side = (np.arange(walls) - 0.5 * (walls - 1)) * config.path_spacing_mm
+    out, labels, travel, offsets = [], [], [], []
+    for k, piece in enumerate(stack):
+        for w in (range(walls) if k % 2 == 0 else range(walls - 1, -1, -1)):
+            if piece.closed:
+                line = resample_closed(piece.points, position, step)
+            else:
+                line = piece.points
+                if np.linalg.norm(line[-1] - position) < np.linalg.norm(line[0] - position):
+                    line = line[::-1]
+                line = resample_polyline(line, step)
+            flags = np.zeros(len(line), dtype=bool)
+            if out:
+                gap = float(np.linalg.norm(line[0] - position))
+                if gap > STACK_HOP * reach:
+                    flags[0] = True
+                elif gap > 0:
+                    hop = resample_polyline(np.vstack([position, line[0]]), step)[1:-1]
+                    line = np.vstack([hop, line])
+                    flags = np.zeros(len(line), dtype=bool)
+            out.append(line)
+            labels.append(np.full(len(line), k))
+            travel.append(flags)
+            offsets.append(np.full(len(line), side[w]))
+            position = line[-1]
+    return (np.concatenate(out), np.concatenate(labels), np.concatenate(travel),
+            np.concatenate(offsets))
+
+
+def turn_spacing(points: np.ndarray, labels: np.ndarray, end_mm: float, step: float,
+                 ramps: int, rim: cKDTree) -> np.ndarray:
+    """Distance from each wall point to the turn below it, mm: the bead heights laid.
+
+    Points within ``end_mm`` of arc length from either end of their turn, and those ends of
+    the turn below, are left out (there a spiral meets its seam and a line its hop), as are
+    points within ``end_mm`` of the rim (``rim``: a k-d tree of rim samples), where iso-lines
+    run into a boundary, and the ``ramps`` first and last turns of a spiral (its level start
+    and rim).
+    """
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    order = np.argsort(labels, kind='stable')
+    levels, first = np.unique(labels[order], return_index=True)
+    turn = dict(zip(levels.tolist(), np.split(order, first[1:])))
+    away = rim.query(points, distance_upper_bound=end_mm)[0] > end_mm
+    out = []
+    for j in levels[1 + ramps:len(levels) - ramps].tolist():
+        below = inner(turn.get(j - 1, np.zeros(0, dtype=np.int64)), arc, end_mm)
+        here = inner(turn[j], arc, end_mm)
+        here = here[away[here]]
+        if len(below) >= 2 and len(here):
+            out.append(nearest_on_polyline(points[below], points[here], step)[0])
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def inner(index: np.ndarray, arc: np.ndarray, end_mm: float) -> np.ndarray:
+    """Keep the indices of a turn farther than ``end_mm`` of arc length from both its ends."""
+    if len(index) == 0:
+        return index
+    along = arc[index]
+    return index[(along - along[0] > end_mm) & (along[-1] - along > end_mm)]
+
+
+def nearest_on_polyline(line: np.ndarray, points: np.ndarray,
+                        step: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Distance (k,) and nearest point (k, 3) on a polyline (n, 3) for each query point.
+
+    The line is sampled at ``step``; the two segments at the nearest sample are searched.
+    """
+    dense = resample_polyline(line, step)
+    nearest = cKDTree(dense).query(points)[1]
+    best_d, best_p = np.full(len(points), np.inf), np.zeros_like(points)
+    for shift in (-1, 0):
+        i = np.clip(nearest + shift, 0, len(dense) - 2)
+        a, ab = dense[i], dense[i + 1] - dense[i]
+        t = np.clip(np.einsum('ij,ij->i', points - a, ab)
+                    / np.maximum(np.einsum('ij,ij->i', ab, ab), 1e-18), 0.0, 1.0)
+        foot = a + t[:, None] * ab
+        d = np.linalg.norm(points - foot, axis=1)
+        better = d < best_d
+        best_d[better], best_p[better] = d[better], foot[better]
+    return best_d, best_p
+
+
+def lay_on_surface(walk: Walk, vertices: np.ndarray, faces: np.ndarray, field: np.ndarray,
+                   config) -> Toolpath:
+    """Project the walk onto the surface, offset extra walls and set the nozzle axes.
+
+    Depositing steps that projection stretched beyond the spacing are split and projected
+    again; the axis is the build direction (the field's gradient, blended between vertices),
+    tilted back to ``max_tilt_deg``.
+    """
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    gradient = face_gradients(vertices, faces, field) * triangle_areas(vertices, faces)[:, None]
+    build = np.zeros((len(vertices), 3))
+    for corner in range(3):
+        np.add.at(build, faces[:, corner], gradient)
+    frame = np.hstack([build, mesh.vertex_normals])
+    points, labels, extrude, offsets = walk.points, walk.labels, walk.extrude, walk.offsets
+    for _ in range(4):
+        points, blended = project(points, vertices, faces, frame)
+        steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        long = np.flatnonzero((steps > config.path_spacing_mm) & extrude[1:])
+        if len(long) == 0:
+            break
+        points = np.insert(points, long + 1, 0.5 * (points[long] + points[long + 1]), axis=0)
+        labels = np.insert(labels, long + 1, labels[long + 1])
+        extrude = np.insert(extrude, long + 1, True)
+        offsets = np.insert(offsets, long + 1, offsets[long + 1])
+    points = points + offsets[:, None] * unit(blended[:, 3:])
+    axes = limit_tilt(unit(blended[:, :3]), config.max_tilt_deg)
+    return Toolpath(points=points, axes=axes, layer=labels, extrude=extrude)
+
+
+def project(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+            vertex_values: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Closest surface points (k, 3) and per-vertex values (n, d) interpolated there."""
+    _, face, closest = igl.point_mesh_squared_distance(points, vertices, faces)
+    weights = trimesh.triangles.points_to_barycentric(vertices[faces[face]], closest)
+    return closest, np.einsum('kc,kcd->kd', weights, vertex_values[faces[face]])
