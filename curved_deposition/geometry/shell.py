@@ -26,6 +26,7 @@ from typing import List, Optional, Tuple
 
 import igl
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 import trimesh
 
@@ -45,6 +46,9 @@ LINK = 1.6         # iso-line pieces closer than this x max layer height are sta
 STACK_HOP = 3.0    # inside a stack, hops up to this x LINK x max layer height deposit (the
 #                    next line's end lies further along an oblique rim); longer ones are travel
 STEP = 0.9         # path points are resampled at this x spacing (steps stay under the spacing)
+AXIS_SMOOTHING = 5.0  # build directions are averaged along the path over this x max layer
+#                      height (Gaussian sigma), so the axis turns smoothly and points up where
+#                      a turn is smaller than that (the pole of a dome)
 END = 3.0          # bead heights are measured this x max layer height away from turn ends
 
 
@@ -483,8 +487,8 @@ def lay_on_surface(walk: Walk, vertices: np.ndarray, faces: np.ndarray, field: n
     """Project the walk onto the surface, offset extra walls and set the nozzle axes.
 
     Depositing steps that projection stretched beyond the spacing are split and projected
-    again; the axis is the build direction (the field's gradient, blended between vertices),
-    tilted back to ``max_tilt_deg``.
+    again, repeated points dropped; the axis is the build direction (the field's gradient,
+    blended between vertices) smoothed along the path, tilted back to ``max_tilt_deg``.
     """
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     gradient = face_gradients(vertices, faces, field) * triangle_areas(vertices, faces)[:, None]
@@ -504,8 +508,12 @@ def lay_on_surface(walk: Walk, vertices: np.ndarray, faces: np.ndarray, field: n
         extrude = np.insert(extrude, long + 1, True)
         offsets = np.insert(offsets, long + 1, offsets[long + 1])
     points = points + offsets[:, None] * unit(blended[:, 3:])
-    axes = limit_tilt(unit(blended[:, :3]), config.max_tilt_deg)
-    return Toolpath(points=points, axes=axes, layer=labels, extrude=extrude)
+    axes = limit_tilt(smooth_along(points, unit(blended[:, :3]),
+                                   AXIS_SMOOTHING * config.max_layer_height_mm),
+                      config.max_tilt_deg)
+    moved = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-6])
+    return Toolpath(points=points[moved], axes=axes[moved], layer=labels[moved],
+                    extrude=extrude[moved])
 
 
 def project(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -514,3 +522,11 @@ def project(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
     _, face, closest = igl.point_mesh_squared_distance(points, vertices, faces)
     weights = trimesh.triangles.points_to_barycentric(vertices[faces[face]], closest)
     return closest, np.einsum('kc,kcd->kd', weights, vertex_values[faces[face]])
+
+
+def smooth_along(points: np.ndarray, axes: np.ndarray, sigma_mm: float) -> np.ndarray:
+    """Gaussian-average unit axes (k, 3) along the path's arc length (sigma in mm), unit again."""
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    mean_step = float(steps.mean()) if len(steps) else 1.0
+    return unit(gaussian_filter1d(axes, sigma_mm / max(mean_step, 1e-9), axis=0,
+                                  mode='nearest'))
