@@ -43,6 +43,7 @@ UPWARD = 0.3       # a rim vertex whose inward surface direction has z above thi
 TOP_SHARE = 0.75   # a loop with this share of downward-facing vertices is a top (end boundary)
 LINK = 1.6         # iso-line pieces closer than this x max layer height are stacked; hops
 #                    between branches up to this length deposit, longer ones are travel
+TARGET_SLACK = 0.1  # interpolating to the top may move the mean bead height this much at most
 STACK_HOP = 3.0    # inside a stack, hops up to this x LINK x max layer height deposit (the
 #                    next line's end lies further along an oblique rim); longer ones are travel
 STEP = 0.9         # path points are resampled at this x spacing (steps stay under the spacing)
@@ -72,6 +73,7 @@ class ShellPath:
 
 def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
     """Plan one continuous wall over an open surface (mm, Z up) as a climbing spiral."""
+    check_settings(config)
     vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
     faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
     start, end, number, loops = boundary_sets(vertices, faces, str(config.start_boundary))
@@ -91,6 +93,17 @@ def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
     info = {'turns': turns, 'branches': len(stacks), 'start_boundary': number,
             'boundary_loops': loops, 'interpolated_to_top': interpolated}
     return ShellPath(toolpath=toolpath, bead_heights=walk.bead_heights, info=info)
+
+
+def check_settings(config) -> None:
+    """Refuse wall settings that cannot be printed: no wall, or limits around no height."""
+    if config.walls < 1:
+        raise PlanError(f'walls must be at least 1, not {config.walls}')
+    if not 0 < config.min_layer_height_mm <= config.layer_height_mm \
+            <= config.max_layer_height_mm:
+        raise PlanError('shell mode needs 0 < min_layer_height_mm <= layer_height_mm <= '
+                        f'max_layer_height_mm, not {config.min_layer_height_mm:g} / '
+                        f'{config.layer_height_mm:g} / {config.max_layer_height_mm:g}')
 
 
 def inward_directions(vertices: np.ndarray, faces: np.ndarray, loop: np.ndarray) -> np.ndarray:
@@ -175,14 +188,17 @@ def choose_turns(span: np.ndarray, areas: np.ndarray, config) -> Optional[int]:
 
     span (m,) mm is the local start-to-top extent 1 / |grad u| per face; among the counts that
     fit, the one nearest the target layer height (area-weighted mean span / layer height).
+    None also when that count is more than TARGET_SLACK off the target: then the beads would
+    mostly be thinner or thicker than asked, which the start distance alone avoids.
     """
     low, high = config.min_layer_height_mm, config.max_layer_height_mm
     fewest = max(1, int(math.ceil(span.max() / high)))
     most = int(math.floor(span.min() / low))
-    if fewest > most:
-        return None
     target = float(np.average(span, weights=areas)) / config.layer_height_mm
-    return int(np.clip(round(target), fewest, most))
+    turns = int(np.clip(round(target), fewest, most))
+    if fewest > most or abs(turns - target) > TARGET_SLACK * target:
+        return None
+    return turns
 
 
 def stacked_levels(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,

@@ -1,0 +1,166 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Shell mode (issue 12): open surfaces printed as one continuous climbing wall."""
+
+import json
+from pathlib import Path
+
+import igl
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+import trimesh
+
+from curved_deposition.cli import main
+from curved_deposition.config import PlannerConfig
+from curved_deposition.errors import MeshError, PlanError
+from curved_deposition.geometry import parts
+from curved_deposition.geometry.mesh import load_part
+from curved_deposition.geometry.meshtools import resample_polyline
+from curved_deposition.pipeline import plan_mesh
+
+SHELL = PlannerConfig.load(mode='shell')
+PLANS = {}
+SHARED = Path(__file__).resolve().parents[2] / 'shared' / 'meshes'
+# the shared open parts and the layer height each is planned at (they are 10-400 mm across)
+SHARED_PARTS = {'b_spherical_cap_open_DERIVED.stl': 0.4,
+                'b_nonplanar_part_on_custom_base.obj': 2.0,
+                'b_vase_simple_open.stl': 4.0, 'b_costa_minimal_surface_open.obj': 6.0}
+
+
+def planned(name):
+    """Plan each open part once per session in shell mode (the planner is deterministic)."""
+    if name not in PLANS:
+        mesh = parts.OPEN_PARTS[name]()
+        PLANS[name] = (mesh, plan_mesh(mesh, SHELL))
+    return PLANS[name]
+
+
+def surface_distances(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Distances (k,) mm from points to the surface mesh."""
+    return np.sqrt(igl.point_mesh_squared_distance(
+        np.ascontiguousarray(points), np.ascontiguousarray(mesh.vertices, dtype=float),
+        np.ascontiguousarray(mesh.faces, dtype=np.int64))[0])
+
+
+def covered(mesh: trimesh.Trimesh, points: np.ndarray, radius: float) -> float:
+    """Share of 20 000 random surface samples within ``radius`` mm of the path polyline."""
+    samples, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
+    dense = resample_polyline(points, radius / 20.0)
+    return float(np.mean(cKDTree(dense).query(samples)[0] <= radius))
+
+
+@pytest.mark.parametrize('name', sorted(parts.OPEN_PARTS))
+def test_open_part_is_one_wall_on_the_surface(name):
+    mesh, plan = planned(name)
+    summary, path = plan.summary, plan.toolpath
+    assert summary['mode'] == 'shell'
+    if name == 'sheet_with_hole':  # the hole splits the turns: branches, each change counted
+        assert summary['branches'] > 1
+        assert 0 < summary['travel_moves'] <= summary['branches'] - 1
+    else:
+        assert summary['branches'] == 1 and summary['travel_moves'] == 0
+    assert surface_distances(mesh, path.points).max() <= 0.05
+    steps = path.steps[path.extrude[1:]]
+    assert steps.max() <= SHELL.path_spacing_mm + 1e-9
+    tilt = np.degrees(np.arccos(np.clip(path.axes[:, 2], -1, 1)))
+    assert np.allclose(np.linalg.norm(path.axes, axis=1), 1.0)
+    assert tilt.max() <= SHELL.max_tilt_deg + 1e-6
+    assert abs(summary['area_ratio'] - 1.0) <= 0.05, summary['area_ratio']
+
+
+@pytest.mark.parametrize('name', sorted(parts.OPEN_PARTS))
+def test_wall_turns_stay_within_the_layer_height_limits(name):
+    mesh, plan = planned(name)
+    beads = plan.summary['bead_height_mm']
+    assert beads['samples'] >= 0.5 * len(plan.toolpath.points)  # measured on most of the path
+    assert SHELL.min_layer_height_mm <= beads['min'] <= beads['max'] <= SHELL.max_layer_height_mm
+    assert abs(beads['p95'] - SHELL.layer_height_mm) <= 0.1 * SHELL.layer_height_mm
+
+
+@pytest.mark.parametrize('name', sorted(parts.OPEN_PARTS))
+def test_the_bead_covers_the_surface(name):
+    mesh, plan = planned(name)
+    half_bead = 0.5 * plan.summary['bead_height_mm']['max']
+    assert covered(mesh, plan.toolpath.points, half_bead) >= 0.98
+
+
+def test_the_spiral_climbs_without_a_seam():
+    mesh, plan = planned('open_cylinder')
+    path = plan.toolpath
+    assert (np.diff(path.layer) >= 0).all()
+    z = path.points[:, 2]
+    assert np.all(np.diff(z[path.layer == 10]) >= -1e-3)  # a climbing turn never steps down
+    assert z[0] == pytest.approx(0.5 * plan.summary['bead_height_mm']['mean'], abs=0.02)
+    assert z[-1] == pytest.approx(20.0 - 0.5 * plan.summary['bead_height_mm']['mean'], abs=0.02)
+
+
+def test_two_walls_lie_side_by_side_about_the_surface():
+    mesh = parts.open_cylinder(diameter=20.0, height=5.0)
+    plan = plan_mesh(mesh, SHELL.with_overrides(walls=2))
+    two = plan.toolpath
+    assert two.travel_moves == 0
+    rings = 2 * plan.summary['turns']  # each turn printed as two rings
+    assert two.length_mm == pytest.approx(rings * np.pi * 20.0, rel=0.02)
+    offset = surface_distances(mesh, two.points)
+    assert np.allclose(offset, 0.5 * SHELL.path_spacing_mm, atol=0.01)
+    radial = np.linalg.norm(two.points[:, :2], axis=1)
+    assert (radial > 10.0).any() and (radial < 10.0).any()
+
+
+def test_the_start_boundary_can_be_given():
+    mesh = parts.open_cylinder(height=5.0)
+    plan = plan_mesh(mesh, SHELL.with_overrides(start_boundary='1'))
+    assert plan.summary['start_boundary'] == 1
+    assert plan.toolpath.points[0, 2] > 4.0  # started from the top rim, loop 1
+    with pytest.raises(PlanError, match='start_boundary must be'):
+        plan_mesh(mesh, SHELL.with_overrides(start_boundary='2'))
+
+
+def test_shell_mode_refuses_closed_or_several_surfaces():
+    with pytest.raises(MeshError, match='closed, with no rim'):
+        plan_mesh(parts.sphere(), SHELL)
+    two = trimesh.util.concatenate([parts.open_cylinder(height=3.0),
+                                    parts.open_cylinder(height=3.0).apply_translation([30, 0, 0])])
+    with pytest.raises(MeshError, match='2 separate surfaces'):
+        plan_mesh(two, SHELL)
+    with pytest.raises(PlanError, match='mode must be one of'):
+        plan_mesh(parts.open_cylinder(height=3.0), SHELL.with_overrides(mode='spiral'))
+
+
+def test_open_surfaces_stay_refused_in_solid_mode():
+    with pytest.raises(MeshError, match='not watertight'):
+        plan_mesh(parts.open_cylinder(height=3.0), PlannerConfig.load())
+
+
+def test_cli_shell_mode_writes_the_plan_folder(tmp_path, capsys):
+    part = tmp_path / 'cone.stl'
+    parts.open_cone(height=4.0).export(part)
+    out = tmp_path / 'out'
+    code = main(['plan', str(part), '--mode', 'shell', '--out', str(out),
+                 '--gcode', str(out / 'part.gcode'), '--poses', str(out / 'poses.csv')])
+    assert code == 0, capsys.readouterr().err
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['mode'] == 'shell' and summary['travel_moves'] == 0
+    assert set(summary['bead_height_mm']) >= {'min', 'max', 'p95'}
+    for name in ('toolpath.csv', 'preview.png', 'viewer.html', 'part.gcode', 'poses.csv'):
+        assert (out / name).stat().st_size > 0, name
+    rows = (out / 'toolpath.csv').read_text().splitlines()
+    assert len(rows) == summary['path_points'] + 1
+    assert main(['plan', str(part), '--mode', 'shell', '--walls', '0', '--out', str(out)]) == 2
+    assert 'walls' in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason=f'shared test meshes not present at {SHARED}')
+@pytest.mark.parametrize('name', sorted(SHARED_PARTS))
+def test_shared_open_parts_plan_in_shell_mode(name):
+    height = SHARED_PARTS[name]
+    config = SHELL.with_overrides(layer_height_mm=height, min_layer_height_mm=0.5 * height,
+                                  max_layer_height_mm=1.5 * height)
+    mesh = load_part(SHARED / name, config).mesh
+    plan = plan_mesh(mesh, config)
+    beads = plan.summary['bead_height_mm']
+    assert plan.summary['path_points'] > 1000
+    assert surface_distances(mesh, plan.toolpath.points).max() <= 0.05
+    assert 0.5 * height <= beads['p5'] <= beads['p95'] <= 1.5 * height
+    assert plan.summary['travel_moves'] <= plan.summary['branches'] - 1
