@@ -108,6 +108,7 @@ class PlannerConfig:
     min_layer_height_mm: float
     max_layer_height_mm: float
     start_boundary: str
+    mid_surface_max_thickness_mm: float
 
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':

@@ -136,7 +136,7 @@ def summarise_shell(mesh: trimesh.Trimesh, config: PlannerConfig, shell: ShellPa
     toolpath, beads = shell.toolpath, shell.bead_heights
     tilt = np.degrees(np.arccos(np.clip(toolpath.axes[:, 2], -1.0, 1.0)))
     mean_bead = float(beads.mean()) if len(beads) else config.layer_height_mm
-    area = float(mesh.area)
+    area = float(shell.surface.area)
     return {
         'mode': 'shell',
         'faces': int(len(mesh.faces)),

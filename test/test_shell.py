@@ -117,8 +117,18 @@ def test_the_start_boundary_can_be_given():
         plan_mesh(mesh, SHELL.with_overrides(start_boundary='2'))
 
 
-def test_shell_mode_refuses_closed_or_several_surfaces():
-    with pytest.raises(MeshError, match='closed, with no rim'):
+def test_a_thin_closed_shell_is_printed_along_its_mid_surface():
+    config = SHELL.with_overrides(layer_height_mm=1.0, min_layer_height_mm=0.5,
+                                  max_layer_height_mm=1.5)
+    plan = plan_mesh(parts.dome_shell(diameter=50.0, thickness=2.0), config)  # radii 25 and 23
+    assert plan.summary['mid_surface'] and plan.summary['travel_moves'] == 0
+    radius = np.linalg.norm(plan.toolpath.points, axis=1)
+    assert np.abs(radius - 24.0).max() <= 0.05
+    assert abs(plan.summary['area_ratio'] - 1.0) <= 0.05
+
+
+def test_shell_mode_refuses_thick_solids_or_several_surfaces():
+    with pytest.raises(PlanError, match='closed and 3.[12][0-9]* mm thick'):
         plan_mesh(parts.sphere(), SHELL)
     two = trimesh.util.concatenate([parts.open_cylinder(height=3.0),
                                     parts.open_cylinder(height=3.0).apply_translation([30, 0, 0])])

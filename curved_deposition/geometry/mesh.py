@@ -144,7 +144,7 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
 
     Raises MeshError naming ``name`` when the mesh cannot be made a closed, oriented solid, or
     in shell mode (``config.mode``) one connected, oriented open surface: there rims are the
-    surface's edges, not holes to fill.
+    surface's edges, not holes to fill (a closed mesh is checked as a solid, a thin shell).
     """
     vertices = np.asarray(mesh.vertices, dtype=float)
     faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
@@ -163,9 +163,9 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
         raise MeshError(f'{name}: every triangle is degenerate (zero area); export the part again')
     check_manifold(vertices, faces, name)
     faces = fix_winding(vertices, faces, name, repairs)
-    if config.mode == 'shell':
-        check_open_surface(faces, name)
-    else:
+    if config.mode == 'shell' and boundary_loops(faces):
+        check_one_surface(faces, name)
+    else:  # a closed mesh in shell mode is a thin shell: the shell stage takes its mid-surface
         vertices, faces = fill_small_holes(vertices, faces, config.hole_fill_max_edges, name,
                                            repairs)
         faces = orient_bodies(vertices, faces, name, repairs)
@@ -176,17 +176,13 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     return part, repairs
 
 
-def check_open_surface(faces: np.ndarray, name: str) -> None:
-    """Refuse, in shell mode, a closed mesh (no rim to start from) or several surfaces."""
+def check_one_surface(faces: np.ndarray, name: str) -> None:
+    """Refuse, in shell mode, an open mesh made of several separate surfaces."""
     adjacency = trimesh.graph.face_adjacency(faces=faces)
     labels = trimesh.graph.connected_component_labels(adjacency, node_count=len(faces))
     if labels.max() > 0:
         raise MeshError(f'{name}: {labels.max() + 1} separate surfaces; shell mode prints one '
                         'surface: split the file and plan each on its own')
-    if not boundary_loops(faces):
-        raise MeshError(f'{name}: the mesh is closed, with no rim for a wall to start from; '
-                        'plan it in solid mode (mode: solid), or export the open mid-surface '
-                        'of a thin shell')
 
 
 def check_finite(vertices: np.ndarray, faces: np.ndarray, name: str) -> None:

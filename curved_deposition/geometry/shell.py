@@ -50,6 +50,8 @@ STEP = 0.9         # path points are resampled at this x spacing (steps stay und
 AXIS_SMOOTHING = 5.0  # build directions are averaged along the path over this x max layer
 #                      height (Gaussian sigma), so the axis turns smoothly and points up where
 #                      a turn is smaller than that (the pole of a dome)
+THICKNESS_RAYS = 500  # faces shot through a closed shell to measure its wall thickness
+SHEET = 0.25       # a face is on a sheet when its other side lies within this x thickness
 END = 3.0          # bead heights are measured this x max layer height away from turn ends
 
 
@@ -64,16 +66,23 @@ class Piece:
 
 @dataclass(frozen=True)
 class ShellPath:
-    """A planned wall: the toolpath, bead heights sampled along it (mm) and summary facts."""
+    """A planned wall: toolpath, bead heights laid (mm), summary facts, the surface it lies on.
+
+    ``surface`` is the input surface, or the mid-surface of a closed thin shell.
+    """
 
     toolpath: Toolpath
     bead_heights: np.ndarray
     info: dict
+    surface: trimesh.Trimesh
 
 
 def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
     """Plan one continuous wall over an open surface (mm, Z up) as a climbing spiral."""
     check_settings(config)
+    closed = not len(boundary_edges(mesh.faces))
+    if closed:
+        mesh = mid_surface(mesh, config.mid_surface_max_thickness_mm)
     vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
     faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
     start, end, number, loops = boundary_sets(vertices, faces, str(config.start_boundary))
@@ -91,8 +100,48 @@ def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
     walk = walk_stacks(stacks, rests_on, vertices[start].mean(axis=0), rim, config)
     toolpath = lay_on_surface(walk, vertices, faces, field, config)
     info = {'turns': turns, 'branches': len(stacks), 'start_boundary': number,
-            'boundary_loops': loops, 'interpolated_to_top': interpolated}
-    return ShellPath(toolpath=toolpath, bead_heights=walk.bead_heights, info=info)
+            'boundary_loops': loops, 'interpolated_to_top': interpolated,
+            'mid_surface': closed}
+    return ShellPath(toolpath=toolpath, bead_heights=walk.bead_heights, info=info, surface=mesh)
+
+
+def mid_surface(mesh: trimesh.Trimesh, max_thickness: float) -> trimesh.Trimesh:
+    """Return the open mid-surface of a closed thin shell (wound outward), or refuse the mesh.
+
+    The wall thickness t is the median distance from face centres straight through the wall to
+    the other side (rays from up to THICKNESS_RAYS faces).  Faces whose other side lies t away
+    and faces back are the two sheets; the rest (the band around a rim) is dropped.  The
+    larger sheet, moved t / 2 inward along its vertex normals, is the mid-surface.
+    """
+    vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
+    faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    centres, normals = mesh.triangles_center, mesh.face_normals
+    picks = np.linspace(0, len(faces) - 1, min(THICKNESS_RAYS, len(faces))).astype(int)
+    through = [igl.ray_mesh_intersect(np.ascontiguousarray(centres[i] - 1e-6 * normals[i]),
+                                      np.ascontiguousarray(-normals[i]), vertices, faces, True)
+               for i in picks]
+    depths = [hit[0][1] for hit in through if hit]
+    thickness = float(np.median(depths)) if depths else np.inf
+    refusal = PlanError(f'shell mode needs an open surface or a thin closed shell with a rim; '
+                        f'this part is closed and {thickness:.3g} mm thick '
+                        f'(mid_surface_max_thickness_mm {max_thickness:g}): plan it in solid '
+                        'mode (mode: solid)')
+    if thickness > max_thickness:
+        raise refusal
+    _, nearest, foot = igl.point_mesh_squared_distance(centres - thickness * normals, vertices,
+                                                       faces)
+    sheet = ((np.linalg.norm(foot - (centres - thickness * normals), axis=1) < SHEET * thickness)
+             & (np.einsum('ij,ij->i', normals[nearest], normals) < -0.5))
+    kept = faces[sheet]
+    labels = trimesh.graph.connected_component_labels(
+        trimesh.graph.face_adjacency(faces=kept), node_count=len(kept))
+    areas = np.bincount(labels, weights=triangle_areas(vertices, kept))
+    outer = trimesh.Trimesh(vertices, kept[labels == int(np.argmax(areas))], process=False)
+    outer.remove_unreferenced_vertices()
+    if not len(boundary_edges(outer.faces)):  # both sides are one sheet: a small solid
+        raise refusal
+    return trimesh.Trimesh(outer.vertices - 0.5 * thickness * outer.vertex_normals,
+                           outer.faces, process=False)
 
 
 def check_settings(config) -> None:
