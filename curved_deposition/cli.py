@@ -62,7 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument('--mode', choices=('solid', 'shell'),
                       help='solid: fill a closed part; shell: one wall up an open surface')
     plan.add_argument('--walls', type=int, metavar='N', help='shell mode: beads across the wall')
-    plan.add_argument('--config', type=Path, help='planner YAML (default: config/planner.yaml)')
+    plan.add_argument('--config', type=Path,
+                      help='planner parameter file, merged over config/planner.yaml')
     plan.add_argument('--no-preview', action='store_true', help='skip preview.png')
     plan.add_argument('--robot', help='also solve joints for this robot (config/<robot>.yaml)')
     plan.add_argument('--gcode', type=Path, metavar='FILE',
