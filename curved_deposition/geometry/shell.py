@@ -2,21 +2,24 @@
 # SPDX-License-Identifier: Apache-2.0
 """Shell mode: one continuous wall climbing an open surface from its start boundary.
 
-The surface is the wall's mid-surface.  The climbing field is the heat-method geodesic distance
-d0 from the start boundary (potpourri3d); where the surface has a top boundary (a rim the
-surface reaches from below) it is interpolated towards it, u = d0 / (d0 + d1), as compas_slicer's
-interpolation slicer does, and the number of turns n is chosen so that the local bead height
-1 / (n |grad u|) stays within ``min_layer_height_mm``..``max_layer_height_mm`` on every face
-(the count nearest the target ``layer_height_mm`` among those that fit).  When no count fits
-(the top is far from parallel to the start), the field is d0 / layer height: beads keep the
-target height and the top boundary cuts the last turns short.
+The surface is the wall's mid-surface (a closed thin shell is replaced by its mid-surface).
+The start is the chosen rim (``start_boundary``: the lowest, or a loop number), where the
+surface rises from it.  The climbing field is the heat-method geodesic distance d0 from the
+start (potpourri3d); where the surface has a top (a rim it reaches from below) the field is
+interpolated towards it, u = d0 / (d0 + d1), as compas_slicer's interpolation slicer does, and
+the number of turns n is chosen so that the local bead height 1 / (n |grad u|) stays within
+``min_layer_height_mm``..``max_layer_height_mm`` on every face (compas_slicer only clamps the
+reported height).  When no count fits, or it would move the mean bead more than TARGET_SLACK
+off ``layer_height_mm``, the field is d0 / layer height: beads keep the target height and the
+top cuts the last turns short.
 
 Turns are the iso-lines at levels k + 1/2.  Stacked closed loops are printed as one spiral that
-climbs one bead per turn (level first and last rings); stacked open lines (a sheet between side
-edges) back and forth; where the iso-lines split or merge (a hole, two tops) each stack is a
-branch printed once those below it are, the branch change counted as travel when it is not an
-adjacent hop.  The nozzle axis is the local build direction (the surface tangent up the field),
-limited to ``max_tilt_deg``.
+climbs one bead per turn (level first and last rings), stacked open lines (a sheet between side
+edges) back and forth, ``walls`` > 1 as side-by-side passes one spacing apart about the
+surface.  Where the iso-lines split or merge (a hole, two tops) each stack is a branch printed
+once those below it are; a branch change is travel unless it is an adjacent hop.  The nozzle
+axis is the local build direction (the surface tangent up the field) smoothed along the path
+and limited to ``max_tilt_deg``.  Bead heights are measured on the path, turn to turn.
 """
 
 from dataclasses import dataclass
@@ -133,6 +136,8 @@ def mid_surface(mesh: trimesh.Trimesh, max_thickness: float) -> trimesh.Trimesh:
     sheet = ((np.linalg.norm(foot - (centres - thickness * normals), axis=1) < SHEET * thickness)
              & (np.einsum('ij,ij->i', normals[nearest], normals) < -0.5))
     kept = faces[sheet]
+    if not len(kept):
+        raise refusal
     labels = trimesh.graph.connected_component_labels(
         trimesh.graph.face_adjacency(faces=kept), node_count=len(kept))
     areas = np.bincount(labels, weights=triangle_areas(vertices, kept))
