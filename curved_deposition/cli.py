@@ -62,6 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument('--mode', choices=('solid', 'shell'),
                       help='solid: fill a closed part; shell: one wall up an open surface')
     plan.add_argument('--walls', type=int, metavar='N', help='shell mode: beads across the wall')
+    plan.add_argument('--min-layer-height', type=float, metavar='MM',
+                      help='shell mode: thinnest bead between wall turns, mm')
+    plan.add_argument('--max-layer-height', type=float, metavar='MM',
+                      help='shell mode: thickest bead between wall turns, mm')
     plan.add_argument('--config', type=Path,
                       help='planner parameter file, merged over config/planner.yaml')
     plan.add_argument('--no-preview', action='store_true', help='skip preview.png')
@@ -99,7 +103,8 @@ def run_plan(args: argparse.Namespace) -> dict:
     """Plan the part and write the plan folder; returns the summary."""
     config = PlannerConfig.load(args.config, layer_height_mm=args.layer_height,
                                 spacing_mm=args.spacing, up_axis=args.up, mode=args.mode,
-                                walls=args.walls)
+                                walls=args.walls, min_layer_height_mm=args.min_layer_height,
+                                max_layer_height_mm=args.max_layer_height)
     bars = StageBars()
     try:
         plan = plan_file(args.part, config, progress=bars)
