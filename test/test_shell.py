@@ -148,11 +148,13 @@ def test_cli_shell_mode_writes_the_plan_folder(tmp_path, capsys):
     parts.open_cone(height=4.0).export(part)
     out = tmp_path / 'out'
     code = main(['plan', str(part), '--mode', 'shell', '--out', str(out),
+                 '--layer-height', '0.8', '--min-layer-height', '0.6', '--max-layer-height', '1',
                  '--gcode', str(out / 'part.gcode'), '--poses', str(out / 'poses.csv')])
     assert code == 0, capsys.readouterr().err
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['mode'] == 'shell' and summary['travel_moves'] == 0
     assert set(summary['bead_height_mm']) >= {'min', 'max', 'p95'}
+    assert 0.6 <= summary['bead_height_mm']['min'] <= summary['bead_height_mm']['max'] <= 1.0
     for name in ('toolpath.csv', 'preview.png', 'viewer.html', 'part.gcode', 'poses.csv'):
         assert (out / name).stat().st_size > 0, name
     rows = (out / 'toolpath.csv').read_text().splitlines()
