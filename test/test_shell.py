@@ -18,6 +18,7 @@ from curved_deposition.geometry import parts
 from curved_deposition.geometry.mesh import load_part
 from curved_deposition.geometry.meshtools import resample_polyline
 from curved_deposition.pipeline import plan_mesh
+from curved_deposition.robot.joints import plan_joints
 
 SHELL = PlannerConfig.load(mode='shell')
 PLANS = {}
@@ -176,3 +177,13 @@ def test_shared_open_parts_plan_in_shell_mode(name):
     assert surface_distances(mesh, plan.toolpath.points).max() <= 0.05
     assert 0.5 * height <= beads['p5'] <= beads['p95'] <= 1.5 * height
     assert plan.summary['travel_moves'] <= plan.summary['branches'] - 1
+
+
+@pytest.mark.parametrize('robot', ['ur5', 'hexapod'])
+def test_a_wall_gets_a_robot_trajectory(robot):
+    config = SHELL.with_overrides(layer_height_mm=0.8, min_layer_height_mm=0.6,
+                                  max_layer_height_mm=1.0)
+    plan = plan_mesh(parts.hemisphere_cap(diameter=10.0), config)  # tilts up to the limit
+    joints = plan_joints(plan.toolpath, robot).summary()
+    assert joints['limits_ok'] and not joints['unreachable']
+    assert joints['max_path_deviation_mm'] <= 0.1
