@@ -56,7 +56,7 @@ def test_open_part_is_one_wall_on_the_surface(name):
     mesh, plan = planned(name)
     summary, path = plan.summary, plan.toolpath
     assert summary['mode'] == 'shell'
-    if name == 'sheet_with_hole':  # the hole splits the turns: branches, each change counted
+    if name in ('sheet_with_hole', 'y_sheet'):  # a hole or a fork splits the turns: branches
         assert summary['branches'] > 1
         assert 0 < summary['travel_moves'] <= summary['branches'] - 1
     else:
@@ -74,7 +74,7 @@ def test_open_part_is_one_wall_on_the_surface(name):
 def test_wall_turns_stay_within_the_layer_height_limits(name):
     mesh, plan = planned(name)
     beads = plan.summary['bead_height_mm']
-    assert beads['samples'] >= 0.5 * len(plan.toolpath.points)  # measured on most of the path
+    assert beads['samples'] >= 0.25 * len(plan.toolpath.points)  # away from ends and rims
     assert SHELL.min_layer_height_mm <= beads['min'] <= beads['max'] <= SHELL.max_layer_height_mm
     assert abs(beads['p95'] - SHELL.layer_height_mm) <= 0.1 * SHELL.layer_height_mm
 

@@ -395,22 +395,53 @@ def sheet_with_hole(width: float = 30.0, height: float = 20.0, hole_diameter: fl
                     edge_mm: float = 0.8) -> trimesh.Trimesh:
     """Return a vertical wavy panel standing on z = 0 with a teardrop hole in its middle.
 
-    The panel is y = wave_amplitude sin(2 pi x / wavelength) over 0 <= x <= width; the hole is
-    a circle with 45-degree sides meeting above it (the shape a wall prints without bridging).
-    Its boundary loops: the panel's outline and the hole.
+    The hole is a circle with 45-degree sides meeting above it (the shape a wall prints without
+    bridging).  Its boundary loops: the panel's outline and the hole.
     """
-    rows = math.ceil(height / (edge_mm * math.sqrt(3.0) / 2.0))
-    columns = math.ceil(width / edge_mm)
-    s, z = np.meshgrid(np.linspace(0.0, width, columns + 1), np.linspace(0.0, height, rows + 1))
-    s = np.clip(s + np.where(np.arange(rows + 1)[:, None] % 2, 0.5 * width / columns, 0.0),
-                0.0, width)
-    grid = np.unique(np.column_stack([s.ravel(), z.ravel()]), axis=0)
     hole = teardrop(np.array([width / 2.0, height / 2.0]), hole_diameter / 2.0)
-    keep = shapely.distance(hole, shapely.points(grid)) > 0.5 * edge_mm
-    rim = np.asarray(hole.exterior.coords)
-    plane = np.vstack([grid[keep], resample([rim], edge_mm)[:-1]])
+    panel = Polygon([(0.0, 0.0), (width, 0.0), (width, height), (0.0, height)]).difference(hole)
+    return wavy_panel(panel, wave_amplitude, wavelength, edge_mm)
+
+
+def y_sheet(stem_width: float = 8.0, stem_height: float = 10.0, height: float = 24.0,
+            spread: float = 16.0, wave_amplitude: float = 2.0, wavelength: float = 15.0,
+            edge_mm: float = 0.8) -> trimesh.Trimesh:
+    """Return a vertical wavy Y-shaped panel: a stem on z = 0 forking into two arms (two tops).
+
+    The arms run from the top of the stem to tops ``spread`` mm apart at ``height``, each as
+    wide as the stem, their tops cut level.
+    """
+    half = stem_width / 2.0
+    centre = spread / 2.0 + half
+    stem = Polygon([(centre - half, 0.0), (centre + half, 0.0), (centre + half, stem_height),
+                    (centre - half, stem_height)])
+    arms = [Polygon([(centre - half, stem_height - half), (centre + half, stem_height - half),
+                     (centre + side * spread / 2.0 + half, height),
+                     (centre + side * spread / 2.0 - half, height)]) for side in (-1.0, 1.0)]
+    return wavy_panel(shapely.union_all([stem, *arms]), wave_amplitude, wavelength, edge_mm)
+
+
+def wavy_panel(region: Polygon, wave_amplitude: float, wavelength: float,
+               edge_mm: float) -> trimesh.Trimesh:
+    """Triangulate a plane region (s, z) with about ``edge_mm`` triangles and stand it up wavy.
+
+    Points: a triangular lattice inside the region, off its rims by half an edge, plus its rims
+    resampled at ``edge_mm``; Delaunay triangles whose centre lies outside are dropped.  The
+    region's s becomes x and the panel bends to y = wave_amplitude sin(2 pi x / wavelength).
+    """
+    (low_s, low_z, high_s, high_z) = region.bounds
+    rows = math.ceil((high_z - low_z) / (edge_mm * math.sqrt(3.0) / 2.0))
+    columns = math.ceil((high_s - low_s) / edge_mm)
+    s, z = np.meshgrid(np.linspace(low_s, high_s, columns + 1),
+                       np.linspace(low_z, high_z, rows + 1))
+    s = s + np.where(np.arange(rows + 1)[:, None] % 2, 0.5 * (high_s - low_s) / columns, 0.0)
+    grid = np.column_stack([s.ravel(), z.ravel()])
+    inside = shapely.contains(region, shapely.points(grid))
+    away = shapely.distance(region.boundary, shapely.points(grid)) > 0.5 * edge_mm
+    rims = [np.asarray(ring.coords) for ring in [region.exterior, *region.interiors]]
+    plane = np.vstack([grid[inside & away]] + [resample([rim], edge_mm)[:-1] for rim in rims])
     faces = Delaunay(plane).simplices
-    faces = faces[~shapely.contains(hole, shapely.points(plane[faces].mean(axis=1)))]
+    faces = faces[shapely.contains(region, shapely.points(plane[faces].mean(axis=1)))]
     x = plane[:, 0]
     vertices = np.column_stack([x, wave_amplitude * np.sin(2.0 * math.pi * x / wavelength),
                                 plane[:, 1]])
@@ -431,5 +462,6 @@ OPEN_PARTS: dict[str, Callable[..., trimesh.Trimesh]] = {
     'wavy_vase': wavy_vase,
     'hemisphere_cap': hemisphere_cap,
     'sheet_with_hole': sheet_with_hole,
+    'y_sheet': y_sheet,
 }
-"""The five open acceptance surfaces of shell mode by name."""
+"""The open acceptance surfaces of shell mode by name (the issue's five, then a Y)."""

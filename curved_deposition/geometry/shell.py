@@ -43,6 +43,7 @@ from curved_deposition.geometry.path import limit_tilt, Toolpath
 LOG = logging.getLogger(__name__)
 
 UPWARD = 0.3       # a rim vertex whose inward surface direction has z above this starts the wall
+DOWNWARD = 0.7     # ... and below minus this ends it (a top; overhanging side edges are not)
 TOP_SHARE = 0.75   # a loop with this share of downward-facing vertices is a top (end boundary)
 LINK = 1.6         # iso-line pieces closer than this x max layer height are stacked; hops
 #                    between branches up to this length deposit, longer ones are travel
@@ -185,9 +186,10 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
     """Start and end vertices of the wall, the start loop's number and the number of loops.
 
     Loops are numbered by their lowest point (0 = lowest); ``choice`` is 'lowest' or a number.
-    The start is the chosen loop's part from which the surface rises (inward direction up; the
-    whole loop if no part does).  The end (top) is every part from which the surface falls, on
-    the start loop and on loops that mostly face down (a hole's lower arc is not a top).
+    The start is the lowest run of the chosen loop from which the surface rises (inward
+    direction up; the whole loop if none does).  The end (top) is every part from which the
+    surface falls steeply, on the start loop and on loops that mostly face down (a hole's lower
+    arc is not a top).
     """
     loops = sorted(boundary_loops(faces), key=lambda loop: float(vertices[loop, 2].min()))
     if not loops:
@@ -201,11 +203,28 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
     for i, loop in enumerate(loops):
         rise = inward_directions(vertices, faces, loop)[:, 2]
         if i == number:
-            start.append(loop[rise > UPWARD] if (rise > UPWARD).any() else loop)
-        if i == number or np.mean(rise < -UPWARD) >= TOP_SHARE:
-            end.append(loop[rise < -UPWARD])
+            start.append(lowest_run(loop, rise > UPWARD, vertices[loop, 2]))
+        if i == number or np.mean(rise < -DOWNWARD) >= TOP_SHARE:
+            end.append(loop[rise < -DOWNWARD])
     return (np.unique(np.concatenate(start)), np.unique(np.concatenate(end)).astype(np.int64),
             number, len(loops))
+
+
+def lowest_run(loop: np.ndarray, chosen: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Return the run of consecutive chosen loop vertices holding the lowest chosen one.
+
+    A rim can rise in several places (a Y's stem bottom and the notch between its arms); the
+    wall starts from the lowest.  The whole loop when no vertex is chosen.
+    """
+    if not chosen.any():
+        return loop
+    if chosen.all():
+        return loop
+    shift = int(np.argmin(chosen))  # start the walk at an unchosen vertex, so runs do not wrap
+    chosen, z, loop = np.roll(chosen, -shift), np.roll(z, -shift), np.roll(loop, -shift)
+    run = np.cumsum(np.diff(chosen.astype(int), prepend=0) == 1) * chosen
+    lowest = run[np.flatnonzero(chosen)[np.argmin(z[chosen])]]
+    return loop[run == lowest]
 
 
 def face_gradients(vertices: np.ndarray, faces: np.ndarray, field: np.ndarray) -> np.ndarray:
