@@ -16,8 +16,8 @@ Both sides get the same mesh, layer height and min/max layer heights (0.5x / 1.5
 same low and high boundaries (ours: the start rim and the top found by shell mode, else the
 highest rim, since compas_slicer needs one).  Timed (ours best of three, compas_slicer once):
 ours load + plan (one continuous path with nozzle axes); compas_slicer mesh build + boundary
-attributes + preprocessing + slicing + print points (with their up vectors and layer heights),
-each in a fresh process.  Prints both times and the ratio.
+attributes + preprocessing + slicing + print points (with their up vectors and layer heights)
+in a fresh process of its venv.  Prints both times and the ratio.
 """
 
 import argparse
