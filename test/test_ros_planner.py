@@ -235,6 +235,8 @@ def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ro
         ({'part_path': str(files['open'])}, code.BAD_MESH, 'not watertight'),
         ({'part_path': str(files['big'])}, code.BAD_MESH, 'above max_file_mb'),
         ({'part_path': good, 'robot': 'abb_irb'}, code.INVALID_REQUEST, 'unknown robot'),
+        ({'part_path': good, 'mode': 'vase'}, code.INVALID_REQUEST, 'mode must be one of'),
+        ({'part_path': good, 'mode': 'shell'}, code.PLAN_FAILED, 'plan it in solid mode'),
         ({'part_path': good, 'layer_height_m': -0.001}, code.INVALID_REQUEST, 'must be > 0'),
         ({'part_path': good, 'use_part_pose': True, 'part_pose': elsewhere},
          code.INVALID_REQUEST, "in frame 'world'"),

@@ -117,6 +117,7 @@ class PlannerNode(Node):
             frame = request.part_pose.header.frame_id
         return PlanRequest(part_path=request.part_path,
                            robot=request.robot or self.get_parameter('robot').value,
+                           mode=request.mode,
                            layer_height_mm=float(m_to_mm(request.layer_height_m)),
                            spacing_mm=float(m_to_mm(request.spacing_m)),
                            part_pose=pose, part_frame=frame)

@@ -19,7 +19,7 @@ import numpy as np
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import MeshError, PlanCancelled, PlanError, UnreachableError
 from curved_deposition.outputs.plan_folder import write_plan_folder, write_summary
-from curved_deposition.pipeline import Plan, plan_file
+from curved_deposition.pipeline import MODES, Plan, plan_file
 from curved_deposition.robot.joints import JointPlan, plan_joints
 from curved_deposition.robot.model import robot_config_path, RobotConfig
 
@@ -53,6 +53,7 @@ class PlanRequest:
 
     part_path : part file (STL, OBJ, PLY, 3MF), absolute
     robot : robot name (config/<robot>.yaml)
+    mode : 'solid' or 'shell' overrides the node's parameter; '' keeps it
     layer_height_mm, spacing_mm : > 0 overrides the node's parameter, else ignored
     part_pose : (4, 4) float, part frame in part_frame (m), or None for the robot's default
         placement
@@ -61,6 +62,7 @@ class PlanRequest:
 
     part_path: str
     robot: str
+    mode: str = ''
     layer_height_mm: float = 0.0
     spacing_mm: float = 0.0
     part_pose: Optional[np.ndarray] = None
@@ -132,6 +134,14 @@ def check_part_frame(frame: str, robot: str) -> None:
                            f'{robot} base frame {base!r} (the planner does not look up TF)')
 
 
+def check_mode(mode: str) -> Optional[str]:
+    """Return a requested mode ('' keeps the node's: None), or raise RequestError if unknown."""
+    if mode and mode not in MODES:
+        raise RequestError('invalid_request', f"mode must be one of {', '.join(MODES)} (or '' "
+                           f"for the planner's mode parameter), not {mode!r}")
+    return mode or None
+
+
 def positive_or_none(name: str, value: float) -> Optional[float]:
     """Return value if it is > 0 (an override), None if 0 (keep the configured value)."""
     if not value >= 0.0:
@@ -152,6 +162,7 @@ def run_request(request: PlanRequest, config: PlannerConfig, allowed_directories
     robot = check_robot(request.robot)
     check_part_frame(request.part_frame, robot)
     config = config.with_overrides(
+        mode=check_mode(request.mode),
         layer_height_mm=positive_or_none('layer_height', request.layer_height_mm),
         spacing_mm=positive_or_none('spacing', request.spacing_mm))
     start = time.perf_counter()
