@@ -5,7 +5,7 @@
   <version>0.1.0</version>
   <description>
     Curved-layer, contour-parallel continuous deposition paths for 6-DOF printing robots:
-    STL in, one continuous toolpath, Pinocchio IK and ruckig-timed joint trajectories out, over ROS 2.
+    STL in, one continuous toolpath, Pinocchio IK and TOPP-RA-timed joint trajectories out, over ROS 2.
   </description>
   <maintainer email="maintainers@curved-deposition.invalid">curved_deposition maintainers</maintainer>
   <license>Apache-2.0</license>
@@ -40,7 +40,7 @@
   <exec_depend>python3-pyclipper</exec_depend>
   <exec_depend>python3-potpourri3d-pip</exec_depend>
   <exec_depend>python3-libigl-pip</exec_depend>
-  <exec_depend>python3-ruckig-pip</exec_depend>
+  <exec_depend>python3-toppra-pip</exec_depend>
   <exec_depend>python3-lxml</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>pinocchio</exec_depend>

@@ -22,9 +22,13 @@ tool:
 limits:                           # per leg: stroke (URDF range 0.45 .. 0.72 m) and dynamics
   position_lower: [0.45, 0.45, 0.45, 0.45, 0.45, 0.45]
   position_upper: [0.72, 0.72, 0.72, 0.72, 0.72, 0.72]
+  # This hexapod is a model, not a product: design values for a ball-screw leg, no datasheet
+  # (1 m/s^2 reaches 50 mm/s within 1.25 mm of stroke).
   velocity: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]    # m/s
-  acceleration: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]      # m/s^2
-  jerk: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0]              # m/s^3
+  acceleration: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]      # m/s^2
+  # m/s^3: as for the UR5, a full acceleration reversal in at least 16 ms: 2 x 1 / 0.016
+  jerk: [125.0, 125.0, 125.0, 125.0, 125.0, 125.0]
+  safety_scaling: 0.9             # plan to 90 % of the velocity, acceleration and jerk above
 placement:                        # pose of the part frame in base_link: bed 0.57 m below the base
   xyz_m: [0.0, 0.0, -0.57]
   rpy_deg: [0.0, 0.0, 0.0]
@@ -44,4 +48,4 @@ ik:
 timing:
   path_tolerance_mm: 0.1
   sample_rate_hz: 250.0
-  limit_margin: 0.95
+  limit_margin: 0.95              # TOPP-RA plans to this fraction of the scaled v/a limits

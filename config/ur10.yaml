@@ -15,9 +15,17 @@ tool:
 limits:                           # per joint, in the order of `joints`
   position_lower: [-6.2831, -6.2831, -3.1415, -6.2831, -6.2831, -6.2831]
   position_upper: [6.2831, 6.2831, 3.1415, 6.2831, 6.2831, 6.2831]
-  velocity: [1.0, 1.0, 1.0, 1.5, 1.5, 1.5]          # rad/s (URDF allows 3.15)
-  acceleration: [2.0, 2.0, 2.0, 4.0, 4.0, 4.0]      # rad/s^2
-  jerk: [20.0, 20.0, 20.0, 40.0, 40.0, 40.0]        # rad/s^3
+  # rad/s: UR10 (CB3) technical specifications, "joint ranges and speeds": base and shoulder
+  # 120 deg/s, elbow and wrists 180 deg/s
+  velocity: [2.0944, 2.0944, 3.1416, 3.1416, 3.1416, 3.1416]
+  # rad/s^2: not published by Universal Robots; MoveIt's UR configurations time trajectories
+  # with 5-10 rad/s^2; the lower end
+  acceleration: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
+  # rad/s^3: published nowhere we found (UR's own moves are trapezoidal, jerk unbounded).
+  # Chosen: a full acceleration reversal (2 x 5 rad/s^2) takes at least 16 ms, two CB3 control
+  # cycles (125 Hz) and four 250 Hz samples: 10 / 0.016 = 625
+  jerk: [625.0, 625.0, 625.0, 625.0, 625.0, 625.0]
+  safety_scaling: 0.9             # plan to 90 % of the velocity, acceleration and jerk above
 placement:                        # pose of the part frame in base_link (part origin on the table)
   xyz_m: [0.65, 0.17, 0.0]
   rpy_deg: [0.0, 0.0, 0.0]
@@ -38,4 +46,5 @@ ik:
 timing:
   path_tolerance_mm: 0.1          # nozzle within this of the path at every sample
   sample_rate_hz: 250.0           # trajectory.csv sample rate
-  limit_margin: 0.95              # plan to this fraction of the v/a/j limits
+  limit_margin: 0.95              # TOPP-RA plans to this fraction of the scaled v/a limits;
+  #                                 the jerk pass and its repairs use the rest

@@ -103,6 +103,8 @@ class PlannerConfig:
     fill_percent: float
     ring_method: str
     max_tilt_deg: float
+    axis_tolerance_deg: float
+    axis_smoothing_mm: float
 
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':

@@ -16,6 +16,7 @@ import trimesh
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.axis import axis_deviation_summary
 from curved_deposition.geometry.layers import build_layers, Layer
 from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import fill_layers, join_layers, Toolpath
@@ -105,6 +106,7 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
         'travel_moves': toolpath.travel_moves,
         'max_step_mm': float(toolpath.steps.max()) if len(toolpath.points) > 1 else 0.0,
         'max_tilt_deg': float(tilt.max()),
+        **axis_deviation_summary(toolpath.axes, toolpath.layer_normals),
         'eq2_mean_per_face': (float(np.mean([s['eq2_mean'] for s in curved]))
                               if curved else 0.0),
         'unfilled_area_mm2': float(sum(s.get('unfilled_area_mm2', 0.0) for s in curved)),

@@ -108,19 +108,20 @@ def test_tool_speed_follows_the_print_speed_where_the_limits_allow(robot):
     tips, _ = robot.nozzle(plan.positions)
     speed = np.linalg.norm(np.diff(tips, axis=0), axis=1) * 1e3 * 250.0
     print_speed = robot.config.print_speed_mm_s
-    assert speed.max() <= print_speed * 1.02
+    assert speed.max() <= print_speed * 1.05      # the cap is per knot segment's chord
     assert np.mean(speed > 0.95 * print_speed) > 0.5
-    assert plan.summary()['share_at_print_speed'] > 0.5
+    assert plan.summary()['bead_share_at_print_speed'] > 0.5
 
 
 def test_trajectory_csv_has_time_then_the_joints(spiral_plan, tmp_path):
     path = spiral_plan.write_csv(tmp_path / 'trajectory.csv')
     header = path.read_text().splitlines()[0]
-    assert header == ','.join(['t', *spiral_plan.joint_names])
+    assert header == ','.join(['t', *spiral_plan.joint_names, 'bead_mm'])
     table = np.loadtxt(path, delimiter=',', skiprows=1)
-    assert table.shape == (len(spiral_plan.times), 7)
+    assert table.shape == (len(spiral_plan.times), 8)
     np.testing.assert_allclose(table[:, 0], spiral_plan.times, atol=1e-6)
-    np.testing.assert_allclose(table[:, 1:], spiral_plan.positions, atol=1e-9)
+    np.testing.assert_allclose(table[:, 1:7], spiral_plan.positions, atol=1e-9)
+    np.testing.assert_allclose(table[:, 7], spiral_plan.bead_mm, atol=1e-6)
 
 
 def test_out_of_reach_placement_names_the_first_points(spiral):

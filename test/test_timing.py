@@ -1,14 +1,14 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Timing: C2 joint spline, speed caps from its derivative bounds, ruckig zones, limit checks."""
+"""Timing: C2 joint spline, TOPP-RA, the FIR jerk pass and its repairs, limit checks."""
 
 import numpy as np
 import pytest
-from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 
+from curved_deposition.errors import PlanError
 from curved_deposition.robot.timing import (
-    derivative_bounds, finite_difference_check, joint_spline, Limits, reachable_speed,
-    time_spline)
+    filter_width, finite_difference_check, initial_caps, joint_spline, Limits, moving_average,
+    sample_profile, time_spline, timing_grid, toppra_speeds, usage)
 
 LIMITS = Limits(lower=np.full(3, -3.0), upper=np.full(3, 3.0), velocity=np.array([1.0, 1.0, 2.0]),
                 acceleration=np.array([2.0, 2.0, 4.0]), jerk=np.array([20.0, 20.0, 40.0]))
@@ -41,24 +41,15 @@ def test_spline_passes_the_knots_and_is_c2(timed):
         assert np.abs(before - after).max() < 1e-5 * scale + 1e-6
 
 
-def test_derivative_bounds_hold_on_dense_samples(timed):
-    _, spline, _ = timed
-    d1, d2, d3 = derivative_bounds(spline)
-    fractions = np.linspace(0.0, 1.0 - 1e-9, 11)     # the third derivative jumps at knots
-    u = (spline.u[:-1, None] + np.diff(spline.u)[:, None] * fractions).ravel()
-    segment = np.repeat(np.arange(len(d1)), len(fractions))
-    for order, bound in ((1, d1), (2, d2), (3, d3)):
-        values = np.abs(spline(np.minimum(u, spline.u[-1] - 1e-12), order))
-        assert np.all(values <= bound[segment] * (1 + 1e-9) + 1e-12)
-
-
 def test_trajectory_respects_limits_and_rests_at_both_ends(timed):
     q, spline, timing = timed
     dt = np.diff(timing.times)
     np.testing.assert_allclose(dt, 1 / 250.0, rtol=1e-9)
     report = finite_difference_check(timing.times, timing.positions, LIMITS)
     assert report['ok'], report
-    assert report['jerk'] > 0.5                  # the caps are used, not just respected
+    tool = np.gradient(timing.parameter, timing.times) * \
+        spline.tool_ratio[spline.segment_of(timing.parameter)]
+    assert abs(np.median(tool) - 20.0) < 0.1     # at print speed away from the kink
     for name in ('velocities', 'accelerations'):
         np.testing.assert_allclose(getattr(timing, name)[[0, -1]], 0.0, atol=1e-12)
     np.testing.assert_allclose(timing.positions[[0, -1]], q[[0, -1]], atol=1e-12)
@@ -82,18 +73,27 @@ def test_tool_runs_at_print_speed_where_the_limits_allow():
     assert 10.0 < timing.duration < 10.5                 # 200 mm at 20 mm/s plus the ramps
 
 
-def test_reachable_speed_matches_ruckig():
-    for v0, v1, accel, jerk in ((0.0, 5.0, 10.0, 100.0), (2.0, 30.0, 50.0, 200.0),
-                                (1.0, 1.5, 100.0, 10.0)):
-        inp = InputParameter(1)
-        inp.control_interface = ControlInterface.Velocity
-        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [v0], [0.0]
-        inp.target_velocity, inp.target_acceleration = [v1], [0.0]
-        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [100.0], [accel], [jerk]
-        trajectory = Trajectory(1)
-        assert Ruckig(1).calculate(inp, trajectory) == Result.Working
-        distance = trajectory.at_time(trajectory.duration)[0][0]
-        assert reachable_speed(v0, distance, accel, jerk) == pytest.approx(v1, rel=1e-6)
+def test_jerk_pass_bounds_the_jerk_toppra_alone_breaks(timed):
+    _, spline, timing = timed
+    grid = timing_grid(spline)
+    caps = initial_caps(spline, grid, LIMITS, 20.0)
+    speeds = toppra_speeds(spline, grid, caps, LIMITS, 20.0, 0.95)
+    bang_bang = sample_profile(grid, speeds, 250.0)
+    raw = usage(spline(bang_bang), 250.0, LIMITS)
+    assert raw[1].max() < 1.2 and raw[2].max() > 1.5     # TOPP-RA: accelerations that jump
+    filtered = moving_average(bang_bang, filter_width(LIMITS, 250.0))
+    assert len(filtered) == len(bang_bang) + filter_width(LIMITS, 250.0) + 1   # adds T only
+    final = usage(timing.positions, 250.0, LIMITS)
+    assert max(r.max() for r in final) <= 1.0
+    assert timing.duration < 1.3 * len(bang_bang) / 250.0   # within 30 % of TOPP-RA's time
+
+
+def test_moving_average_starts_and_ends_at_rest():
+    u = np.concatenate([np.zeros(5), np.linspace(0.0, 10.0, 50), np.full(5, 10.0)])
+    out = moving_average(u, 9)
+    assert out[0] == 0.0 and out[-1] == 10.0
+    assert np.all(np.diff(out) >= -1e-12)
+    assert abs(np.diff(out, 3)).max() <= 2 * abs(np.diff(u, 2)).max() / 9 + 1e-12
 
 
 def test_finite_difference_check_flags_each_violation():
@@ -111,5 +111,5 @@ def test_finite_difference_check_flags_each_violation():
 
 def test_repeated_knots_are_refused():
     q = np.zeros((3, 3))
-    with pytest.raises(ValueError, match='remove repeated points'):
+    with pytest.raises(PlanError, match='remove repeated path points'):
         joint_spline(q, np.zeros(2), LIMITS, 20.0)

@@ -10,6 +10,7 @@ from scipy.spatial import cKDTree
 
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
+from curved_deposition.geometry.axis import smooth_axes
 from curved_deposition.geometry.fill import fill_rings
 from curved_deposition.geometry.layers import Layer
 from curved_deposition.geometry.mapping import densify
@@ -25,12 +26,20 @@ class Toolpath:
     axes : (n, 3) float, unit nozzle axis (pointing away from deposited material)
     layer : (n,) int, layer index, 0 = printed first
     extrude : (n,) bool, True when the move from row i-1 to row i deposits material
+    normals : (n, 3) float, unit layer normal within the tilt limit, or None when the axes are
+        the normals; the axes stay within ``axis_tolerance_deg`` of them
     """
 
     points: np.ndarray
     axes: np.ndarray
     layer: np.ndarray
     extrude: np.ndarray
+    normals: Optional[np.ndarray] = None
+
+    @property
+    def layer_normals(self) -> np.ndarray:
+        """Unit layer normals (n, 3): ``normals``, or the axes where none were kept."""
+        return self.axes if self.normals is None else self.normals
 
     @property
     def steps(self) -> np.ndarray:
@@ -45,8 +54,9 @@ class Toolpath:
     def rotated(self, rotation: np.ndarray) -> 'Toolpath':
         """Return the path with points and axes rotated by a (3, 3) matrix (e.g. back to Y-up)."""
         rotation = np.asarray(rotation, dtype=float)
+        normals = None if self.normals is None else self.normals @ rotation.T
         return Toolpath(self.points @ rotation.T, self.axes @ rotation.T, self.layer,
-                        self.extrude)
+                        self.extrude, normals)
 
     @property
     def travel_moves(self) -> int:
@@ -122,8 +132,9 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     """Join layer paths bottom to top into one Toolpath with short depositing hops.
 
     Consecutive points end up at most one spacing apart; a layer hop longer than LAYER_HOP ×
-    max(spacing, layer height) is marked as travel rather than deposited.  Also returns the
-    length of each hop between layers, mm.
+    max(spacing, layer height) is marked as travel rather than deposited. The nozzle axes are
+    the layer normals smoothed along the path within their cone (:mod:`.axis`). Also returns
+    the length of each hop between layers, mm.
     """
     spacing = config.path_spacing_mm
     far = LAYER_HOP * max(spacing, config.layer_height_mm)
@@ -148,10 +159,12 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
         travel.append(first)
     all_travel = np.concatenate(travel)
     all_travel[0] = False
-    return Toolpath(points=np.concatenate(points),
-                    axes=limit_tilt(np.concatenate(axes), config.max_tilt_deg),
-                    layer=np.concatenate(layer).astype(np.int64),
-                    extrude=~all_travel), hops
+    points = np.concatenate(points)
+    normals = limit_tilt(np.concatenate(axes), config.max_tilt_deg)
+    axes = smooth_axes(points, normals, config.axis_smoothing_mm, config.axis_tolerance_deg,
+                       config.max_tilt_deg)
+    return Toolpath(points=points, axes=axes, layer=np.concatenate(layer).astype(np.int64),
+                    extrude=~all_travel, normals=normals), hops
 
 
 def orientations(paths: List[LayerPath]) -> Tuple[List[bool], List[np.ndarray]]:

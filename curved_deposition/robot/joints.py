@@ -25,6 +25,9 @@ from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.outputs.poses import check_placement
+from curved_deposition.robot.deposit import (
+    axis_figures, binding_limit, Deposit, deposit, part_axes, path_point_of, point_times,
+    SLOW_SHARE, speed_figures)
 from curved_deposition.robot.ik import blend, position_axis_errors, Solver
 from curved_deposition.robot.model import load_robot, Robot
 from curved_deposition.robot.timing import (
@@ -37,8 +40,9 @@ CHECK_FRACTIONS = tuple(np.arange(1, 8) / 8)   # where each spline segment is ch
 REFINE_SHARE = 0.5                   # insert knots where the spline leaves its chord by more
 #                                      than this share of the path tolerance
 REFINE_ROUNDS = 64
-REACH = 4                            # knots whose spline segments a new knot changes (the fit
-#                                      window of the knot derivatives, and one more)
+REACH = 4                            # knots whose spline segments a new knot changes enough to
+#                                      re-measure (the cubic spline's slopes change by ~0.27x per
+#                                      knot away from it: 0.5 % four knots away)
 SEARCH_SAMPLES = 200                 # path points tried per candidate placement
 THIN_STEP_MM = 1.0                   # at most one knot per this much path parameter to start
 
@@ -51,6 +55,8 @@ class JointPlan:
     positions, velocities, accelerations : (k, j) rad, m (prismatic), per s, per s^2
     path_positions : (n, j) joint values at each path point (the IK solutions)
     part_pose : (4, 4) pose of the part frame in the base frame, translation m
+    bead_mm : (k,) bead deposited by each sample, mm (:mod:`curved_deposition.robot.deposit`)
+    path_times : (n,) s, when the nozzle passes each path point
     report : the measured figures of :meth:`summary`
     """
 
@@ -63,6 +69,8 @@ class JointPlan:
     accelerations: np.ndarray
     path_positions: np.ndarray
     part_pose: np.ndarray
+    bead_mm: np.ndarray
+    path_times: np.ndarray
     report: dict
 
     def summary(self) -> dict:
@@ -72,10 +80,11 @@ class JointPlan:
                 **self.report}
 
     def write_csv(self, path: Union[str, Path]) -> Path:
-        """Write trajectory.csv: header ``t`` then the joint names; s, then rad or m."""
-        table = np.column_stack([self.times, self.positions])
-        np.savetxt(path, table, delimiter=',', header=','.join(('t',) + self.joint_names),
-                   comments='', fmt=['%.6f'] + ['%.9f'] * len(self.joint_names))
+        """Write trajectory.csv: ``t``, the joint names, ``bead_mm``; s, rad or m, mm."""
+        table = np.column_stack([self.times, self.positions, self.bead_mm])
+        header = ','.join(('t',) + self.joint_names + ('bead_mm',))
+        np.savetxt(path, table, delimiter=',', header=header, comments='',
+                   fmt=['%.6f'] + ['%.9f'] * len(self.joint_names) + ['%.6f'])
         return Path(path)
 
 
@@ -124,13 +133,18 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     notify = progress or (lambda stage, fraction: None)
     if len(toolpath.points) < 2:
         raise PlanError('the toolpath needs at least two points')
+    keep = distinct_points(toolpath)
+    if keep.sum() < 2:
+        raise PlanError('the toolpath does not move: every point repeats the first')
+    path = take_points(toolpath, keep)
+    numbering = np.flatnonzero(keep)
     solver = Solver(machine)
     if part_pose is not None:
         pose = check_placement(part_pose)
-        ik = solve_placed(solver, toolpath, pose, notify)
+        ik = solve_placed(solver, path, pose, notify, numbering)
     else:
-        pose, ik = place_and_solve(solver, toolpath, notify)
-    targets = path_targets(machine, toolpath, pose)
+        pose, ik = place_and_solve(solver, path, notify, numbering)
+    targets = path_targets(machine, path, pose)
     path_positions = machine.actuate(ik.q)
     n = len(path_positions)
     knots = Knots(*targets, ik.q, path_positions, np.arange(n), np.ones(n, dtype=bool))
@@ -143,18 +157,59 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     timing = time_spline(spline, machine.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
                          c.timing_limit_margin)
     notify('timing', 0.7)
-    report = verify(machine, targets, path_positions, refined, spline, timing, ik)
+    report, rotations, tips = verify(machine, targets, path_positions, refined, spline, timing,
+                                     ik)
+    position = path_point_of(timing.parameter, spline.u, *refined.spans())
+    laid = deposit(path, rotations, tips, position, c.timing_sample_rate_hz)
+    report.update(deposit_report(machine, path, pose, timing, laid))
     report.update(knots=len(refined.q), path_points_skipped=int(n - refined.exact.sum()),
-                  knots_inserted=int((~refined.exact).sum()),
-                  timing_seconds=time.perf_counter() - start, ruckig_seconds=timing.seconds)
+                  knots_inserted=int((~refined.exact).sum()), repeated_points=int((~keep).sum()),
+                  timing_seconds=time.perf_counter() - start,
+                  parameterisation_seconds=timing.seconds, timing_rounds=timing.rounds,
+                  timing_stretch=timing.stretch)
     notify('timing', 1.0)
-    LOG.info('%s: %d points, %.1f s of motion, deviation %.4f mm', machine.name,
-             len(toolpath.points), timing.duration, report['max_path_deviation_mm'])
+    LOG.info('%s: %d points, %.1f s of motion (%.2f x the print speed), deviation %.4f mm',
+             machine.name, len(toolpath.points), timing.duration, report['print_speed_ratio'],
+             report['max_path_deviation_mm'])
+    every = np.cumsum(keep) - 1                      # each path point's distinct point
     return JointPlan(robot=machine.name, base_frame=machine.base_frame,
                      joint_names=machine.joint_names, times=timing.times,
                      positions=timing.positions, velocities=timing.velocities,
-                     accelerations=timing.accelerations, path_positions=path_positions,
-                     part_pose=pose, report=report)
+                     accelerations=timing.accelerations, path_positions=path_positions[every],
+                     part_pose=pose, bead_mm=laid.bead_mm,
+                     path_times=point_times(path, position, timing.times)[every], report=report)
+
+
+def distinct_points(toolpath: Toolpath) -> np.ndarray:
+    """Mask (n,) of the path points that differ from their predecessor (position or axis).
+
+    A repeated point adds no motion; as a knot it would repeat its neighbour.
+    """
+    moved = np.any(np.diff(toolpath.points, axis=0) != 0.0, axis=1) | \
+        np.any(np.diff(toolpath.axes, axis=0) != 0.0, axis=1)
+    return np.concatenate([[True], moved])
+
+
+def take_points(toolpath: Toolpath, keep: np.ndarray) -> Toolpath:
+    """Return the toolpath without the points ``keep`` (n,) drops (they repeat a point)."""
+    if keep.all():
+        return toolpath
+    normals = None if toolpath.normals is None else toolpath.normals[keep]
+    return Toolpath(toolpath.points[keep], toolpath.axes[keep], toolpath.layer[keep],
+                    toolpath.extrude[keep], normals)
+
+
+def deposit_report(machine: Robot, path: Toolpath, pose: np.ndarray, timing: Timing,
+                   laid: Deposit) -> dict:
+    """Speed, bead, axis and binding-limit figures of the timed trajectory."""
+    c = machine.config
+    slow = laid.speed < SLOW_SHARE * c.print_speed_mm_s
+    layer = path.layer[np.minimum(laid.point + 1, len(path.points) - 1)]
+    return {**speed_figures(laid, timing.duration, c.print_speed_mm_s),
+            'depositing_length_mm': path.length_mm,
+            **axis_figures(path, part_axes(machine, laid.rotations, pose), laid.position),
+            'binding': binding_limit(timing.positions, c.timing_sample_rate_hz, machine.limits,
+                                     machine.joint_names, slow, layer)}
 
 
 def path_targets(machine: Robot, toolpath: Toolpath,
@@ -166,8 +221,12 @@ def path_targets(machine: Robot, toolpath: Toolpath,
     return machine.base_to_world(points, -axes)
 
 
-def solve_placed(solver: Solver, toolpath: Toolpath, pose: np.ndarray, notify: Progress):
-    """IK of the whole toolpath with the part at ``pose``; UnreachableError if any point fails."""
+def solve_placed(solver: Solver, toolpath: Toolpath, pose: np.ndarray, notify: Progress,
+                 numbering: Optional[np.ndarray] = None):
+    """IK of the whole toolpath with the part at ``pose``; UnreachableError if any point fails.
+
+    numbering : (n,) the index each point has in the caller's path (errors name those)
+    """
     machine = solver.robot
     positions, directions = path_targets(machine, toolpath, pose)
     notify('ik', 0.0)
@@ -175,11 +234,12 @@ def solve_placed(solver: Solver, toolpath: Toolpath, pose: np.ndarray, notify: P
     ik = solver.solve_path(positions, directions, q_start, lambda f: notify('ik', f))
     problems = ik_problems(solver, ik)
     if problems:
-        raise unreachable(machine, toolpath, pose, problems)
+        raise unreachable(machine, toolpath, pose, problems, numbering)
     return ik
 
 
-def place_and_solve(solver: Solver, toolpath: Toolpath, notify: Progress):
+def place_and_solve(solver: Solver, toolpath: Toolpath, notify: Progress,
+                    numbering: Optional[np.ndarray] = None):
     """Solve at the default placement; with ``placement.search``, try the nearest others too.
 
     Candidates lie on a grid around the default (search_step_m, within search_radius_m),
@@ -188,7 +248,7 @@ def place_and_solve(solver: Solver, toolpath: Toolpath, notify: Progress):
     c = solver.robot.config
     default = c.placement
     try:
-        return default, solve_placed(solver, toolpath, default, notify)
+        return default, solve_placed(solver, toolpath, default, notify, numbering)
     except UnreachableError as failure:
         if not c.placement_search:
             raise
@@ -201,7 +261,7 @@ def place_and_solve(solver: Solver, toolpath: Toolpath, notify: Progress):
         if not solver.reaches(positions[sample], directions[sample]):
             continue
         try:
-            ik = solve_placed(solver, toolpath, pose, notify)
+            ik = solve_placed(solver, toolpath, pose, notify, numbering)
         except UnreachableError:
             continue
         LOG.info('%s: part placed at %s m (the default is out of reach)', c.name, pose[:3, 3])
@@ -242,16 +302,19 @@ def ik_problems(solver: Solver, ik) -> List[Tuple[int, str]]:
 
 
 def unreachable(machine: Robot, toolpath: Toolpath, pose: np.ndarray,
-                problems: List[Tuple[int, str]]) -> UnreachableError:
+                problems: List[Tuple[int, str]],
+                numbering: Optional[np.ndarray] = None) -> UnreachableError:
     """Build the error naming the first unreachable points (index, part-frame mm, reason)."""
-    named = [f'#{i} at ({", ".join(f"{v:.3f}" for v in toolpath.points[i])}) mm: {reason}'
+    number = (lambda i: i) if numbering is None else (lambda i: int(numbering[i]))
+    named = [f'#{number(i)} at ({", ".join(f"{v:.3f}" for v in toolpath.points[i])}) mm: {reason}'
              for i, reason in problems[:REPORTED_POINTS]]
     error = UnreachableError(
         f'{machine.name} cannot follow {len(problems)} of {len(toolpath.points)} path points '
         f'with the part frame at {np.round(pose[:3, 3], 4).tolist()} m in {machine.base_frame}; '
         f'first: {"; ".join(named)}. Move the part (placement in the robot config, or '
         'part_pose) or set placement.search: true.')
-    error.points = [{'index': i, 'position_mm': toolpath.points[i].tolist(), 'reason': reason}
+    error.points = [{'index': number(i), 'position_mm': toolpath.points[i].tolist(),
+                     'reason': reason}
                     for i, reason in problems[:REPORTED_POINTS]]
     return error
 
@@ -377,19 +440,22 @@ def insert_knots(solver: Solver, knots: Knots, path: Knots, segments: np.ndarray
 
 
 def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_positions: np.ndarray,
-           knots: Knots, spline: JointSpline, timing: Timing, ik) -> dict:
+           knots: Knots, spline: JointSpline, timing: Timing,
+           ik) -> Tuple[dict, np.ndarray, np.ndarray]:
     """Measure the plan: IK accuracy by forward kinematics, path deviation and limits.
 
     targets : world tips (n, 3) m and nozzle z directions (n, 3) of the path points; the
         deviation of a sample is its distance to the stretch of path polyline its knot
         segment follows
+    Returns the report and the samples' nozzle rotations (k, 3, 3) and tips (k, 3) m, world.
     Raises PlanError if a sample leaves the path tolerance or breaks a joint limit.
     """
     c = machine.config
     rotations, tips = machine.forward(path_positions, near=ik.q)
     position_error, axis_error = position_axis_errors(rotations, tips, *targets)
     segment = spline.segment_of(timing.parameter)
-    _, sampled, bent = machine.checked_forward(timing.positions, near=knots.q_ik[segment])
+    sampled_rotations, sampled, bent = machine.checked_forward(timing.positions,
+                                                               near=knots.q_ik[segment])
     first, last = knots.spans()
     deviation = span_distance(sampled, targets[0], first[segment], last[segment]) * 1e3
     limits = finite_difference_check(timing.times, timing.positions, machine.limits)
@@ -397,7 +463,6 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
         raise PlanError(f'{machine.name}: the timed trajectory fails its check: path deviation '
                         f'{deviation.max():.4f} mm (tolerance {c.timing_path_tolerance_mm}), '
                         f'limit ratios {limits}, joint limits {bent[:1]}')
-    speed = np.linalg.norm(np.diff(sampled, axis=0), axis=1) * 1e3 * c.timing_sample_rate_hz
     steps = np.abs(np.diff(ik.q, axis=0))
     prismatic = ~np.array([name in machine.config.ik_joints and
                            bool(machine.ik_revolute[machine.config.ik_joints.index(name)])
@@ -407,9 +472,6 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
         'samples': len(timing.times),
         'sample_rate_hz': c.timing_sample_rate_hz,
         'print_speed_mm_s': c.print_speed_mm_s,
-        'mean_tool_speed_mm_s': float(speed.mean()) if len(speed) else 0.0,
-        'share_at_print_speed': float(np.mean(speed >= 0.95 * c.print_speed_mm_s))
-        if len(speed) else 0.0,
         'ik_seconds': ik.seconds,
         'ik_poses_per_s': len(path_positions) / max(ik.seconds, 1e-9),
         'ik_max_position_error_mm': float(position_error.max() * 1e3),
@@ -424,10 +486,9 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
                          'velocity': machine.limits.velocity.tolist(),
                          'acceleration': machine.limits.acceleration.tolist(),
                          'jerk': machine.limits.jerk.tolist()},
-        'timing_zones': timing.zones,
         'unreachable': [],
     }
     if prismatic.any():
         report['max_joint_step_m'] = float(np.abs(np.diff(path_positions, axis=0))[:, prismatic]
                                            .max(initial=0.0))
-    return report
+    return report, sampled_rotations, sampled

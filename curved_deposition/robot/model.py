@@ -62,6 +62,7 @@ class RobotConfig:
     limits_velocity: tuple
     limits_acceleration: tuple
     limits_jerk: tuple
+    limits_safety_scaling: float    # velocity, acceleration and jerk are planned to this x them
     placement_xyz_m: tuple          # part frame origin in the base frame
     placement_rpy_deg: tuple        # part frame orientation in the base frame (URDF rpy)
     placement_search: bool          # search a reachable placement when the default fails
@@ -257,11 +258,20 @@ class Robot:
         return self.data.oMf[self.model.getFrameId(name)].homogeneous.copy()
 
     def _limits(self) -> Limits:
-        """Actuated-joint limits from the YAML, checked against the URDF's position limits."""
+        """Actuated-joint limits from the YAML, checked against the URDF's position limits.
+
+        Velocity, acceleration and jerk are the YAML's (the manufacturer's) times
+        ``limits.safety_scaling``: the trajectory never goes beyond the scaled values.
+        """
         c = self.config
-        limits = Limits(*(np.asarray(v, dtype=float) for v in (
-            c.limits_position_lower, c.limits_position_upper, c.limits_velocity,
-            c.limits_acceleration, c.limits_jerk)))
+        if not 0.0 < c.limits_safety_scaling <= 1.0:
+            raise PlanError(f'{self.name}: limits.safety_scaling must be in (0, 1], got '
+                            f'{c.limits_safety_scaling}')
+        scale = c.limits_safety_scaling
+        limits = Limits(np.asarray(c.limits_position_lower, dtype=float),
+                        np.asarray(c.limits_position_upper, dtype=float),
+                        *(scale * np.asarray(v, dtype=float) for v in (
+                            c.limits_velocity, c.limits_acceleration, c.limits_jerk)))
         if any(len(v) != len(self.joint_names) for v in limits.arrays()):
             raise PlanError(f'{self.name}: every limit list needs {len(self.joint_names)} values')
         for k, name in enumerate(self.joint_names):

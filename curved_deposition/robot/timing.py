@@ -1,48 +1,56 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
 """
-Stage 7b: offline time parameterisation of a joint-space path with ruckig.
+Stage 7b: time-optimal timing along the joint path, then a jerk pass; offline.
 
 Joint knots (IK solutions along the path, chosen by :mod:`curved_deposition.robot.joints`) are
-joined by a C2 piecewise quintic q(u) over a path parameter u (mm): each step of u is the tool step
-combined with the step's joint-velocity time at print speed, so pure reorientations get
-parameter length too. The
-geometry is fixed by the spline; timing only chooses u(t), so the nozzle stays on the spline
-whatever the speed. u(t) is a jerk-limited 1-D ruckig trajectory built zone by zone:
+joined by a C2 piecewise quintic q(u) over a path parameter u (mm): each step of u is the tool
+step combined with the step's joint-velocity time at print speed, so pure reorientations get
+parameter length too. The geometry is fixed by the spline; timing only chooses u(t), so the
+nozzle stays on the spline whatever the speed.
 
-1. per spline segment, bounds of |q'|, |q''|, |q'''| give caps on du/dt (print speed and
-   joint velocity, plus the u-speed terms of joint acceleration and jerk), then on d2u/dt2 and
-   d3u/dt3 so that q_dot = q' u_dot, q_ddot = q' u_ddot + q'' u_dot^2 and
-   q_dddot = q' u_dddot + 3 q'' u_dot u_ddot + q''' u_dot^3 stay within ``margin`` x limits;
-2. segments with similar speed caps merge into zones; backward and forward passes set the zone
-   boundary speeds so that every speed change fits its zone (closed-form S-curve distances);
-3. ruckig (community edition, state to state only: no intermediate waypoints, which would
-   call the cloud API) times each zone from (u, speed, 0) to (u, speed, 0); it starts and ends
-   at rest.
-
-The result is sampled at ``sample_rate_hz``; :func:`finite_difference_check` verifies the
-samples against the limits.
+1. TOPP-RA (``toppra``) finds the fastest u(t) under the joint velocity and acceleration limits
+   (times ``margin``) and a cap on du/dt: the print speed over the tool's mm per mm of u, and
+   cbrt(JERK_CAP_SHARE x jerk / |q'''|) where the path's own third derivative would break the
+   jerk limit at that speed. It is an extra path coordinate whose velocity limit is the cap.
+2. The jerk pass is a moving average of u(t) over T = 2 a / (RAMP_SHARE j) (an FIR filter):
+   du/dt becomes a mean of speeds, d2u/dt2 a mean of accelerations and d3u/dt3 is bounded by
+   2 max|d2u/dt2| / T. It starts and ends at rest and adds only T to the duration.
+3. The filtered samples are checked by finite differences; where a joint still exceeds a limit
+   the cap there is lowered by the factor that limit needs (velocity ~ speed, acceleration ~
+   speed^2, jerk ~ speed^3) and steps 1-2 run again, up to REPAIR_ROUNDS times; what is left is
+   removed by slowing the whole trajectory uniformly (the TOPP-RA speeds divided and the
+   filter widened by the same factor: velocity / s, acceleration / s^2, jerk / s^3).
 """
 
 from dataclasses import dataclass
+import logging
 import math
 import time
-from typing import List, Tuple
+from typing import Tuple
 
 import numpy as np
-from ruckig import InputParameter, Result, Ruckig, Trajectory
+from scipy.interpolate import CubicSpline
+from scipy.ndimage import minimum_filter1d
+import toppra.algorithm
+import toppra.constraint
+from toppra.interpolator import AbstractGeometricPath
 
+from curved_deposition.errors import PlanError
+
+logging.getLogger('toppra').setLevel(logging.ERROR)   # it warns on every retried stage
 EVALUATION_CHUNK = 65536  # spline samples evaluated at once (bounds the temporary arrays)
-FIT_POINTS = 5            # knots in each local fit for the knot derivatives (a quartic)
-UNEVEN_RATIO = 0.5        # a fit window whose segments differ more than this is uneven
-ZONE_RATIO = 0.95          # segments whose speed caps lie within this ratio share one zone
-MAX_U_SPEED = 1e4         # mm/s of u: cap where a segment barely moves any joint
-MAX_U_ACCELERATION = 1e6  # mm/s^2
-MAX_U_JERK = 1e8          # mm/s^3
-DISTANCE_SLACK = 0.999    # speed changes are planned to fit this fraction of a zone
-ACCELERATION_SHARE = 0.5  # share of joint acceleration left to q'' u_dot^2 when capping speed
-JERK_SPEED_SHARE = 0.3    # share of joint jerk for q''' u_dot^3 ...
-JERK_CROSS_SHARE = 0.3    # ... and for 3 q'' u_dot u_ddot; the rest is for q' u_dddot
+GRID_PER_SEGMENT = 4      # TOPP-RA grid points per knot segment (coarser misreads the limits)
+MIN_GRID_STEP_MM = 1e-6   # closer grid points are merged (toppra needs increasing points)
+JERK_CAP_SHARE = 3.0      # first cap on du/dt from |q'''| du/dt^3 <= share x jerk; finite
+#                           differences see less than the pointwise |q'''| (repairs do the rest)
+RAMP_SHARE = 0.5          # share of the jerk limit the FIR filter's ramps may use
+REPAIR_ROUNDS = 8         # TOPP-RA + filter passes that lower the caps where limits break
+REPAIR_SHRINK = 0.95      # extra factor on the needed speed reduction
+STRETCH_ROUNDS = 4        # then uniform slow-downs (speeds / s, filter width x s)
+MIN_CAP_MM_S = 0.01       # no cap on du/dt goes below this
+USAGE_TARGET = 0.999      # every finite-difference ratio must end at or below this
+UNLIMITED = 1e12          # the acceleration limit of the cap coordinate (toppra needs a number)
 
 
 @dataclass(frozen=True)
@@ -67,9 +75,8 @@ class JointSpline:
     u : (m,) float, mm, strictly increasing knot parameter
     control : (m-1, 6, j) Bezier control points of each segment
     tool_ratio : (m-1,) float, tool path mm per mm of u on each segment
-    Each segment is the quintic Hermite interpolant of the knot values and of first and second
-    derivatives from a local fit around each knot; being local, it does not ring along the
-    path the way a global cubic spline does at sharp turns.
+    Each segment is the quintic Hermite interpolant of the knot values and of the first and
+    second derivatives of the cubic spline through all knots.
     """
 
     u: np.ndarray
@@ -102,7 +109,8 @@ class Timing:
     """A timed joint trajectory sampled at a fixed rate.
 
     times : (k,) s from 0; positions, velocities, accelerations : (k, j)
-    parameter : (k,) u of each sample, mm; zones : ruckig pieces; seconds : computation time
+    parameter : (k,) u of each sample, mm; rounds : TOPP-RA passes; stretch : the uniform
+    slow-down applied at the end (1 = none); seconds : computation time
     """
 
     times: np.ndarray
@@ -110,13 +118,44 @@ class Timing:
     velocities: np.ndarray
     accelerations: np.ndarray
     parameter: np.ndarray
-    zones: int
+    rounds: int
+    stretch: float
     seconds: float
 
     @property
     def duration(self) -> float:
         """Time of the last sample, s."""
         return float(self.times[-1])
+
+
+class CappedPath(AbstractGeometricPath):
+    """The joint spline for toppra, plus one coordinate whose speed limit caps du/dt.
+
+    That coordinate's u-derivative is print_speed / cap(u) (caps (g,) at the grid points,
+    mm/s of u), so its velocity limit ``print_speed`` means du/dt <= cap(u).
+    """
+
+    def __init__(self, spline: JointSpline, grid: np.ndarray, caps: np.ndarray,
+                 print_speed: float):
+        self.spline, self.grid, self.caps, self.print_speed = spline, grid, caps, print_speed
+
+    def __call__(self, path_positions, order: int = 0) -> np.ndarray:
+        """Joint values or u-derivatives (k, j + 1) at u (k,), or (j + 1,) at a scalar."""
+        u = np.atleast_1d(np.asarray(path_positions, dtype=float))
+        extra = (self.print_speed / np.interp(u, self.grid, self.caps) if order == 1
+                 else np.zeros_like(u))
+        values = np.column_stack([self.spline(u, order), extra])
+        return values[0] if np.ndim(path_positions) == 0 else values
+
+    @property
+    def dof(self) -> int:
+        """Joints plus the cap coordinate."""
+        return self.spline.control.shape[2] + 1
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        """First and last u, mm."""
+        return np.array([self.spline.u[0], self.spline.u[-1]])
 
 
 def bernstein(degree: int, t: np.ndarray) -> np.ndarray:
@@ -141,15 +180,22 @@ def joint_spline(q: np.ndarray, tool_steps: np.ndarray, limits: Limits,
                  print_speed: float) -> JointSpline:
     """Spline joint knots q (m, j) whose tool moves are tool_steps (m-1,) mm.
 
-    The u steps come from :func:`parameter_steps` and must all be > 0; the knot derivatives
-    from :func:`knot_derivatives`.
+    The u steps come from :func:`parameter_steps` and must all be > 0. The knot slopes and
+    curvatures are those of the C2 cubic spline through the knots: a local fit (a quartic
+    through five knots, clipped at turns) kept the knots exact too, but its third derivative
+    jumped from knot to knot, which the jerk limit turned into slow-downs (the star ran 26 s
+    instead of 32 s on the UR5 with the cubic spline's).
     """
     q = np.asarray(q, dtype=float)
     du = parameter_steps(q, tool_steps, limits, print_speed)
     if np.any(du <= 0.0):
-        raise ValueError('consecutive knots must differ: remove repeated points first')
+        raise PlanError('consecutive joint knots repeat: remove repeated path points first')
     u = np.concatenate([[0.0], np.cumsum(du)])
-    velocity, accel = knot_derivatives(u, q)
+    if len(u) > 2:
+        cubic = CubicSpline(u, q, axis=0)
+        velocity, accel = cubic(u, 1), cubic(u, 2)
+    else:
+        velocity, accel = np.repeat(np.diff(q, axis=0) / du[:, None], 2, axis=0), 0.0 * q
     h = du[:, None]
     p0, p1, v0, v1, a0, a1 = q[:-1], q[1:], velocity[:-1], velocity[1:], accel[:-1], accel[1:]
     control = np.stack([p0, p0 + h * v0 / 5, p0 + 2 * h * v0 / 5 + h * h * a0 / 20,
@@ -157,194 +203,158 @@ def joint_spline(q: np.ndarray, tool_steps: np.ndarray, limits: Limits,
     return JointSpline(u=u, control=control, tool_ratio=tool_steps / du)
 
 
-def knot_derivatives(u: np.ndarray, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """First and second u-derivatives (m, j) at the knots.
-
-    Where the knot spacing is even, a quartic through the FIT_POINTS knots centred on each
-    knot (shifted inwards at the ends): it keeps the third derivative of the quintic segments
-    close to the path's own (a three-knot parabola lets it oscillate several times higher,
-    which costs speed through the jerk limits), clipped next to sharp turns to the range of the
-    two chord slopes and of the three-knot parabola curvatures around. Where a long segment
-    meets short ones (ratio under UNEVEN_RATIO in the fit window), the slope of the chord over
-    both neighbours and the parabola curvature scaled by the ratio: the long segment then stays
-    nearly straight and the short ones take the bend, which keeps the nozzle near the path.
-    """
-    m = len(u)
-    width = min(FIT_POINTS, m)
-    first = np.clip(np.arange(m) - width // 2, 0, m - width)
-    rows = first[:, None] + np.arange(width)
-    x = u[rows] - u[:, None]
-    coefficients = np.linalg.solve(x[..., None] ** np.arange(width), q[rows])
-    h = np.diff(u)[:, None]
-    slope = np.diff(q, axis=0) / h
-    left, right = np.vstack([slope[:1], slope]), np.vstack([slope, slope[-1:]])
-    velocity = np.clip(coefficients[:, 1], np.minimum(left, right), np.maximum(left, right))
-    if m < 3:
-        return velocity, np.zeros_like(q)
-    parabola = np.vstack([np.zeros_like(q[:1]), 2.0 * (slope[1:] - slope[:-1]) / (h[:-1] + h[1:]),
-                          np.zeros_like(q[:1])])
-    around = np.stack([np.roll(parabola, 1, axis=0), parabola, np.roll(parabola, -1, axis=0)])
-    around[0, 0], around[2, -1] = parabola[0], parabola[-1]
-    accel = np.clip(2.0 * coefficients[:, 2], around.min(axis=0), around.max(axis=0))
-    spans = np.diff(u[rows], axis=1)
-    uneven = spans.min(axis=1) < UNEVEN_RATIO * spans.max(axis=1)
-    chord = np.vstack([slope[:1], (q[2:] - q[:-2]) / (u[2:] - u[:-2])[:, None], slope[-1:]])
-    h_left, h_right = np.concatenate([h[:1, 0], h[:, 0]]), np.concatenate([h[:, 0], h[-1:, 0]])
-    ratio = (np.minimum(h_left, h_right) / np.maximum(h_left, h_right))[:, None]
-    velocity[uneven] = chord[uneven]
-    accel[uneven] = (parabola * ratio)[uneven]
-    return velocity, accel
-
-
 def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_rate: float,
                 margin: float) -> Timing:
-    """Time a joint spline with ruckig and sample it at ``sample_rate`` Hz (rest to rest)."""
+    """Time a joint spline (TOPP-RA, FIR jerk pass, repairs), sampled at ``sample_rate`` Hz."""
     start = time.perf_counter()
-    scaled = Limits(limits.lower, limits.upper, margin * limits.velocity,
-                    margin * limits.acceleration, margin * limits.jerk)
-    v_cap, a_cap, j_cap = segment_caps(path, scaled, print_speed)
-    bounds, speed, accel, jerk = merge_zones(v_cap, a_cap, j_cap)
-    lengths = np.diff(path.u[bounds])
-    entry = boundary_speeds(lengths, speed, accel, jerk)
-    pieces = ruckig_zones(path.u[bounds], entry, speed, accel, jerk)
-    t, u, du, ddu = sample_zones(pieces, path.u[-1], sample_rate)
+    grid = timing_grid(path)
+    caps = initial_caps(path, grid, limits, print_speed)
+    width = filter_width(limits, sample_rate)
+    reach = max(1, int(math.ceil(print_speed * width / sample_rate / np.median(np.diff(grid)))))
+    for rounds in range(1, REPAIR_ROUNDS + 1):
+        speeds = toppra_speeds(path, grid, caps, limits, print_speed, margin)
+        u = moving_average(sample_profile(grid, speeds, sample_rate), width)
+        need = speed_reduction(path(u), sample_rate, limits)
+        if need.max() <= 1.0:
+            break
+        caps = lowered_caps(grid, caps, speeds, u, need, reach)
+    stretch = 1.0
+    for _ in range(STRETCH_ROUNDS):
+        if need.max() <= 1.0:
+            break
+        stretch *= float(need.max())
+        u = moving_average(sample_profile(grid, speeds / stretch, sample_rate),
+                           odd(width * stretch))
+        need = speed_reduction(path(u), sample_rate, limits)
+    if need.max() > 1.0:
+        raise PlanError(f'time parameterisation failed: the joint limits still break by '
+                        f'{need.max():.3f}x after slowing the whole trajectory {stretch:.2f}x')
+    du = np.gradient(u) * sample_rate
+    ddu = np.gradient(du) * sample_rate
+    du[[0, -1]] = ddu[[0, -1]] = 0.0       # the filter holds u at rest before and after
     d1, d2 = path(u, 1), path(u, 2)
-    return Timing(times=t, positions=path(u), velocities=d1 * du[:, None],
+    return Timing(times=np.arange(len(u)) / sample_rate, positions=path(u),
+                  velocities=d1 * du[:, None],
                   accelerations=d2 * (du ** 2)[:, None] + d1 * ddu[:, None], parameter=u,
-                  zones=len(pieces), seconds=time.perf_counter() - start)
+                  rounds=rounds, stretch=stretch, seconds=time.perf_counter() - start)
 
 
-def derivative_bounds(path: JointSpline) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Upper bounds (m-1, j) of |q'|, |q''| and |q'''| on each segment.
+def timing_grid(path: JointSpline) -> np.ndarray:
+    """TOPP-RA grid (g,): GRID_PER_SEGMENT points per knot segment, strictly increasing."""
+    u = path.u
+    grid = (u[:-1, None] + np.diff(u)[:, None] * np.arange(GRID_PER_SEGMENT) /
+            GRID_PER_SEGMENT).ravel()
+    keep = np.diff(grid, prepend=-np.inf) > MIN_GRID_STEP_MM
+    grid = grid[keep]
+    if u[-1] - grid[-1] <= MIN_GRID_STEP_MM:
+        grid = grid[:-1]
+    return np.append(grid, u[-1])
 
-    By the convex hull property of the Bezier control points of the derivatives.
+
+def initial_caps(path: JointSpline, grid: np.ndarray, limits: Limits,
+                 print_speed: float) -> np.ndarray:
+    """Caps on du/dt (g,) at the grid points: print speed and the path's third derivative."""
+    segment = path.segment_of(grid)
+    with np.errstate(divide='ignore'):
+        tool = print_speed / path.tool_ratio[segment]
+        jerk = np.min(np.cbrt(JERK_CAP_SHARE * limits.jerk / np.abs(path(grid, 3))), axis=1)
+    return np.clip(np.minimum(tool, jerk), MIN_CAP_MM_S, print_speed / 1e-6)
+
+
+def filter_width(limits: Limits, sample_rate: float) -> int:
+    """Return the moving average's samples (odd): T = 2 a / (RAMP_SHARE j), slowest joint."""
+    ramp = float(np.max(2.0 * limits.acceleration / (RAMP_SHARE * limits.jerk)))
+    return odd(ramp * sample_rate)
+
+
+def toppra_speeds(path: JointSpline, grid: np.ndarray, caps: np.ndarray, limits: Limits,
+                  print_speed: float, margin: float) -> np.ndarray:
+    """Time-optimal du/dt (g,) at the grid points, from rest to rest (TOPP-RA).
+
+    The acceleration constraint is first discretised by interpolation (it also holds halfway
+    between grid points), then, where toppra finds that numerically uncontrollable (it did on
+    a smooth test path), by collocation; the repairs catch what collocation misreads.
     """
-    h = np.diff(path.u)[:, None]
-    points = path.control
-    bounds = []
-    for order, degree in enumerate((5, 4, 3), start=1):
-        points = degree * np.diff(points, axis=1)
-        bounds.append(np.abs(points).max(axis=1) / h ** order)
-    return bounds[0], bounds[1], bounds[2]
+    velocity = np.append(margin * limits.velocity, print_speed)
+    accel = np.append(margin * limits.acceleration, UNLIMITED)
+    capped = CappedPath(path, grid, caps, print_speed)
+    for scheme in (toppra.constraint.DiscretizationType.Interpolation,
+                   toppra.constraint.DiscretizationType.Collocation):
+        constraints = [
+            toppra.constraint.JointVelocityConstraint(np.column_stack([-velocity, velocity])),
+            toppra.constraint.JointAccelerationConstraint(np.column_stack([-accel, accel]),
+                                                          discretization_scheme=scheme)]
+        algorithm = toppra.algorithm.TOPPRA(constraints, capped, gridpoints=grid,
+                                            solver_wrapper='seidel')
+        _, speeds, _ = algorithm.compute_parameterization(0.0, 0.0)
+        if speeds is not None and np.all(np.isfinite(speeds)):
+            return np.maximum(speeds, 0.0)
+    raise PlanError('time parameterisation failed: TOPP-RA found no feasible speed along the '
+                    'joint path (a joint limit leaves no margin)')
 
 
-def segment_caps(path: JointSpline, limits: Limits,
-                 print_speed: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Caps (m-1,) on du/dt, d2u/dt2, d3u/dt3 per segment that keep every joint in limits."""
-    d1, d2, d3 = derivative_bounds(path)
-    v, a, j = limits.velocity, limits.acceleration, limits.jerk
-    with np.errstate(divide='ignore', invalid='ignore'):
-        tool = np.where(path.tool_ratio > 0.0, print_speed / path.tool_ratio, np.inf)
-        speed = np.minimum.reduce([
-            tool, np.min(v / d1, axis=1), np.min(np.sqrt(ACCELERATION_SHARE * a / d2), axis=1),
-            np.min(np.cbrt(JERK_SPEED_SHARE * j / d3), axis=1)])
-        speed = np.minimum(speed, MAX_U_SPEED)
-        s = speed[:, None]
-        accel = np.min(np.minimum((a - d2 * s ** 2) / d1,
-                                  JERK_CROSS_SHARE * j / (3 * d2 * s)), axis=1)
-        accel = np.minimum(accel, MAX_U_ACCELERATION)
-        jerk = np.min((j - d3 * s ** 3 - 3 * d2 * s * accel[:, None]) / d1, axis=1)
-    return speed, accel, np.minimum(jerk, MAX_U_JERK)
+def sample_profile(grid: np.ndarray, speeds: np.ndarray, rate: float) -> np.ndarray:
+    """Sample u (k,) at ``rate`` Hz from grid speeds (d2u/dt2 constant per interval), end too."""
+    du = np.diff(grid)
+    dt = 2.0 * du / np.maximum(speeds[:-1] + speeds[1:], 1e-300)
+    starts = np.concatenate([[0.0], np.cumsum(dt)])
+    times = np.arange(0.0, starts[-1], 1.0 / rate)
+    k = np.clip(np.searchsorted(starts, times, side='right') - 1, 0, len(du) - 1)
+    tau = times - starts[k]
+    accel = (speeds[k + 1] - speeds[k]) / dt[k]
+    u = np.minimum(grid[k] + speeds[k] * tau + 0.5 * accel * tau ** 2, grid[k + 1])
+    return np.append(u, grid[-1])
 
 
-def merge_zones(speed: np.ndarray, accel: np.ndarray, jerk: np.ndarray) -> Tuple[np.ndarray, ...]:
-    """Group consecutive segments with speed caps within ZONE_RATIO into zones.
+def moving_average(u: np.ndarray, width: int) -> np.ndarray:
+    """Average u (k,) over ``width`` samples, u held at rest before and after.
 
-    Returns knot indices of the zone bounds (z+1,) and each zone's speed, acceleration and jerk
-    caps (z,) (the minima over its segments).
+    Returns k + width + 1 samples from the first value to the last.
     """
-    bounds, zone_speed, zone_accel, zone_jerk = [0], [], [], []
-    low = high = speed[0]
-    start = 0
-    for i in range(1, len(speed) + 1):
-        if i < len(speed):
-            new_low, new_high = min(low, speed[i]), max(high, speed[i])
-            if new_low >= ZONE_RATIO * new_high:
-                low, high = new_low, new_high
-                continue
-        bounds.append(i)
-        zone_speed.append(low)
-        zone_accel.append(accel[start:i].min())
-        zone_jerk.append(jerk[start:i].min())
-        if i < len(speed):
-            start, low, high = i, speed[i], speed[i]
-    return (np.array(bounds), np.array(zone_speed), np.array(zone_accel), np.array(zone_jerk))
+    padded = np.concatenate([np.full(width, u[0]), u, np.full(width, u[-1])])
+    total = np.concatenate([[0.0], np.cumsum(padded - u[0])])
+    return u[0] + (total[width:] - total[:-width]) / width
 
 
-def reachable_speed(v0: float, length: float, accel: float, jerk: float) -> float:
-    """Highest speed reachable from v0 within ``length`` (S-curve, zero acceleration at ends).
+def usage(positions: np.ndarray, rate: float, limits: Limits) -> Tuple[np.ndarray, ...]:
+    """Largest finite-difference ratio to the velocity, acceleration, jerk limit per sample."""
+    ratios = []
+    for order, limit in ((1, limits.velocity), (2, limits.acceleration), (3, limits.jerk)):
+        diff = np.diff(positions, n=order, axis=0) * rate ** order
+        ratios.append(np.abs(diff / limit).max(axis=1, initial=0.0))
+    return tuple(ratios)
 
-    A change dv takes dv/A + A/J (or 2 sqrt(dv/J) if dv < A^2/J) at mean speed v0 + dv/2; the
-    same bound holds for slowing down to v0 from the returned speed.
+
+def speed_reduction(positions: np.ndarray, rate: float, limits: Limits) -> np.ndarray:
+    """Factor (k,) by which each sample's speed must fall for every limit to hold (>= 1)."""
+    need = np.ones(len(positions))
+    for power, ratio in enumerate(usage(positions, rate, limits), start=1):
+        scaled = (ratio / USAGE_TARGET) ** (1.0 / power)
+        need[:len(ratio)] = np.maximum(need[:len(ratio)], scaled)
+    return need
+
+
+def lowered_caps(grid: np.ndarray, caps: np.ndarray, speeds: np.ndarray, u: np.ndarray,
+                 need: np.ndarray, reach: int) -> np.ndarray:
+    """Caps lowered to REPAIR_SHRINK x speed / need around the samples that broke a limit.
+
+    reach : grid points on each side that share a sample's reduction (the filter's span)
     """
-    knee = accel * accel / jerk
-    if (2 * v0 + knee) * accel / jerk >= length:
-        p, q = 2 * v0, -length * math.sqrt(jerk)       # x^3 + p x + q = 0, x = sqrt(dv)
-        root = math.sqrt(q * q / 4 + p ** 3 / 27)
-        x = math.copysign(abs(-q / 2 + root) ** (1 / 3), -q / 2 + root) + \
-            math.copysign(abs(-q / 2 - root) ** (1 / 3), -q / 2 - root)
-        return v0 + x * x
-    a, b, c = 1 / (2 * accel), v0 / accel + accel / (2 * jerk), v0 * accel / jerk - length
-    return v0 + (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)
+    bad = np.flatnonzero(need > 1.0)
+    nearest = np.clip(np.searchsorted(grid, u[bad]), 0, len(grid) - 1)
+    factor = np.ones(len(grid))
+    np.minimum.at(factor, nearest, 1.0 / need[bad])
+    factor = minimum_filter1d(factor, 2 * reach + 1)
+    hit = factor < 1.0
+    lowered = caps.copy()
+    lowered[hit] = np.maximum(np.minimum(caps[hit], REPAIR_SHRINK * factor[hit] * speeds[hit]),
+                              MIN_CAP_MM_S)
+    return lowered
 
 
-def boundary_speeds(lengths: np.ndarray, speed: np.ndarray, accel: np.ndarray,
-                    jerk: np.ndarray) -> np.ndarray:
-    """Speeds (z+1,) at zone bounds: 0 at both ends, every change fitting its zone."""
-    z = len(lengths)
-    w = np.zeros(z + 1)
-    w[1:-1] = np.minimum(speed[:-1], speed[1:])
-    for k in range(z - 1, -1, -1):
-        w[k] = min(w[k], reachable_speed(w[k + 1], DISTANCE_SLACK * lengths[k], accel[k],
-                                         jerk[k]))
-    for k in range(z):
-        w[k + 1] = min(w[k + 1], reachable_speed(w[k], DISTANCE_SLACK * lengths[k], accel[k],
-                                                 jerk[k]))
-    return w
-
-
-def ruckig_zones(bounds: np.ndarray, entry: np.ndarray, speed: np.ndarray, accel: np.ndarray,
-                 jerk: np.ndarray) -> List[Trajectory]:
-    """One 1-D ruckig trajectory per zone from (u_k, w_k, 0) to (u_k+1, w_k+1, 0)."""
-    otg = Ruckig(1)
-    pieces = []
-    for k in range(len(speed)):
-        inp = InputParameter(1)
-        inp.current_position, inp.target_position = [bounds[k]], [bounds[k + 1]]
-        inp.current_velocity, inp.target_velocity = [entry[k]], [entry[k + 1]]
-        inp.current_acceleration, inp.target_acceleration = [0.0], [0.0]
-        inp.max_velocity, inp.min_velocity = [speed[k]], [0.0]
-        inp.max_acceleration, inp.max_jerk = [accel[k]], [jerk[k]]
-        trajectory = Trajectory(1)
-        result = otg.calculate(inp, trajectory)
-        if result != Result.Working:
-            raise RuntimeError(f'ruckig failed on zone {k} ({result}): u {bounds[k]:.3f} -> '
-                               f'{bounds[k + 1]:.3f}, speeds {entry[k]:.4g} -> '
-                               f'{entry[k + 1]:.4g}, caps {speed[k]:.4g}, {accel[k]:.4g}, '
-                               f'{jerk[k]:.4g}')
-        pieces.append(trajectory)
-    return pieces
-
-
-def sample_zones(pieces: List[Trajectory], end: float,
-                 rate: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Sample the chained zones at ``rate`` Hz: times, u, du/dt, d2u/dt2 (k,) each.
-
-    The last sample is the first one at or after the end, at rest on the end of the path.
-    """
-    starts = np.concatenate([[0.0], np.cumsum([p.duration for p in pieces])])
-    count = int(math.ceil(starts[-1] * rate - 1e-9)) + 1
-    times = np.arange(count) / rate
-    zone = np.clip(np.searchsorted(starts, times, side='right') - 1, 0, len(pieces) - 1)
-    values = np.zeros((count, 3))
-    for k, t in enumerate(times.tolist()):
-        z = zone[k]
-        if t >= starts[-1]:
-            values[k] = end, 0.0, 0.0
-        else:
-            p, v, a = pieces[z].at_time(t - starts[z])
-            values[k] = p[0], v[0], a[0]
-    return times, values[:, 0], values[:, 1], values[:, 2]
+def odd(count: float) -> int:
+    """Return the odd integer at or above ``count``."""
+    return 2 * int(math.ceil((count - 1.0) / 2.0)) + 1
 
 
 def finite_difference_check(times: np.ndarray, positions: np.ndarray, limits: Limits,
@@ -357,11 +367,9 @@ def finite_difference_check(times: np.ndarray, positions: np.ndarray, limits: Li
     """
     dt = float(np.diff(times).mean()) if len(times) > 1 else 1.0
     report = {}
-    for order, name, limit in ((1, 'velocity', limits.velocity),
-                               (2, 'acceleration', limits.acceleration),
-                               (3, 'jerk', limits.jerk)):
-        diff = np.diff(positions, n=order, axis=0) / dt ** order
-        report[name] = float(np.max(np.abs(diff) / limit)) if len(diff) else 0.0
+    for name, ratio in zip(('velocity', 'acceleration', 'jerk'),
+                           usage(positions, 1.0 / dt, limits)):
+        report[name] = float(ratio.max(initial=0.0))
     excess = np.maximum(limits.lower - positions, positions - limits.upper)
     report['position_excess'] = float(max(excess.max(initial=-np.inf), 0.0))
     span = float(np.max(limits.upper - limits.lower))

@@ -1,0 +1,83 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Stage 6b: a nozzle axis field the wrist can follow, within a cone of the layer normal.
+
+The layer normal changes by about 1 deg per 0.07 mm on small rings, which makes the wrist's
+acceleration, not the print speed, set the pace. The bead still lands on the layer when the
+nozzle leans off the normal by a few degrees, so the axis is chosen within a cone of half-angle
+``axis_tolerance_deg`` around the normal: the normals are Gaussian-filtered along the path
+(``axis_smoothing_mm`` is the sigma, in mm of path), projected back into the cone and within
+``max_tilt_deg`` of +Z, and filtered again, SMOOTHING_ROUNDS times (the projection only bends
+the field where the cone binds, and the next filter pass smooths that bend).
+"""
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+GRID_STEP_MM = 0.05        # the filter runs on the path resampled at this arc-length step
+CONE_MARGIN_DEG = 1.0      # the field keeps this far inside the cone: between its joint knots
+#                            the robot's axis may lean up to ~0.6 deg further (UR5, star)
+SMOOTHING_ROUNDS = 3       # filter + projection passes
+Z = np.array([0.0, 0.0, 1.0])
+
+
+def smooth_axes(points: np.ndarray, normals: np.ndarray, sigma_mm: float, cone_deg: float,
+                max_tilt_deg: float) -> np.ndarray:
+    """Return unit axes (n, 3) smooth along the path, inside the cone and the tilt limit.
+
+    points : (n, 3) float, mm, in path order; normals : (n, 3) unit layer normals (already
+    within ``max_tilt_deg`` of +Z). sigma_mm <= 0 or cone_deg <= 0 returns the normals.
+    """
+    normals = np.asarray(normals, dtype=float)
+    if sigma_mm <= 0.0 or cone_deg <= 0.0 or len(normals) < 2:
+        return normals.copy()
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    grid = np.arange(0.0, arc[-1] + GRID_STEP_MM, GRID_STEP_MM)
+    cone = np.radians(max(cone_deg - CONE_MARGIN_DEG, 0.5 * cone_deg))
+    tilt = np.radians(max_tilt_deg)
+    axes = normals.copy()
+    for _ in range(SMOOTHING_ROUNDS):
+        sampled = np.column_stack([np.interp(grid, arc, axes[:, k]) for k in range(3)])
+        sampled = gaussian_filter1d(sampled, sigma_mm / GRID_STEP_MM, axis=0, mode='nearest')
+        axes = np.column_stack([np.interp(arc, grid, sampled[:, k]) for k in range(3)])
+        axes = within_cone(unit(axes), normals, cone)
+        axes = within_cone(axes, np.broadcast_to(Z, axes.shape), tilt)
+    return axes
+
+
+def unit(vectors: np.ndarray) -> np.ndarray:
+    """Return the vectors (n, 3) scaled to unit length."""
+    return vectors / np.linalg.norm(vectors, axis=1, keepdims=True)
+
+
+def within_cone(axes: np.ndarray, centres: np.ndarray, half_angle: float) -> np.ndarray:
+    """Turn unit axes (n, 3) that lie outside the cone around centres (n, 3) onto its rim."""
+    cosine = np.clip(np.einsum('ij,ij->i', axes, centres), -1.0, 1.0)
+    out = axes.copy()
+    over = np.flatnonzero(cosine < np.cos(half_angle))
+    if len(over):
+        side = axes[over] - cosine[over, None] * centres[over]
+        length = np.linalg.norm(side, axis=1, keepdims=True)
+        side = np.where(length > 1e-12, side / np.maximum(length, 1e-12),
+                        any_normal(centres[over]))
+        out[over] = np.cos(half_angle) * centres[over] + np.sin(half_angle) * side
+    return out
+
+
+def any_normal(vectors: np.ndarray) -> np.ndarray:
+    """Return unit vectors (n, 3) perpendicular to unit vectors (n, 3)."""
+    helper = np.where(np.abs(vectors[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    return unit(np.cross(vectors, helper))
+
+
+def deviation_deg(axes: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Angles (n,) in degrees between unit axes and unit normals (n, 3)."""
+    return np.degrees(np.arccos(np.clip(np.einsum('ij,ij->i', axes, normals), -1.0, 1.0)))
+
+
+def axis_deviation_summary(axes: np.ndarray, normals: np.ndarray) -> dict:
+    """Summary figures: the largest and the p95 angle, deg, between the axes and the normals."""
+    angles = deviation_deg(axes, normals)
+    return {'axis_deviation_max_deg': float(angles.max(initial=0.0)),
+            'axis_deviation_p95_deg': float(np.percentile(angles, 95)) if len(angles) else 0.0}
