@@ -45,9 +45,11 @@ MIN_GRID_STEP_MM = 1e-6   # closer grid points are merged (toppra needs increasi
 JERK_CAP_SHARE = 3.0      # first cap on du/dt from |q'''| du/dt^3 <= share x jerk; finite
 #                           differences see less than the pointwise |q'''| (repairs do the rest)
 RAMP_SHARE = 0.5          # share of the jerk limit the FIR filter's ramps may use
-REPAIR_ROUNDS = 8         # TOPP-RA + filter passes that lower the caps where limits break
+REPAIR_ROUNDS = 12        # TOPP-RA + filter passes that lower the caps where limits break
 REPAIR_SHRINK = 0.95      # extra factor on the needed speed reduction
-STRETCH_ROUNDS = 4        # then uniform slow-downs (speeds / s, filter width x s)
+STRETCH_ROUNDS = 4        # then uniform slow-downs (speeds / s, filter width x s) ...
+STRETCH_SLACK = 1.05      # ... by this much more than the worst sample needs: resampled,
+#                           the finite differences move by a few per cent
 MIN_CAP_MM_S = 0.01       # no cap on du/dt goes below this
 USAGE_TARGET = 0.999      # every finite-difference ratio must end at or below this
 UNLIMITED = 1e12          # the acceleration limit of the cap coordinate (toppra needs a number)
@@ -211,18 +213,19 @@ def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_ra
     caps = initial_caps(path, grid, limits, print_speed)
     width = filter_width(limits, sample_rate)
     reach = max(1, int(math.ceil(print_speed * width / sample_rate / np.median(np.diff(grid)))))
+    strikes = np.zeros(len(grid), dtype=int)
     for rounds in range(1, REPAIR_ROUNDS + 1):
         speeds = toppra_speeds(path, grid, caps, limits, print_speed, margin)
         u = moving_average(sample_profile(grid, speeds, sample_rate), width)
         need = speed_reduction(path(u), sample_rate, limits)
         if need.max() <= 1.0:
             break
-        caps = lowered_caps(grid, caps, speeds, u, need, reach)
+        caps = lowered_caps(grid, caps, speeds, u, need, reach, strikes)
     stretch = 1.0
     for _ in range(STRETCH_ROUNDS):
         if need.max() <= 1.0:
             break
-        stretch *= float(need.max())
+        stretch *= STRETCH_SLACK * float(need.max())
         u = moving_average(sample_profile(grid, speeds / stretch, sample_rate),
                            odd(width * stretch))
         need = speed_reduction(path(u), sample_rate, limits)
@@ -335,10 +338,12 @@ def speed_reduction(positions: np.ndarray, rate: float, limits: Limits) -> np.nd
 
 
 def lowered_caps(grid: np.ndarray, caps: np.ndarray, speeds: np.ndarray, u: np.ndarray,
-                 need: np.ndarray, reach: int) -> np.ndarray:
-    """Caps lowered to REPAIR_SHRINK x speed / need around the samples that broke a limit.
+                 need: np.ndarray, reach: int, strikes: np.ndarray) -> np.ndarray:
+    """Caps lowered to speed / need x REPAIR_SHRINK^strikes around samples that broke a limit.
 
     reach : grid points on each side that share a sample's reduction (the filter's span)
+    strikes : (g,) int, how often each grid point was lowered, counted up here: a spot that
+        breaks a limit again is lowered harder
     """
     bad = np.flatnonzero(need > 1.0)
     nearest = np.clip(np.searchsorted(grid, u[bad]), 0, len(grid) - 1)
@@ -346,9 +351,10 @@ def lowered_caps(grid: np.ndarray, caps: np.ndarray, speeds: np.ndarray, u: np.n
     np.minimum.at(factor, nearest, 1.0 / need[bad])
     factor = minimum_filter1d(factor, 2 * reach + 1)
     hit = factor < 1.0
+    strikes[hit] += 1
     lowered = caps.copy()
-    lowered[hit] = np.maximum(np.minimum(caps[hit], REPAIR_SHRINK * factor[hit] * speeds[hit]),
-                              MIN_CAP_MM_S)
+    target = REPAIR_SHRINK ** strikes[hit] * factor[hit] * speeds[hit]
+    lowered[hit] = np.maximum(np.minimum(caps[hit], target), MIN_CAP_MM_S)
     return lowered
 
 
