@@ -47,6 +47,7 @@ JERK_CAP_SHARE = 3.0      # first cap on du/dt from |q'''| du/dt^3 <= share x je
 RAMP_SHARE = 0.5          # share of the jerk limit the FIR filter's ramps may use
 REPAIR_ROUNDS = 12        # TOPP-RA + filter passes that lower the caps where limits break
 REPAIR_SHRINK = 0.95      # extra factor on the needed speed reduction
+RETIME_WINDOW = 400       # a repair times this many grid points on each side again
 STRETCH_ROUNDS = 4        # then uniform slow-downs (speeds / s, filter width x s) ...
 STRETCH_SLACK = 1.05      # ... by this much more than the worst sample needs: resampled,
 #                           the finite differences move by a few per cent
@@ -156,8 +157,8 @@ class CappedPath(AbstractGeometricPath):
 
     @property
     def path_interval(self) -> np.ndarray:
-        """First and last u, mm."""
-        return np.array([self.spline.u[0], self.spline.u[-1]])
+        """First and last grid u, mm."""
+        return np.array([self.grid[0], self.grid[-1]])
 
 
 def bernstein(degree: int, t: np.ndarray) -> np.ndarray:
@@ -214,13 +215,16 @@ def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_ra
     width = filter_width(limits, sample_rate)
     reach = max(1, int(math.ceil(print_speed * width / sample_rate / np.median(np.diff(grid)))))
     strikes = np.zeros(len(grid), dtype=int)
+    speeds = toppra_speeds(path, grid, caps, limits, print_speed, margin)
     for rounds in range(1, REPAIR_ROUNDS + 1):
-        speeds = toppra_speeds(path, grid, caps, limits, print_speed, margin)
         u = moving_average(sample_profile(grid, speeds, sample_rate), width)
         need = speed_reduction(path(u), sample_rate, limits)
-        if need.max() <= 1.0:
+        if need.max() <= 1.0 or rounds == REPAIR_ROUNDS:
             break
-        caps = lowered_caps(grid, caps, speeds, u, need, reach, strikes)
+        lowered = lowered_caps(grid, caps, speeds, u, need, reach, strikes)
+        speeds = retimed(path, grid, lowered, lowered < caps, speeds, limits, print_speed,
+                         margin)
+        caps = lowered
     stretch = 1.0
     for _ in range(STRETCH_ROUNDS):
         if need.max() <= 1.0:
@@ -271,8 +275,9 @@ def filter_width(limits: Limits, sample_rate: float) -> int:
 
 
 def toppra_speeds(path: JointSpline, grid: np.ndarray, caps: np.ndarray, limits: Limits,
-                  print_speed: float, margin: float) -> np.ndarray:
-    """Time-optimal du/dt (g,) at the grid points, from rest to rest (TOPP-RA).
+                  print_speed: float, margin: float,
+                  ends: Tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """Time-optimal du/dt (g,) at the grid points, from ``ends`` speeds (rest) (TOPP-RA).
 
     The acceleration constraint is first discretised by interpolation (it also holds halfway
     between grid points), then, where toppra finds that numerically uncontrollable (it did on
@@ -289,11 +294,34 @@ def toppra_speeds(path: JointSpline, grid: np.ndarray, caps: np.ndarray, limits:
                                                           discretization_scheme=scheme)]
         algorithm = toppra.algorithm.TOPPRA(constraints, capped, gridpoints=grid,
                                             solver_wrapper='seidel')
-        _, speeds, _ = algorithm.compute_parameterization(0.0, 0.0)
+        _, speeds, _ = algorithm.compute_parameterization(*ends)
         if speeds is not None and np.all(np.isfinite(speeds)):
             return np.maximum(speeds, 0.0)
     raise PlanError('time parameterisation failed: TOPP-RA found no feasible speed along the '
                     'joint path (a joint limit leaves no margin)')
+
+
+def retimed(path: JointSpline, grid: np.ndarray, caps: np.ndarray, changed: np.ndarray,
+            speeds: np.ndarray, limits: Limits, print_speed: float, margin: float) -> np.ndarray:
+    """TOPP-RA again, only on windows of RETIME_WINDOW grid points around the changed caps.
+
+    Each window keeps its end speeds (its intervals' accelerations depend only on their own
+    ends, so the joined profile stays feasible); where a window cannot keep them, the whole
+    path is timed again.
+    """
+    around = minimum_filter1d((~changed).astype(np.uint8), 2 * RETIME_WINDOW + 1) == 0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], around.astype(np.int8), [0]])))
+    out = speeds.copy()
+    for first, stop in zip(edges[::2], edges[1::2]):
+        last = min(stop, len(grid) - 1)
+        first = min(first, last - 1)
+        window = slice(first, last + 1)
+        try:
+            out[window] = toppra_speeds(path, grid[window], caps[window], limits, print_speed,
+                                        margin, (speeds[first], speeds[last]))
+        except PlanError:
+            return toppra_speeds(path, grid, caps, limits, print_speed, margin)
+    return out
 
 
 def sample_profile(grid: np.ndarray, speeds: np.ndarray, rate: float) -> np.ndarray:
