@@ -53,6 +53,7 @@ STRETCH_SLACK = 1.05      # ... by this much more than the worst sample needs: r
 #                           the finite differences move by a few per cent
 MIN_CAP_MM_S = 0.01       # no cap on du/dt goes below this
 USAGE_TARGET = 0.999      # every finite-difference ratio must end at or below this
+JOINT_SCALE = 1e3         # toppra sees joints in mrad or mm (see CappedPath)
 UNLIMITED = 1e12          # the acceleration limit of the cap coordinate (toppra needs a number)
 
 
@@ -135,7 +136,9 @@ class CappedPath(AbstractGeometricPath):
     """The joint spline for toppra, plus one coordinate whose speed limit caps du/dt.
 
     That coordinate's u-derivative is print_speed / cap(u) (caps (g,) at the grid points,
-    mm/s of u), so its velocity limit ``print_speed`` means du/dt <= cap(u).
+    mm/s of u), so its velocity limit ``print_speed`` means du/dt <= cap(u). Joint values are
+    given in 1/JOINT_SCALE units (mrad, mm): in rad or m per mm of u the constraint rows are
+    ~1e-3 and toppra's LP solver returned NaN on a well-posed hexapod path.
     """
 
     def __init__(self, spline: JointSpline, grid: np.ndarray, caps: np.ndarray,
@@ -147,7 +150,7 @@ class CappedPath(AbstractGeometricPath):
         u = np.atleast_1d(np.asarray(path_positions, dtype=float))
         extra = (self.print_speed / np.interp(u, self.grid, self.caps) if order == 1
                  else np.zeros_like(u))
-        values = np.column_stack([self.spline(u, order), extra])
+        values = np.column_stack([JOINT_SCALE * self.spline(u, order), extra])
         return values[0] if np.ndim(path_positions) == 0 else values
 
     @property
@@ -283,8 +286,8 @@ def toppra_speeds(path: JointSpline, grid: np.ndarray, caps: np.ndarray, limits:
     between grid points), then, where toppra finds that numerically uncontrollable (it did on
     a smooth test path), by collocation; the repairs catch what collocation misreads.
     """
-    velocity = np.append(margin * limits.velocity, print_speed)
-    accel = np.append(margin * limits.acceleration, UNLIMITED)
+    velocity = np.append(JOINT_SCALE * margin * limits.velocity, print_speed)
+    accel = np.append(JOINT_SCALE * margin * limits.acceleration, UNLIMITED)
     capped = CappedPath(path, grid, caps, print_speed)
     for scheme in (toppra.constraint.DiscretizationType.Interpolation,
                    toppra.constraint.DiscretizationType.Collocation):

@@ -1,0 +1,104 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Issue 9 acceptance: the domed star and the 20 mm flat-top dome deposit at print speed.
+
+For the UR5 and the hexapod, measured here from the trajectory itself, not from the report:
+bead length / motion time >= 0.8 x the print speed; every 250 Hz sample within the position,
+velocity, acceleration and jerk limits (finite differences); the nozzle within 0.1 mm of the
+path; the nozzle axis within the cone of the layer normal and within max_tilt_deg of +Z;
+``bead_mm`` non-decreasing, ending within 0.5 % of the depositing path length, its rate within
+5 % of the nozzle speed from forward kinematics wherever the nozzle deposits.
+"""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from curved_deposition.config import PlannerConfig
+from curved_deposition.geometry import parts
+from curved_deposition.geometry.meshtools import segment_distances
+from curved_deposition.pipeline import plan_mesh
+from curved_deposition.robot.joints import plan_joints
+from curved_deposition.robot.model import load_robot
+
+ROBOTS = ('ur5', 'hexapod')
+PARTS = {'domed_star': parts.domed_star, 'flat_top_dome': parts.flat_top_dome}
+NEIGHBOURS = 8           # path points whose segments are searched for each sample
+AXIS_SLACK_DEG = 0.5     # the normal between two path points differs from the nearest one's
+
+
+@pytest.fixture(scope='module', params=sorted(PARTS))
+def part(request):
+    """Return (name, toolpath, planner config) of each part."""
+    config = PlannerConfig.load()
+    return request.param, plan_mesh(PARTS[request.param](), config).toolpath, config
+
+
+@pytest.fixture(scope='module', params=ROBOTS)
+def planned(request, part):
+    """Return (robot, toolpath, config, joint plan) for each part and robot."""
+    name, toolpath, config = part
+    robot = load_robot(request.param)
+    return robot, toolpath, config, plan_joints(toolpath, robot)
+
+
+def nozzle_in_part(robot, plan):
+    """Sample tips (k, 3) mm and unit axes (k, 3) in the part frame, by forward kinematics."""
+    tips, axes = robot.nozzle(plan.positions)
+    rotation, origin = plan.part_pose[:3, :3], plan.part_pose[:3, 3]
+    return (tips - origin) @ rotation * 1e3, axes @ rotation
+
+
+def nearest_segments(toolpath, tips):
+    """Distance (k,) mm from each tip to the path polyline and the nearest path point (k,)."""
+    points = toolpath.points
+    _, near = cKDTree(points).query(tips, k=NEIGHBOURS)
+    start = np.clip(np.concatenate([near - 1, near], axis=1), 0, len(points) - 2)
+    distance = segment_distances(tips[:, None, :], points[start], points[start + 1])
+    return distance.min(axis=1), near[:, 0]
+
+
+def test_bead_is_laid_at_print_speed(planned):
+    robot, toolpath, _, plan = planned
+    ratio = plan.bead_mm[-1] / plan.times[-1] / robot.config.print_speed_mm_s
+    assert ratio >= 0.8, plan.summary()['binding']
+    assert plan.summary()['print_speed_ratio'] == pytest.approx(ratio)
+
+
+def test_every_sample_is_within_the_joint_limits(planned):
+    robot, _, _, plan = planned
+    dt = np.diff(plan.times)
+    assert np.allclose(dt, 1.0 / 250.0)
+    limits = robot.limits
+    assert np.all(plan.positions >= limits.lower) and np.all(plan.positions <= limits.upper)
+    derivative = plan.positions
+    for bound in (limits.velocity, limits.acceleration, limits.jerk):
+        derivative = np.diff(derivative, axis=0) / dt[0]
+        assert np.abs(derivative / bound).max() <= 1.0 + 1e-6
+
+
+def test_nozzle_follows_the_path_with_its_axis_in_the_cone(planned):
+    robot, toolpath, config, plan = planned
+    tips, axes = nozzle_in_part(robot, plan)
+    distance, nearest = nearest_segments(toolpath, tips)
+    assert distance.max() <= 0.1
+    normals = toolpath.layer_normals[nearest]
+    off = np.degrees(np.arccos(np.clip(np.einsum('ij,ij->i', axes, normals), -1.0, 1.0)))
+    assert off.max() <= config.axis_tolerance_deg + AXIS_SLACK_DEG
+    tilt = np.degrees(np.arccos(np.clip(axes[:, 2], -1.0, 1.0)))
+    assert tilt.max() <= config.max_tilt_deg + 1e-6
+    summary = plan.summary()
+    assert summary['axis_deviation_p95_deg'] <= summary['axis_deviation_max_deg'] <= \
+        config.axis_tolerance_deg
+
+
+def test_bead_follows_the_nozzle(planned):
+    robot, toolpath, _, plan = planned
+    bead = plan.bead_mm
+    assert bead[0] == 0.0 and np.all(np.diff(bead) >= 0.0)
+    assert abs(bead[-1] / toolpath.length_mm - 1.0) <= 0.005
+    tips, _ = nozzle_in_part(robot, plan)
+    speed = np.linalg.norm(np.diff(tips, axis=0), axis=1) * 250.0
+    rate = np.diff(bead) * 250.0
+    moving = speed > 1.0                 # every move of these parts deposits
+    assert np.abs(rate[moving] / speed[moving] - 1.0).max() <= 0.05
