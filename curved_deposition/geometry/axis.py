@@ -12,13 +12,18 @@ nozzle leans off the normal by a few degrees, so the axis is chosen within a con
 the field where the cone binds, and the next filter pass smooths that bend).
 """
 
+from typing import Tuple
+
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
+
+from curved_deposition.geometry.meshtools import split_segments
 
 GRID_STEP_MM = 0.05        # the filter runs on the path resampled at this arc-length step
 CONE_MARGIN_DEG = 1.0      # the field keeps this far inside the cone: between its joint knots
 #                            the robot's axis may lean up to ~0.6 deg further (UR5, star)
 SMOOTHING_ROUNDS = 3       # filter + projection passes
+MAX_TURN_DEG = 2.0         # moves that turn the axis more than this get points in between
 Z = np.array([0.0, 0.0, 1.0])
 
 
@@ -81,3 +86,23 @@ def axis_deviation_summary(axes: np.ndarray, normals: np.ndarray) -> dict:
     angles = deviation_deg(axes, normals)
     return {'axis_deviation_max_deg': float(angles.max(initial=0.0)),
             'axis_deviation_p95_deg': float(np.percentile(angles, 95)) if len(angles) else 0.0}
+
+
+def turn_splits(axes: np.ndarray, max_turn_deg: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Where to add points so that the axis turns at most ``max_turn_deg`` per move.
+
+    The layer normal can jump between neighbouring points (where a layer's rim meets the next
+    layer, or across a fold); the cone then makes the axis jump too, and a single move turning
+    the nozzle by tens of degrees looks like a branch flip to the IK. Returns, for every point
+    of the split path but the last, the move it lies on (p,) and its fraction along it (p,).
+    """
+    cosine = np.clip(np.einsum('ij,ij->i', axes[1:], axes[:-1]), -1.0, 1.0)
+    pieces = np.ceil(np.degrees(np.arccos(cosine)) / max_turn_deg)
+    return split_segments(np.maximum(pieces, 1))
+
+
+def split_rows(values: np.ndarray, move: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """Values (n, d) at the split points: linear along each move, then the last row."""
+    start, end = values[move], values[np.minimum(move + 1, len(values) - 1)]
+    inner = start + fraction[:, None] * (end - start)
+    return np.concatenate([inner, values[-1:]])

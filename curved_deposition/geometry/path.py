@@ -10,7 +10,8 @@ from scipy.spatial import cKDTree
 
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
-from curved_deposition.geometry.axis import smooth_axes
+from curved_deposition.geometry.axis import (
+    MAX_TURN_DEG, smooth_axes, split_rows, turn_splits, unit)
 from curved_deposition.geometry.fill import fill_rings
 from curved_deposition.geometry.layers import Layer
 from curved_deposition.geometry.mapping import densify
@@ -133,8 +134,9 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
 
     Consecutive points end up at most one spacing apart; a layer hop longer than LAYER_HOP ×
     max(spacing, layer height) is marked as travel rather than deposited. The nozzle axes are
-    the layer normals smoothed along the path within their cone (:mod:`.axis`). Also returns
-    the length of each hop between layers, mm.
+    the layer normals smoothed along the path within their cone (:mod:`.axis`), with points
+    added where they would turn by more than MAX_TURN_DEG in one move. Also returns the length
+    of each hop between layers, mm.
     """
     spacing = config.path_spacing_mm
     far = LAYER_HOP * max(spacing, config.layer_height_mm)
@@ -163,8 +165,14 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     normals = limit_tilt(np.concatenate(axes), config.max_tilt_deg)
     axes = smooth_axes(points, normals, config.axis_smoothing_mm, config.axis_tolerance_deg,
                        config.max_tilt_deg)
-    return Toolpath(points=points, axes=axes, layer=np.concatenate(layer).astype(np.int64),
-                    extrude=~all_travel, normals=normals), hops
+    move, fraction = turn_splits(axes, MAX_TURN_DEG)
+    inside = fraction > 0.0                     # points added inside a move take its flags
+    owner = np.append(np.where(inside, move + 1, move), len(points) - 1)
+    return Toolpath(points=split_rows(points, move, fraction),
+                    axes=unit(split_rows(axes, move, fraction)),
+                    layer=np.concatenate(layer).astype(np.int64)[owner],
+                    extrude=~all_travel[owner],
+                    normals=unit(split_rows(normals, move, fraction))), hops
 
 
 def orientations(paths: List[LayerPath]) -> Tuple[List[bool], List[np.ndarray]]:

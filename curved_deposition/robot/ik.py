@@ -198,10 +198,11 @@ class Solver:
               target: Tuple[np.ndarray, np.ndarray], depth: int = 0) -> Tuple[np.ndarray, bool]:
         """Move from q (solution of ``start``) to ``target``, both (position, direction).
 
-        Solves directly; if that fails, solves the midpoint first and recurses.
+        Solves directly; if that fails or lands on another branch (a joint jumps more than its
+        max step), solves the midpoint first and recurses.
         """
         q_new, ok = self.solve(q, *target)
-        if ok or depth >= BISECTIONS:
+        if (ok and not self.jumps(q, q_new)) or depth >= BISECTIONS:
             return q_new, ok
         middle = blend(start, target, 0.5)
         q_mid, _ = self.track(q, start, middle, depth + 1)
@@ -270,9 +271,7 @@ class Solver:
         q[between], ok = self.solve_batch(start, positions[between], directions[between])
         for i in between[~ok].tolist():
             self._follow(q, i - 1, i, positions, directions, retry=True)
-        jumps = np.flatnonzero(np.any(np.abs(np.diff(q, axis=0)) > self.max_step, axis=1)) + 1
-        for i in jumps.tolist():
-            self._follow(q, i - 1, i, positions, directions, retry=True)
+        self._mend_jumps(q, positions, directions)
         position_error, axis_error = self.errors(q, positions, directions)
         if progress is not None:
             progress(1.0)
@@ -281,6 +280,23 @@ class Solver:
         return PathIK(q=q, position_error=position_error, axis_error=axis_error,
                       converged=converged, anchors=len(anchors),
                       seconds=time.perf_counter() - begin)
+
+    def jumps(self, q: np.ndarray, q_new: np.ndarray) -> bool:
+        """Tell whether any joint moves more than its max step from q to q_new (a branch flip)."""
+        return bool(np.any(np.abs(q_new - q) > self.max_step))
+
+    def _mend_jumps(self, q: np.ndarray, positions: np.ndarray, directions: np.ndarray) -> None:
+        """Track again every point that jumps from its predecessor, and on while the next does.
+
+        A batch or anchor solution on another branch (a wrist flip) drags the points after it
+        along: each is tracked from its mended predecessor until they agree again.
+        """
+        starts = np.flatnonzero(np.any(np.abs(np.diff(q, axis=0)) > self.max_step, axis=1)) + 1
+        for i in starts.tolist():
+            while i < len(q) and self.jumps(q[i - 1], q[i]) and \
+                    self._failures < FAILURES_TO_GIVE_UP:
+                self._follow(q, i - 1, i, positions, directions, retry=True)
+                i += 1
 
     def _follow(self, q: np.ndarray, i: int, j: int, positions: np.ndarray,
                 directions: np.ndarray, retry: bool = False) -> None:

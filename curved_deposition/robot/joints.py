@@ -45,6 +45,8 @@ REACH = 4                            # knots whose spline segments a new knot ch
 #                                      knot away from it: 0.5 % four knots away)
 SEARCH_SAMPLES = 200                 # path points tried per candidate placement
 THIN_STEP_MM = 1.0                   # at most one knot per this much path parameter to start
+REPEAT_MM = 1e-6                     # a path point this close to the previous one ...
+REPEAT_RAD = 1e-6                    # ... with its axis this close repeats it
 
 
 @dataclass(frozen=True)
@@ -183,11 +185,13 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
 def distinct_points(toolpath: Toolpath) -> np.ndarray:
     """Mask (n,) of the path points that differ from their predecessor (position or axis).
 
-    A repeated point adds no motion; as a knot it would repeat its neighbour.
+    A repeated point (within REPEAT_MM and REPEAT_RAD) adds no motion; as a knot it would
+    repeat its neighbour, and the spline's parameter would not increase.
     """
-    moved = np.any(np.diff(toolpath.points, axis=0) != 0.0, axis=1) | \
-        np.any(np.diff(toolpath.axes, axis=0) != 0.0, axis=1)
-    return np.concatenate([[True], moved])
+    moved = toolpath.steps > REPEAT_MM
+    cosine = np.einsum('ij,ij->i', toolpath.axes[1:], toolpath.axes[:-1])
+    turned = cosine < np.cos(REPEAT_RAD)
+    return np.concatenate([[True], moved | turned])
 
 
 def take_points(toolpath: Toolpath, keep: np.ndarray) -> Toolpath:

@@ -197,6 +197,9 @@ def joint_spline(q: np.ndarray, tool_steps: np.ndarray, limits: Limits,
     if np.any(du <= 0.0):
         raise PlanError('consecutive joint knots repeat: remove repeated path points first')
     u = np.concatenate([[0.0], np.cumsum(du)])
+    if np.any(np.diff(u) <= 0.0):
+        raise PlanError('consecutive joint knots are too close to tell apart (a parameter step '
+                        f'of {du.min():.1e} mm): remove repeated path points first')
     if len(u) > 2:
         cubic = CubicSpline(u, q, axis=0)
         velocity, accel = cubic(u, 1), cubic(u, 2)
