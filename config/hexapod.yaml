@@ -38,7 +38,7 @@ placement:                        # pose of the part frame in base_link: bed 0.5
 print_speed_mm_s: 20.0
 ik:
   max_iterations: 60
-  position_tolerance_mm: 0.001
+  position_tolerance_mm: 0.005    # as for the arms
   axis_tolerance_deg: 0.01
   damping: 1.0e-3
   null_gain: 0.05                 # keeps the platform yaw (rotation about the nozzle) near home

@@ -35,7 +35,9 @@ placement:                        # pose of the part frame in base_link (part or
 print_speed_mm_s: 20.0            # nozzle speed along the path where the joint limits allow
 ik:
   max_iterations: 60              # damped least squares iterations per point
-  position_tolerance_mm: 0.001    # converged when the tip is this close ...
+  position_tolerance_mm: 0.005    # converged when the tip is this close (5 um; at 1 um the
+  #                                 null-space pull to the seed, leaking through the damping,
+  #                                 kept some poses far from the seed just outside) ...
   axis_tolerance_deg: 0.01        # ... and the nozzle axis this close
   damping: 1.0e-3                 # DLS damping (m, rad scale)
   null_gain: 0.05                 # pull of the free rotation about the nozzle axis to the seed

@@ -1,9 +1,11 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Synthetic toolpaths for the robot tests: a continuous spiral over a spherical cap."""
+"""Synthetic parts and toolpaths for the robot tests: a spiral over a cap, a wavy-top block."""
 
 import numpy as np
+import trimesh
 
+from curved_deposition.geometry import parts
 from curved_deposition.geometry.path import Toolpath
 
 
@@ -36,3 +38,22 @@ def cap_spiral(radius: float = 15.0, max_tilt_deg: float = 45.0, spacing: float 
     n = len(points)
     return Toolpath(points=points, axes=axes, layer=np.zeros(n, dtype=int),
                     extrude=np.concatenate([[False], np.ones(n - 1, dtype=bool)]))
+
+
+def wavy_block(size: float = 10.0, bump: float = 1.5, period: float = 5.0, base: float = 3.0,
+               edge_mm: float = 0.5) -> trimesh.Trimesh:
+    """Return a square block, flat base, with a top of cosine bumps (mm, Z up, on z = 0).
+
+    The top is base + bump cos(2 pi x / period) cos(2 pi y / period) over [-size/2, size/2]^2:
+    the 30 mm version of this part broke the robot stage (a singular matrix in the timing).
+    """
+    n = int(round(size / edge_mm)) + 1
+    ticks = np.linspace(-size / 2.0, size / 2.0, n)
+    x, y = np.meshgrid(ticks, ticks, indexing='ij')
+    plane = np.column_stack([x.ravel(), y.ravel()])
+    grid = np.arange(n * n).reshape(n, n)
+    a, b = grid[:-1, :-1].ravel(), grid[1:, :-1].ravel()
+    c, d = grid[1:, 1:].ravel(), grid[:-1, 1:].ravel()
+    faces = np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)])
+    wave = np.cos(2 * np.pi * plane[:, 0] / period) * np.cos(2 * np.pi * plane[:, 1] / period)
+    return parts.height_field_prism(plane, faces, base + bump * wave, edge_mm)
