@@ -113,8 +113,18 @@ def test_service_plans_publishes_latched_and_executor_tracks(start_node, ros_cli
     markers = []
     ros_client.node.create_subscription(MarkerArray, '/deposition_markers', markers.append,
                                         LATCHED)
-    ros_client.spin_until(lambda: late and late_trajectory and markers, 20,
-                          'late /deposition_path, trajectory and markers', planner)
+    extrusion = []
+    ros_client.node.create_subscription(JointTrajectory, '/deposition_extrusion',
+                                        extrusion.append, LATCHED)
+    ros_client.spin_until(lambda: late and late_trajectory and markers and extrusion, 20,
+                          'late /deposition_path, trajectory, markers and extrusion', planner)
+    # The extruder's trajectory: metres of bead at the joint trajectory's stamps (issue 9).
+    assert list(extrusion[0].joint_names) == ['extruder']
+    bead_times, bead_m, bead_rate = cv.trajectory_arrays(extrusion[0])
+    assert np.array_equal(bead_times, times)
+    assert np.allclose(bead_m[:, 0], folder.joints.bead_mm * 1e-3, atol=1e-9)
+    assert bead_m[-1, 0] == pytest.approx(summary.path_length_m, rel=5e-3)
+    assert np.all(bead_rate[:, 0] >= -1e-12)
     assert len(late[0].poses) == summary.path_points
     strips = markers[0].markers[1:]          # the first one clears older markers
     assert len(strips) == summary.layers

@@ -4,7 +4,8 @@
 The plan folder: toolpath.csv, summary.json and trajectory.csv, written and read back.
 
 toolpath.csv has the header ``x,y,z,ax,ay,az,layer,extrude`` (mm, part frame, unit nozzle axis,
-layer index, extrude 0/1); the trajectory CSV has ``t`` then the joint names (s, rad or m).
+layer index, extrude 0/1); the trajectory CSV has ``t``, the joint names and ``bead_mm`` (s, rad
+or m, mm of bead laid so far).
 """
 
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from curved_deposition.outputs.preview import write_preview
 
 TOOLPATH_HEADER = 'x,y,z,ax,ay,az,layer,extrude'
 TRAJECTORY_FILE = 'trajectory.csv'
+BEAD_COLUMN = 'bead_mm'            # the trajectory's last column: bead laid so far, mm
 
 
 @dataclass(frozen=True)
@@ -31,11 +33,13 @@ class JointSamples:
     joint_names : joint names
     times : (k,) float, s
     positions : (k, j) float, rad (m for prismatic joints)
+    bead_mm : (k,) float, bead laid so far, mm (the last column, ``bead_mm``), or None
     """
 
     joint_names: tuple
     times: np.ndarray
     positions: np.ndarray
+    bead_mm: Optional[np.ndarray] = None
 
 
 @dataclass(frozen=True)
@@ -61,13 +65,16 @@ def read_toolpath(path: Path) -> Toolpath:
 
 
 def read_joints(path: Path) -> JointSamples:
-    """Read a trajectory CSV (``t`` then joint names) into JointSamples."""
+    """Read a trajectory CSV (``t``, the joint names, maybe ``bead_mm``) into JointSamples."""
     path = Path(path)
     with open(path, encoding='utf-8') as stream:
         names = stream.readline().strip().split(',')
     if names[0] != 't' or len(names) < 2:
         raise PlanError(f'{path}: header must be t followed by the joint names')
     table = np.loadtxt(path, delimiter=',', skiprows=1, ndmin=2)
+    if names[-1] == BEAD_COLUMN:
+        return JointSamples(joint_names=tuple(names[1:-1]), times=table[:, 0],
+                            positions=table[:, 1:-1], bead_mm=table[:, -1])
     return JointSamples(joint_names=tuple(names[1:]), times=table[:, 0], positions=table[:, 1:])
 
 

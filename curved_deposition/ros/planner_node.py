@@ -5,7 +5,9 @@
 Offers the service and the action ``plan_deposition`` (curved_deposition_interfaces) and
 publishes, RELIABLE + TRANSIENT_LOCAL so late subscribers still get them, ``/deposition_path``
 (nav_msgs/Path, metres, robot base frame, pose z axis = nozzle axis), ``/deposition_trajectory``
-(trajectory_msgs/JointTrajectory) and ``/deposition_markers`` (MarkerArray coloured by layer).
+(trajectory_msgs/JointTrajectory), ``/deposition_markers`` (MarkerArray coloured by layer) and
+``/deposition_extrusion`` (JointTrajectory of one joint ``extruder``: metres of bead laid, m/s,
+at the trajectory's stamps).
 One request is planned at a time; another one meanwhile is refused with a message.
 """
 
@@ -69,6 +71,8 @@ class PlannerNode(Node):
         self._trajectory_pub = self.create_publisher(JointTrajectory, '/deposition_trajectory',
                                                      LATCHED)
         self._marker_pub = self.create_publisher(MarkerArray, '/deposition_markers', LATCHED)
+        self._extrusion_pub = self.create_publisher(JointTrajectory, '/deposition_extrusion',
+                                                    LATCHED)
         self.create_service(PlanDeposition, 'plan_deposition', self._on_service,
                             callback_group=group)
         self._action = ActionServer(self, PlanAction, 'plan_deposition', self._on_goal,
@@ -165,6 +169,9 @@ class PlannerNode(Node):
         self._path_pub.publish(path)
         self._trajectory_pub.publish(trajectory)
         self._marker_pub.publish(markers)
+        bead, rate, change = (mm_to_m(v)[:, None] for v in joints.extrusion())
+        self._extrusion_pub.publish(cv.joint_trajectory(('extruder',), joints.times, bead, rate,
+                                                        change, header))
         summary = summary_message(outcome)
         reply.success = True
         reply.path, reply.trajectory, reply.summary = path, trajectory, summary
