@@ -9,6 +9,7 @@ from pathlib import Path
 import sys
 from typing import List, Optional
 
+import numpy as np
 from tqdm import tqdm
 
 from curved_deposition.config import PlannerConfig
@@ -80,7 +81,9 @@ def write_extras(args: argparse.Namespace, plan, joints, summary: dict,
         write_mcap(plan.toolpath, args.mcap, joints=joints, part_pose=placement,
                    bead_width_mm=config.nozzle_diameter_mm)
     if args.gcode:
-        summary['gcode'] = vars(write_gcode(plan.toolpath, args.gcode, planner=config))
+        timed = None if joints is None else np.diff(joints.path_times)   # the robot's speeds
+        summary['gcode'] = vars(write_gcode(plan.toolpath, args.gcode, planner=config,
+                                            move_times=timed))
 
 
 def run_plan(args: argparse.Namespace) -> dict:

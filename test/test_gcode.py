@@ -124,3 +124,16 @@ def test_machine_config_refuses_what_it_cannot_honour():
         MachineConfig.load(a_limits_deg=[10.0, -10.0])
     with pytest.raises(PlanError, match='unknown gcode parameters'):
         MachineConfig.load(nozzle_temp=210)
+
+
+def test_feed_follows_given_move_times(toolpath, tmp_path):
+    machine = MachineConfig.load(max_rotary_speed_deg_s=1e6)
+    speeds = np.where(np.arange(len(toolpath.steps)) % 2, 5.0, 20.0)   # a robot's profile
+    write_gcode(toolpath, tmp_path / 'timed.gcode', machine, PLANNER,
+                move_times=toolpath.steps / speeds)
+    timed = read_gcode(tmp_path / 'timed.gcode')
+    untimed, _, _ = _round_trip(toolpath, machine, tmp_path)
+    moving = toolpath.steps > 1e-6
+    speed = toolpath.steps * timed.f[1:] / 60.0
+    assert speed[moving] == pytest.approx(speeds[moving], rel=1e-4)
+    assert timed.e.sum() == pytest.approx(untimed.e.sum(), rel=1e-9)   # same bead, slower

@@ -7,7 +7,8 @@ bead length / motion time >= 0.8 x the print speed; every 250 Hz sample within t
 velocity, acceleration and jerk limits (finite differences); the nozzle within 0.1 mm of the
 path; the nozzle axis within the cone of the layer normal and within max_tilt_deg of +Z;
 ``bead_mm`` non-decreasing, ending within 0.5 % of the depositing path length, its rate within
-5 % of the nozzle speed from forward kinematics wherever the nozzle deposits.
+5 % of the nozzle speed from forward kinematics wherever the nozzle deposits; the G-code feed
+rates take the robot's timing.
 """
 
 import numpy as np
@@ -17,6 +18,7 @@ from scipy.spatial import cKDTree
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.meshtools import segment_distances
+from curved_deposition.outputs.gcode import MachineConfig, read_gcode, write_gcode
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints
 from curved_deposition.robot.model import load_robot
@@ -102,3 +104,14 @@ def test_bead_follows_the_nozzle(planned):
     rate = np.diff(bead) * 250.0
     moving = speed > 1.0                 # every move of these parts deposits
     assert np.abs(rate[moving] / speed[moving] - 1.0).max() <= 0.05
+
+
+def test_gcode_feeds_follow_the_robot(planned, tmp_path):
+    robot, toolpath, config, plan = planned
+    machine = MachineConfig.load(max_rotary_speed_deg_s=1e6)
+    moving = np.diff(plan.path_times)
+    assert np.all(moving >= 0.0) and plan.path_times[-1] <= plan.times[-1]
+    write_gcode(toolpath, tmp_path / 'part.gcode', machine, config, move_times=moving)
+    feeds = read_gcode(tmp_path / 'part.gcode').f[1:]
+    assert (60.0 / feeds).sum() == pytest.approx(plan.path_times[-1] - plan.path_times[0],
+                                                 rel=1e-3)

@@ -262,11 +262,20 @@ def forward_kinematics(xyzac: np.ndarray, machine: MachineConfig) -> tuple:
     return points, axes
 
 
-def _move_times(toolpath: Toolpath, xyzac: np.ndarray, machine: MachineConfig) -> np.ndarray:
-    """Seconds for each of the n-1 moves: part-frame length at the print or travel speed."""
-    speed = np.where(toolpath.extrude[1:], machine.print_speed_mm_s, machine.travel_speed_mm_s)
+def _move_times(toolpath: Toolpath, xyzac: np.ndarray, machine: MachineConfig,
+                timed: Optional[np.ndarray] = None) -> np.ndarray:
+    """Seconds for each of the n-1 moves, never faster than the rotary axes allow.
+
+    timed : (n-1,) s per move from a robot's timing (``JointPlan.path_times`` differences), so
+    the feed rates follow its speed profile; None = part-frame length at the print or travel
+    speed.
+    """
+    if timed is None:
+        speed = np.where(toolpath.extrude[1:], machine.print_speed_mm_s,
+                         machine.travel_speed_mm_s)
+        timed = toolpath.steps / speed
     rotary = np.abs(np.diff(xyzac[:, 3:], axis=0)).max(axis=1) / machine.max_rotary_speed_deg_s
-    return np.maximum(np.maximum(toolpath.steps / speed, rotary), 1e-6)
+    return np.maximum(np.maximum(np.asarray(timed, dtype=float), rotary), 1e-6)
 
 
 def _feeds(xyzac: np.ndarray, times: np.ndarray, machine: MachineConfig) -> np.ndarray:
@@ -313,14 +322,16 @@ def _move_lines(toolpath: Toolpath, xyzac: np.ndarray, e: np.ndarray, feeds: np.
 
 
 def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig] = None,
-                planner: Optional[PlannerConfig] = None) -> GcodeStats:
+                planner: Optional[PlannerConfig] = None,
+                move_times: Optional[np.ndarray] = None) -> GcodeStats:
     """
     Write the toolpath as 5-axis G-code for the machine; return what the file holds.
 
     E per depositing move = bead cross-section x part-frame move length / filament
     cross-section (relative E). ``planner`` gives the bead (spacing, layer height, nozzle);
-    both configs default to the package's YAML files. Raises PlanError when an axis limit
-    would be exceeded, naming the first point.
+    both configs default to the package's YAML files. ``move_times`` (n-1,) s, from a robot's
+    timing, makes the feed rates (and so the extrusion rate) follow its speed profile.
+    Raises PlanError when an axis limit would be exceeded, naming the first point.
     """
     machine = machine or MachineConfig.load()
     planner = planner or PlannerConfig.load()
@@ -329,7 +340,7 @@ def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig]
     xyzac = inverse_kinematics(toolpath.points, toolpath.axes, machine)
     area = bead_area_mm2(machine, planner)
     e = np.where(toolpath.extrude[1:], toolpath.steps * area / machine.filament_area_mm2, 0.0)
-    times = _move_times(toolpath, xyzac, machine)
+    times = _move_times(toolpath, xyzac, machine, move_times)
     volume = float(e.sum() * machine.filament_area_mm2)
     stats = GcodeStats(
         moves=len(times), filament_mm=float(e.sum()), volume_mm3=volume,
