@@ -1,7 +1,7 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
 """
-Robot stage speed: IK poses per second and smoothing (ruckig timing) time, 10k and 100k points.
+Robot stage speed: IK poses per second and timing (TOPP-RA + jerk pass) time, 10k and 100k points.
 
 The path is a continuous spiral over stacked spherical caps (r = 100 mm + 0.4 mm per layer,
 nozzle axes = surface normals tilted up to 30 deg, points 0.4 mm apart, each layer turned
@@ -10,9 +10,10 @@ robot it reports:
 
 - IK alone: ``Solver.solve_path`` as planned (strided anchors + one batch) and, on the 10k path,
   point by point (stride 1) for comparison; poses/s = points / wall seconds;
-- the whole ``plan_joints``: IK, then knots + ruckig + verification (``timing_seconds``) of
-  which ruckig and sampling alone (``ruckig_seconds``), the motion duration, samples, the mean
-  tool speed against the print speed and the largest path deviation.
+- the whole ``plan_joints``: IK, then knots + timing + verification (``timing_seconds``) of
+  which TOPP-RA, the jerk pass, its repairs and sampling alone (``parameterisation_seconds``),
+  the motion duration, samples, the bead rate against the print speed and the largest path
+  deviation.
 
 Run: .venv/bin/python bench/bench_robot.py [--quick]   (--quick: the 10k path only)
 """
@@ -90,7 +91,7 @@ def main() -> None:
     parser.add_argument('--quick', action='store_true', help='10k points only')
     sizes = (10_000,) if parser.parse_args().quick else (10_000, 100_000)
     print(f'{"robot":8} {"points":>7} {"IK poses/s":>11} {"anchors":>8} {"1-by-1/s":>9} '
-          f'{"plan s":>7} {"IK s":>6} {"timing s":>8} {"ruckig s":>8} {"motion s":>9} '
+          f'{"plan s":>7} {"IK s":>6} {"timing s":>8} {"param s":>8} {"motion s":>9} '
           f'{"samples":>8} {"mm/s":>5} {"dev mm":>7}')
     for size in sizes:
         toolpath = stacked_caps(size)
@@ -104,8 +105,9 @@ def main() -> None:
             total = time.perf_counter() - start
             s = plan.summary()
             print(f'{name:8} {size:7d} {rate:11.0f} {anchors:8d} {single} {total:7.1f} '
-                  f'{s["ik_seconds"]:6.2f} {s["timing_seconds"]:8.2f} {s["ruckig_seconds"]:8.2f} '
-                  f'{s["duration_s"]:9.1f} {s["samples"]:8d} {s["mean_tool_speed_mm_s"]:5.1f} '
+                  f'{s["ik_seconds"]:6.2f} {s["timing_seconds"]:8.2f} '
+                  f'{s["parameterisation_seconds"]:8.2f} '
+                  f'{s["duration_s"]:9.1f} {s["samples"]:8d} {s["bead_rate_mm_s"]:5.1f} '
                   f'{s["max_path_deviation_mm"]:7.4f}', flush=True)
 
 

@@ -44,7 +44,8 @@ GRID_PER_SEGMENT = 4      # TOPP-RA grid points per knot segment (coarser misrea
 MIN_GRID_STEP_MM = 1e-6   # closer grid points are merged (toppra needs increasing points)
 JERK_CAP_SHARE = 3.0      # first cap on du/dt from |q'''| du/dt^3 <= share x jerk; finite
 #                           differences see less than the pointwise |q'''| (repairs do the rest)
-RAMP_SHARE = 0.5          # share of the jerk limit the FIR filter's ramps may use
+RAMP_SHARE = 0.8          # share of the jerk limit the FIR filter's ramps may use (at 0.5 the
+#                           UR5 ran the star 3 % slower)
 REPAIR_ROUNDS = 12        # TOPP-RA + filter passes that lower the caps where limits break
 REPAIR_SHRINK = 0.95      # extra factor on the needed speed reduction
 RETIME_WINDOW = 400       # a repair times this many grid points on each side again

@@ -1,0 +1,80 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Print time against a slicer: robot motion per part analog and robot, beside CuraEngine's estimate.
+
+For every part analog (the bundled domed star STL and the generated sphere, icosahedron,
+spinning top, queen and 20 mm flat-top dome) it plans the path at the default settings, then
+the UR5 and the hexapod, and prints: the bead length, the motion time, the bead rate over the
+print speed (``print_speed_ratio``), the share of the bead laid within +-5 % of the print speed,
+the axis deviation from the layer normal (max, p95), the limit that binds where the nozzle is
+slow (and in which joint); and CuraEngine 4.13's print-time estimate (``;TIME_ELAPSED``) for the
+same STL at 0.4 mm layers and lines, 100 % infill, at its default speeds and at the robots'
+print speed (bench/cura.py; CuraEngine's paths are many separate layers with travel moves).
+
+Run: .venv/bin/python bench/bench_print_time.py [--parts star,dome] [--no-cura]
+"""
+
+import argparse
+from pathlib import Path
+import tempfile
+import time
+
+import trimesh
+
+from curved_deposition.config import PlannerConfig
+from curved_deposition.geometry import parts
+from curved_deposition.pipeline import plan_mesh
+from curved_deposition.robot.joints import plan_joints
+from curved_deposition.robot.model import load_robot
+
+SAMPLE = Path(__file__).resolve().parents[1] / 'samples' / 'domed_star.stl'
+PARTS = {'star': lambda: trimesh.load(SAMPLE), 'sphere': parts.sphere,
+         'icosahedron': parts.icosahedron, 'top': parts.spinning_top, 'queen': parts.queen,
+         'dome': parts.flat_top_dome}
+ROBOTS = ('ur5', 'hexapod')
+
+
+def cura_seconds(mesh: trimesh.Trimesh, name: str, folder: Path, speed: float) -> tuple:
+    """Return CuraEngine's estimates (s) at its default speeds and at ``speed`` mm/s."""
+    from cura import slice_stl          # bench/cura.py: installs CuraEngine when missing
+    stl = folder / f'{name}.stl'
+    mesh.export(stl)
+    return (slice_stl(stl, folder / 'default').print_s,
+            slice_stl(stl, folder / 'print_speed', speed_mm_s=speed).print_s)
+
+
+def main() -> None:
+    """Print one row per part and robot."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--parts', default=','.join(PARTS), help='comma-separated subset')
+    parser.add_argument('--no-cura', action='store_true', help='skip CuraEngine')
+    args = parser.parse_args()
+    config = PlannerConfig.load()
+    robots = {name: load_robot(name) for name in ROBOTS}
+    print(f'{"part":12} {"robot":8} {"bead mm":>8} {"motion s":>9} {"ratio":>6} {"at 20":>6} '
+          f'{"axis max/p95 deg":>16} {"binds where slow":>34} {"plan s":>7} {"cura s":>7} '
+          f'{"cura@20 s":>9}')
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.parts.split(','):
+            mesh = PARTS[name]()
+            toolpath = plan_mesh(mesh, config).toolpath
+            speed = robots['ur5'].config.print_speed_mm_s
+            cura = ('-', '-') if args.no_cura else \
+                tuple(f'{s:.0f}' for s in cura_seconds(mesh, name, Path(tmp), speed))
+            for robot_name, robot in robots.items():
+                start = time.perf_counter()
+                s = plan_joints(toolpath, robot).summary()
+                binding = s['binding']
+                where = (f'{binding["limit"]} {binding["joint"]} '
+                         f'({binding["share_of_slow_time"]:.0%}, layers {binding["layers"]})'
+                         if 'limit' in binding else '-')
+                print(f'{name:12} {robot_name:8} {s["bead_mm"]:8.1f} {s["duration_s"]:9.1f} '
+                      f'{s["print_speed_ratio"]:6.3f} {s["bead_share_at_print_speed"]:6.2f} '
+                      f'{s["axis_deviation_max_deg"]:7.1f}/{s["axis_deviation_p95_deg"]:<8.1f} '
+                      f'{where:>34} {time.perf_counter() - start:7.1f} {cura[0]:>7} '
+                      f'{cura[1]:>9}', flush=True)
+
+
+if __name__ == '__main__':
+    main()
