@@ -28,8 +28,8 @@ planner:
     max_tilt_deg: 60.0          # nozzle axis is limited to this angle from +Z
     axis_tolerance_deg: 15.0    # the axis may lean this far off the layer normal (bead still on it)
     axis_smoothing_mm: 5.0      # Gaussian sigma (mm of path) of the axis field within that cone;
-    #                             0 = the layer normal at every point (the UR5 then runs the star
-    #                             at 2.4 mm/s instead of 18 mm/s: the wrist's acceleration binds)
+    #                             0 = the layer normal at every point (the UR5 then lays the star
+    #                             at 8 mm/s instead of 17: its wrist's acceleration binds)
     # --- ROS planner node only (the library and the CLI ignore these) ---
     robot: ur5                  # robot of a request that names none (config/<robot>.yaml)
     frame_id: ''                # frame of /deposition_path and markers; '' = the robot's base frame

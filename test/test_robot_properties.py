@@ -71,6 +71,8 @@ def test_random_small_parts_near_the_middle_plan(toolpaths, robots):
             failures.append(f'{part} x{factor:.2f} on {name} at {offset} yaw {yaw:.0f}: {error}')
             continue
         assert plan.report['limits_ok'] and plan.report['max_path_deviation_mm'] <= 0.1
+        if plan.report['print_speed_ratio'] < 0.5:        # slow: the summary says why, where
+            assert {'limit', 'joint', 'layers'} <= set(plan.report['binding'])
     assert not failures, failures
 
 

@@ -12,7 +12,7 @@ within it. It times the spline with ruckig (:mod:`curved_deposition.robot.timing
 sample: forward kinematics against the path, finite differences against the joint limits.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import logging
 from pathlib import Path
 import time
@@ -44,6 +44,7 @@ REACH = 4                            # knots whose spline segments a new knot ch
 #                                      re-measure (the cubic spline's slopes change by ~0.27x per
 #                                      knot away from it: 0.5 % four knots away)
 SEARCH_SAMPLES = 200                 # path points tried per candidate placement
+RATIO_SAMPLES = 8                    # tool speed measured at this many steps per knot segment
 THIN_STEP_MM = 1.0                   # at most one knot per this much path parameter to start
 REPEAT_MM = 1e-6                     # a path point this close to the previous one ...
 REPEAT_RAD = 1e-6                    # ... with its axis this close repeats it
@@ -162,6 +163,7 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     start = time.perf_counter()
     kept = thin_knots(machine, knots)
     refined, spline = refine_knots(solver, kept, knots)
+    spline = measured_tool_ratio(machine, spline, refined)
     notify('timing', 0.3)
     c = machine.config
     timing = time_spline(spline, machine.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
@@ -390,6 +392,22 @@ def refine_knots(solver: Solver, knots: Knots, path: Knots) -> Tuple[Knots, Join
                     f'{deviation.max():.4f} mm near knots {bad[:REPORTED_POINTS].tolist()} even '
                     f'after {REFINE_ROUNDS} refinements (tolerance '
                     f'{c.timing_path_tolerance_mm} mm)')
+
+
+def measured_tool_ratio(machine: Robot, spline: JointSpline, knots: Knots) -> JointSpline:
+    """Return the spline with its tool ratio measured on RATIO_SAMPLES steps of each segment.
+
+    The knots' chords give the mean tool mm per mm of u; the nozzle's own path (forward
+    kinematics) runs faster in places, and the print-speed cap on du/dt uses the local ratio,
+    so the nozzle stays near the print speed there without slowing the rest of the segment.
+    """
+    fractions = np.linspace(0.0, 1.0, RATIO_SAMPLES + 1)
+    h = np.diff(spline.u)
+    u = spline.u[:-1, None] + h[:, None] * fractions
+    segment = np.repeat(np.arange(len(h)), len(fractions))
+    _, tips = machine.forward(spline(u.ravel()), near=knots.q_ik[segment])
+    steps = np.linalg.norm(np.diff(tips.reshape(len(h), len(fractions), 3), axis=1), axis=2)
+    return replace(spline, tool_profile=steps * 1e3 * RATIO_SAMPLES / h[:, None])
 
 
 def segment_deviation(machine: Robot, spline: JointSpline, knots: Knots, path: np.ndarray,

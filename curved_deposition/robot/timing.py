@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import logging
 import math
 import time
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -79,7 +79,8 @@ class JointSpline:
 
     u : (m,) float, mm, strictly increasing knot parameter
     control : (m-1, 6, j) Bezier control points of each segment
-    tool_ratio : (m-1,) float, tool path mm per mm of u on each segment
+    tool_ratio : (m-1,) float, tool path mm per mm of u on each segment (chords)
+    tool_profile : (m-1, r) float, the same measured on r equal steps of each segment, or None
     Each segment is the quintic Hermite interpolant of the knot values and of the first and
     second derivatives of the cubic spline through all knots.
     """
@@ -87,6 +88,7 @@ class JointSpline:
     u: np.ndarray
     control: np.ndarray
     tool_ratio: np.ndarray
+    tool_profile: Optional[np.ndarray] = None
 
     def __call__(self, u: np.ndarray, order: int = 0) -> np.ndarray:
         """Joint values (k, j), or their ``order``-th u-derivative (order <= 3), at u (k,)."""
@@ -270,9 +272,20 @@ def initial_caps(path: JointSpline, grid: np.ndarray, limits: Limits,
     """Caps on du/dt (g,) at the grid points: print speed and the path's third derivative."""
     segment = path.segment_of(grid)
     with np.errstate(divide='ignore'):
-        tool = print_speed / path.tool_ratio[segment]
+        tool = print_speed / local_tool_ratio(path, grid, segment)
         jerk = np.min(np.cbrt(JERK_CAP_SHARE * limits.jerk / np.abs(path(grid, 3))), axis=1)
     return np.clip(np.minimum(tool, jerk), MIN_CAP_MM_S, print_speed / 1e-6)
+
+
+def local_tool_ratio(path: JointSpline, grid: np.ndarray, segment: np.ndarray) -> np.ndarray:
+    """Tool mm per mm of u (g,) at the grid points: the larger of the two measured steps there."""
+    if path.tool_profile is None:
+        return path.tool_ratio[segment]
+    steps = path.tool_profile.shape[1]
+    fraction = (grid - path.u[segment]) / np.diff(path.u)[segment]
+    after = np.clip(np.floor(fraction * steps).astype(int), 0, steps - 1)
+    before = np.clip(np.ceil(fraction * steps).astype(int) - 1, 0, steps - 1)
+    return np.maximum(path.tool_profile[segment, after], path.tool_profile[segment, before])
 
 
 def filter_width(limits: Limits, sample_rate: float) -> int:
