@@ -39,7 +39,7 @@ class Toolpath:
 
     @property
     def layer_normals(self) -> np.ndarray:
-        """Unit layer normals (n, 3): ``normals``, or the axes where none were kept."""
+        """Return the unit layer normals (n, 3): ``normals``, or the axes if none were kept."""
         return self.axes if self.normals is None else self.normals
 
     @property
