@@ -8,8 +8,9 @@ IK of every path point (:mod:`curved_deposition.robot.ik`), fails with Unreachab
 first points out of reach, then joins IK knots with a joint spline: one knot per THIN_STEP_MM of
 path parameter to start, path points (or IK of mid targets) added back wherever the nozzle
 would leave the path by more than half the tolerance, so corners and jitter are smoothed only
-within it. It times the spline with ruckig (:mod:`curved_deposition.robot.timing`) and checks every
-sample: forward kinematics against the path, finite differences against the joint limits.
+within it. It times the spline (TOPP-RA and a jerk pass, :mod:`curved_deposition.robot.timing`),
+checks every sample (forward kinematics against the path, finite differences against the joint
+limits) and measures what it deposits (:mod:`curved_deposition.robot.deposit`).
 """
 
 from dataclasses import dataclass, replace
