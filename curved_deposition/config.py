@@ -103,6 +103,8 @@ class PlannerConfig:
     fill_percent: float
     ring_method: str
     max_tilt_deg: float
+    axis_tolerance_deg: float
+    axis_smoothing_mm: float
     mode: str
     walls: int
     min_layer_height_mm: float
