@@ -49,3 +49,5 @@ timing:
   path_tolerance_mm: 0.1
   sample_rate_hz: 250.0
   limit_margin: 0.95              # TOPP-RA plans to this fraction of the scaled v/a limits
+  jerk_method: fir                # after TOPP-RA: fir (moving average of u(t)) | ruckig
+  #                                 (1-D offline ruckig on u; README, Robots: measured)

@@ -50,3 +50,5 @@ timing:
   sample_rate_hz: 250.0           # trajectory.csv sample rate
   limit_margin: 0.95              # TOPP-RA plans to this fraction of the scaled v/a limits;
   #                                 the jerk pass and its repairs use the rest
+  jerk_method: fir                # after TOPP-RA: fir (moving average of u(t)) | ruckig
+  #                                 (1-D offline ruckig on u; README, Robots: measured)

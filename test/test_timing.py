@@ -1,24 +1,26 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Timing: C2 joint spline, TOPP-RA, the FIR jerk pass and its repairs, limit checks."""
+"""Timing: C2 joint spline, TOPP-RA, the FIR and ruckig jerk passes, repairs, limit checks."""
 
 import numpy as np
 import pytest
 
 from curved_deposition.errors import PlanError
+from curved_deposition.robot.model import load_robot
 from curved_deposition.robot.timing import (
     filter_width, finite_difference_check, initial_caps, joint_spline, Limits, moving_average,
-    sample_profile, time_spline, timing_grid, toppra_speeds, usage)
+    ruckig_profile, sample_profile, time_spline, timing_grid, toppra_speeds, usage)
 
 LIMITS = Limits(lower=np.full(3, -3.0), upper=np.full(3, 3.0), velocity=np.array([1.0, 1.0, 2.0]),
                 acceleration=np.array([2.0, 2.0, 4.0]), jerk=np.array([20.0, 20.0, 40.0]))
 
 
-def wavy_knots(count: int = 400, step_mm: float = 0.4):
+def wavy_knots(count: int = 400, step_mm: float = 0.4, kink: bool = True):
     """Knots (count, 3) of a smooth joint path with one sharp corner, tool steps (count-1,)."""
     s = np.arange(count) * step_mm
     q = np.column_stack([0.002 * s, 0.3 * np.sin(s / 15.0), 0.1 * np.cos(s / 7.0)])
-    q[count // 2:, 0] += 0.01 * np.arange(count - count // 2) * step_mm   # kink in joint 0
+    if kink:
+        q[count // 2:, 0] += 0.01 * np.arange(count - count // 2) * step_mm   # in joint 0
     return q, np.full(count - 1, step_mm)
 
 
@@ -27,7 +29,7 @@ def timed():
     """Return the spline of the wavy knots and its timing at 250 Hz, print speed 20 mm/s."""
     q, steps = wavy_knots()
     spline = joint_spline(q, steps, LIMITS, 20.0)
-    return q, spline, time_spline(spline, LIMITS, 20.0, 250.0, 0.95)
+    return q, spline, time_spline(spline, LIMITS, 20.0, 250.0, 0.95, 'fir')
 
 
 def test_spline_passes_the_knots_and_is_c2(timed):
@@ -67,7 +69,7 @@ def test_tool_runs_at_print_speed_where_the_limits_allow():
     q = np.column_stack([np.linspace(0.0, 0.2, 500), np.zeros(500), np.zeros(500)])
     steps = np.full(499, 0.4)                            # 200 mm straight, gentle joints
     spline = joint_spline(q, steps, LIMITS, 20.0)
-    timing = time_spline(spline, LIMITS, 20.0, 250.0, 0.95)
+    timing = time_spline(spline, LIMITS, 20.0, 250.0, 0.95, 'fir')
     tool = np.gradient(timing.parameter, timing.times) * spline.tool_ratio[0]
     assert abs(np.median(tool) - 20.0) < 0.05
     assert 10.0 < timing.duration < 10.5                 # 200 mm at 20 mm/s plus the ramps
@@ -113,3 +115,35 @@ def test_repeated_knots_are_refused():
     q = np.zeros((3, 3))
     with pytest.raises(PlanError, match='remove repeated path points'):
         joint_spline(q, np.zeros(2), LIMITS, 20.0)
+
+
+def test_ruckig_pass_stays_within_the_limits_and_ends_at_rest():
+    q, steps = wavy_knots(kink=False)      # at the kink ruckig's pass needs 3.9 x the FIR's time
+    spline = joint_spline(q, steps, LIMITS, 20.0)
+    fir = time_spline(spline, LIMITS, 20.0, 250.0, 0.95, 'fir')
+    timing = time_spline(spline, LIMITS, 20.0, 250.0, 0.95, 'ruckig')
+    report = finite_difference_check(timing.times, timing.positions, LIMITS)
+    assert report['ok'] and report['jerk'] <= 1.0, report
+    for name in ('velocities', 'accelerations'):
+        np.testing.assert_allclose(getattr(timing, name)[[0, -1]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(timing.positions[[0, -1]], q[[0, -1]], atol=1e-9)
+    assert np.all(np.diff(timing.parameter) >= -1e-12)   # ruckig keeps du/dt >= 0
+    assert np.diff(timing.parameter[-3:]).max() * 250.0 < 0.02   # mm/s: at rest at the end
+    assert fir.duration < timing.duration < 1.25 * fir.duration
+
+
+def test_ruckig_profile_never_outruns_toppra():
+    q = np.column_stack([np.linspace(0.0, 0.2, 500), np.zeros(500), np.zeros(500)])
+    spline = joint_spline(q, np.full(499, 0.4), LIMITS, 20.0)
+    grid = timing_grid(spline)
+    speeds = toppra_speeds(spline, grid, initial_caps(spline, grid, LIMITS, 20.0), LIMITS,
+                           20.0, 0.95)
+    u = ruckig_profile(spline, grid, speeds, 250.0, LIMITS)
+    assert u[0] == grid[0] and u[-1] == grid[-1]
+    assert np.diff(u).max() * 250.0 <= speeds.max() * (1 + 1e-6)
+    assert len(u) / 250.0 < 1.05 * len(sample_profile(grid, speeds, 250.0)) / 250.0 + 0.2
+
+
+def test_an_unknown_jerk_method_is_one_clear_error():
+    with pytest.raises(PlanError, match="jerk_method 'rukig' is not one of fir, ruckig"):
+        load_robot('ur5', timing_jerk_method='rukig')

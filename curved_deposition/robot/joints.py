@@ -168,7 +168,7 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     notify('timing', 0.3)
     c = machine.config
     timing = time_spline(spline, machine.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
-                         c.timing_limit_margin)
+                         c.timing_limit_margin, c.timing_jerk_method)
     notify('timing', 0.7)
     report, rotations, tips = verify(machine, targets, path_positions, refined, spline, timing,
                                      ik)

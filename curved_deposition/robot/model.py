@@ -34,7 +34,7 @@ import yaml
 from curved_deposition.config import config_dir, typed_value, with_fields
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.frames import mm_to_m
-from curved_deposition.robot.timing import Limits
+from curved_deposition.robot.timing import JERK_METHODS, Limits
 
 LOG = logging.getLogger(__name__)
 ERD = 'example-robot-data'
@@ -81,6 +81,7 @@ class RobotConfig:
     timing_path_tolerance_mm: float
     timing_sample_rate_hz: float
     timing_limit_margin: float
+    timing_jerk_method: str         # fir | ruckig (robot/timing.py)
     hexapod_platform_frame: str = ''
     hexapod_base_anchors: tuple = ()
     hexapod_platform_anchors: tuple = ()
@@ -198,6 +199,9 @@ class Robot:
     """
 
     def __init__(self, config: RobotConfig):
+        if config.timing_jerk_method not in JERK_METHODS:
+            raise PlanError(f'{config.name}: timing jerk_method {config.timing_jerk_method!r} '
+                            f'is not one of {", ".join(JERK_METHODS)}')
         self.config = config
         self.name = config.name
         self.urdf_path = resolve_urdf(config.urdf)

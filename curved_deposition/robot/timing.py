@@ -21,6 +21,12 @@ nozzle stays on the spline whatever the speed.
    speed^2, jerk ~ speed^3) and steps 1-2 run again, up to REPAIR_ROUNDS times; what is left is
    removed by slowing the whole trajectory uniformly (the TOPP-RA speeds divided and the
    filter widened by the same factor: velocity / s, acceleration / s^2, jerk / s^3).
+
+``jerk_method: ruckig`` replaces step 2 with offline 1-D ruckig trajectories on u, state to
+state along the grey opening of TOPP-RA's du/dt (its local extrema and every RUCKIG_EVERY grid
+points), each at least as long as TOPP-RA's time; u's acceleration and jerk bounds come from
+the joint limits through q'(u), q''(u) and q'''(u). ruckig's intermediate waypoints (a cloud
+API) are never used. Measured (README, Robots) it is 8-11 % slower than the FIR on the star.
 """
 
 from dataclasses import dataclass
@@ -30,8 +36,9 @@ import time
 from typing import Optional, Tuple
 
 import numpy as np
+import ruckig
 from scipy.interpolate import CubicSpline
-from scipy.ndimage import minimum_filter1d
+from scipy.ndimage import grey_opening, minimum_filter1d
 import toppra.algorithm
 import toppra.constraint
 from toppra.interpolator import AbstractGeometricPath
@@ -55,6 +62,11 @@ STRETCH_SLACK = 1.05      # ... by this much more than the worst sample needs: r
 MIN_CAP_MM_S = 0.01       # no cap on du/dt goes below this
 USAGE_TARGET = 0.999      # every finite-difference ratio must end at or below this
 JOINT_SCALE = 1e3         # toppra sees joints in mrad or mm (see CappedPath)
+RUCKIG_ATTEMPTS = 20      # ruckig calculations per stretch before the pass gives up
+RUCKIG_EVERY = 8           # grid points between the states ruckig joins, at most
+RUCKIG_BRAKE = 0.7        # share of a speed drop kept when ruckig cannot brake in time
+RUCKIG_FLOOR = 0.25       # u's acceleration and jerk bounds keep this share of the limits
+JERK_METHODS = ('fir', 'ruckig')
 UNLIMITED = 1e12          # the acceleration limit of the cap coordinate (toppra needs a number)
 
 
@@ -216,8 +228,12 @@ def joint_spline(q: np.ndarray, tool_steps: np.ndarray, limits: Limits,
 
 
 def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_rate: float,
-                margin: float) -> Timing:
-    """Time a joint spline (TOPP-RA, FIR jerk pass, repairs), sampled at ``sample_rate`` Hz."""
+                margin: float, jerk_method: str) -> Timing:
+    """Time a joint spline (TOPP-RA, jerk pass, repairs), sampled at ``sample_rate`` Hz.
+
+    jerk_method : one of JERK_METHODS: 'fir' (moving average of u(t)) or 'ruckig' (1-D ruckig
+    on u), see above
+    """
     start = time.perf_counter()
     grid = timing_grid(path)
     caps = initial_caps(path, grid, limits, print_speed)
@@ -226,7 +242,7 @@ def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_ra
     strikes = np.zeros(len(grid), dtype=int)
     speeds = toppra_speeds(path, grid, caps, limits, print_speed, margin)
     for rounds in range(1, REPAIR_ROUNDS + 1):
-        u = moving_average(sample_profile(grid, speeds, sample_rate), width)
+        u = jerk_pass(jerk_method, path, grid, speeds, sample_rate, limits, width, reach)
         need = speed_reduction(path(u), sample_rate, limits)
         if need.max() <= 1.0 or rounds == REPAIR_ROUNDS:
             break
@@ -239,8 +255,8 @@ def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_ra
         if need.max() <= 1.0:
             break
         stretch *= STRETCH_SLACK * float(need.max())
-        u = moving_average(sample_profile(grid, speeds / stretch, sample_rate),
-                           odd(width * stretch))
+        u = jerk_pass(jerk_method, path, grid, speeds, sample_rate, limits, width, reach,
+                      stretch)
         need = speed_reduction(path(u), sample_rate, limits)
     if need.max() > 1.0:
         raise PlanError(f'time parameterisation failed: the joint limits still break by '
@@ -253,6 +269,143 @@ def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_ra
                   velocities=d1 * du[:, None],
                   accelerations=d2 * (du ** 2)[:, None] + d1 * ddu[:, None], parameter=u,
                   rounds=rounds, stretch=stretch, seconds=time.perf_counter() - start)
+
+
+def jerk_pass(method: str, path: JointSpline, grid: np.ndarray, speeds: np.ndarray,
+              rate: float, limits: Limits, width: int, reach: int,
+              slow: float = 1.0) -> np.ndarray:
+    """Sample u (k,) at ``rate`` Hz: TOPP-RA's speeds / ``slow`` through the jerk pass.
+
+    width : the FIR's samples; reach : grid points it spans at print speed (each side); ruckig
+    follows the grey opening of the speeds over that span (never above them, without
+    TOPP-RA's grid-scale chatter between bounds, which became thousands of short stretches)
+    """
+    if method == 'ruckig':
+        envelope = grey_opening(speeds, size=2 * reach + 1) / slow
+        return ruckig_profile(path, grid, envelope, rate, limits, slow)
+    return moving_average(sample_profile(grid, speeds / slow, rate), odd(width * slow))
+
+
+def ruckig_profile(path: JointSpline, grid: np.ndarray, speeds: np.ndarray, rate: float,
+                   limits: Limits, slow: float = 1.0) -> np.ndarray:
+    """Sample u (k,) at ``rate`` Hz following TOPP-RA's speeds with offline 1-D ruckig.
+
+    Stretches end at the local extrema of the speeds (where d2u/dt2 is zero) and every
+    RUCKIG_EVERY grid points between; one ruckig trajectory runs each from (u, du/dt, d2u/dt2)
+    to the next (d2u/dt2 = du/dt d(du/dt)/du of the speeds), du/dt within [0, the stretch's
+    largest speed], d2u/dt2 and d3u/dt3 within :func:`parameter_bounds` (/ slow^2, / slow^3
+    for a uniform slow-down), at least as long as TOPP-RA's time. An end ruckig cannot reach
+    is first made to end coasting (d2u/dt2 = 0), then lowered: towards the start speed when
+    speeding up from coasting, else by RUCKIG_BRAKE on the stretch before, whose end then
+    coasts too.
+    """
+    dt = 2.0 * np.diff(grid) / np.maximum(speeds[:-1] + speeds[1:], 1e-300)
+    starts = np.concatenate([[0.0], np.cumsum(dt)])
+    stops = np.union1d(speed_extrema(speeds), np.arange(0, len(grid), RUCKIG_EVERY))
+    accel, jerk = parameter_bounds(path, grid, speeds, limits)
+    accel, jerk = accel / slow ** 2, jerk / slow ** 3
+    ends = speeds[stops].astype(float)
+    slopes = np.clip(speeds * np.gradient(speeds, grid), -accel, accel)[stops]
+    slopes[np.isin(stops, speed_extrema(speeds))] = 0.0
+    ends[-1] = slopes[-1] = 0.0
+    generator, pieces, k = ruckig.Ruckig(1), [], 1
+    for _ in range(RUCKIG_ATTEMPTS * len(stops)):
+        if k == len(stops):
+            return sample_pieces(pieces, rate, grid[-1])
+        first, stop = stops[k - 1], stops[k]
+        state = (grid[first], ends[k - 1], slopes[k - 1])
+        target = (grid[stop], ends[k], slopes[k])
+        span = slice(first, stop + 1)
+        bounds = (max(speeds[span].max(), state[1], target[1]),
+                  max(accel[span].min(), abs(state[2]), abs(target[2])), jerk[span].min())
+        piece = ruckig_stretch(generator, state, target, bounds, starts[stop] - starts[first])
+        if piece is not None:
+            pieces.append(piece)
+            k += 1
+        elif slopes[k] != 0.0:
+            slopes[k] = 0.0                                             # end coasting
+        elif target[1] > state[1] and state[2] == 0.0:
+            ends[k] = 0.5 * (state[1] + target[1])                      # speed up less
+        else:
+            ends[k - 1] = target[1] + RUCKIG_BRAKE * (state[1] - target[1])   # brake earlier
+            slopes[k - 1] = 0.0
+            del pieces[k - 2:]
+            k = max(k - 1, 1)
+    raise PlanError('time parameterisation failed: ruckig found no trajectory from '
+                    f'u = {grid[stops[k - 1]]:.3f} mm to {grid[stops[k]]:.3f} mm')
+
+
+def speed_extrema(speeds: np.ndarray) -> np.ndarray:
+    """Grid indices of the first, the last and every local extremum of the speeds (g,).
+
+    A plateau counts as moving the way the speed moved before it; its last point is the turn.
+    """
+    slope = np.sign(np.diff(speeds))
+    moving = np.flatnonzero(slope)
+    if len(moving) == 0:
+        return np.array([0, len(speeds) - 1])
+    filled = slope[moving[np.clip(np.searchsorted(moving, np.arange(len(slope)), 'right') - 1,
+                                  0, None)]]
+    turns = np.flatnonzero(filled[1:] != filled[:-1]) + 1
+    return np.unique(np.concatenate([[0], turns, [len(speeds) - 1]]))
+
+
+def parameter_bounds(path: JointSpline, grid: np.ndarray, speeds: np.ndarray,
+                     limits: Limits) -> Tuple[np.ndarray, np.ndarray]:
+    """Bounds on d2u/dt2 and d3u/dt3 (g,) at the grid points from the joint limits.
+
+    Joint acceleration is q'' du^2 + q' d2u and joint jerk q''' du^3 + 3 q'' du d2u + q' d3u:
+    what the other terms leave of each limit at TOPP-RA's speed, over |q'|, slowest joint;
+    never below RUCKIG_FLOOR of the limit over |q'| (where the path's own terms use up a limit,
+    the repairs lower the speed).
+    """
+    d1, d2, d3 = (np.abs(path(grid, order)) for order in (1, 2, 3))
+    v = speeds[:, None]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        accel = np.maximum(limits.acceleration - d2 * v ** 2,
+                           RUCKIG_FLOOR * limits.acceleration) / d1
+        accel = np.nan_to_num(accel, nan=np.inf).min(axis=1)
+        jerk = np.maximum(limits.jerk - d3 * v ** 3 - 3.0 * d2 * v * accel[:, None],
+                          RUCKIG_FLOOR * limits.jerk) / d1
+    return accel, np.nan_to_num(jerk, nan=np.inf).min(axis=1)
+
+
+def ruckig_stretch(generator: 'ruckig.Ruckig', state: Tuple[float, float, float],
+                   target: Tuple[float, float, float], bounds: Tuple[float, float, float],
+                   duration: float) -> Optional['ruckig.Trajectory']:
+    """One offline 1-D ruckig trajectory from state to target (u, du, d2u), at least duration.
+
+    bounds : largest du/dt, d2u/dt2 and d3u/dt3; du/dt stays >= 0 (forwards along the path)
+    Returns None where ruckig finds none (its Result or its error).
+    """
+    given = ruckig.InputParameter(1)
+    given.current_position, given.current_velocity, given.current_acceleration = \
+        [[value] for value in state]
+    given.target_position, given.target_velocity, given.target_acceleration = \
+        [[value] for value in target]
+    given.max_velocity, given.min_velocity = [bounds[0] * (1.0 + 1e-9) + 1e-12], [0.0]
+    given.max_acceleration, given.max_jerk = [bounds[1]], [bounds[2]]
+    for minimum in (float(duration), 0.0):       # TOPP-RA's time, else ruckig's own
+        given.minimum_duration = minimum
+        trajectory = ruckig.Trajectory(1)
+        try:
+            result = generator.calculate(given, trajectory)
+        except (ruckig.RuckigError, ValueError) as error:    # ValueError: a Result code the
+            #                                                   bindings do not name (-101)
+            result = error
+        if result in (ruckig.Result.Working, ruckig.Result.Finished):
+            return trajectory
+    return None
+
+
+def sample_pieces(pieces: list, rate: float, end: float) -> np.ndarray:
+    """Sample consecutive ruckig trajectories at ``rate`` Hz, the last value (``end``) too."""
+    durations = np.array([piece.duration for piece in pieces])
+    starts = np.concatenate([[0.0], np.cumsum(durations)])
+    times = np.arange(0.0, starts[-1], 1.0 / rate)
+    which = np.clip(np.searchsorted(starts, times, side='right') - 1, 0, len(pieces) - 1)
+    u = [pieces[k].at_time(t - starts[k])[0][0] for k, t in zip(which, times)]
+    return np.append(u, end)
 
 
 def timing_grid(path: JointSpline) -> np.ndarray:
