@@ -11,8 +11,12 @@ the axis deviation from the layer normal (max, p95), the limit that binds where 
 slow (and in which joint); and CuraEngine 4.13's print-time estimate (``;TIME_ELAPSED``) for the
 same STL at 0.4 mm layers and lines, 100 % infill, at its default speeds and at the robots'
 print speed (bench/cura.py; CuraEngine's paths are many separate layers with travel moves).
+With ``--jerk-methods fir,ruckig`` each robot runs once per jerk pass after TOPP-RA
+(``timing.jerk_method``) and the row adds the worst finite-difference limit usage and the
+timing's wall time (TOPP-RA, jerk pass and repairs).
 
 Run: .venv/bin/python bench/bench_print_time.py [--parts star,dome] [--no-cura]
+     [--jerk-methods fir,ruckig]
 """
 
 import argparse
@@ -49,27 +53,34 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--parts', default=','.join(PARTS), help='comma-separated subset')
     parser.add_argument('--no-cura', action='store_true', help='skip CuraEngine')
+    parser.add_argument('--jerk-methods', default='', help='e.g. fir,ruckig (default: YAML)')
     args = parser.parse_args()
     config = PlannerConfig.load()
-    robots = {name: load_robot(name) for name in ROBOTS}
-    print(f'{"part":12} {"robot":8} {"bead mm":>8} {"motion s":>9} {"ratio":>6} {"at 20":>6} '
+    methods = args.jerk_methods.split(',') if args.jerk_methods else [None]
+    robots = {(name, method): load_robot(name, timing_jerk_method=method)
+              for name in ROBOTS for method in methods}
+    print(f'{"part":12} {"robot":8} {"jerk":6} {"usage":>5} {"time s":>6} {"bead mm":>8} '
+          f'{"motion s":>9} {"ratio":>6} {"at 20":>6} '
           f'{"axis max/p95 deg":>16} {"binds where slow":>34} {"plan s":>7} {"cura s":>7} '
           f'{"cura@20 s":>9}')
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.parts.split(','):
             mesh = PARTS[name]()
             toolpath = plan_mesh(mesh, config).toolpath
-            speed = robots['ur5'].config.print_speed_mm_s
+            speed = robots['ur5', methods[0]].config.print_speed_mm_s
             cura = ('-', '-') if args.no_cura else \
                 tuple(f'{s:.0f}' for s in cura_seconds(mesh, name, Path(tmp), speed))
-            for robot_name, robot in robots.items():
+            for (robot_name, _), robot in robots.items():
                 start = time.perf_counter()
                 s = plan_joints(toolpath, robot).summary()
+                worst = max(s['limit_usage'].values())
                 binding = s['binding']
                 where = (f'{binding["limit"]} {binding["joint"]} '
                          f'({binding["share_of_slow_time"]:.0%}, layers {binding["layers"]})'
                          if 'limit' in binding else '-')
-                print(f'{name:12} {robot_name:8} {s["bead_mm"]:8.1f} {s["duration_s"]:9.1f} '
+                print(f'{name:12} {robot_name:8} {robot.config.timing_jerk_method:6} '
+                      f'{worst:5.3f} {s["parameterisation_seconds"]:6.1f} {s["bead_mm"]:8.1f} '
+                      f'{s["duration_s"]:9.1f} '
                       f'{s["print_speed_ratio"]:6.3f} {s["bead_share_at_print_speed"]:6.2f} '
                       f'{s["axis_deviation_max_deg"]:7.1f}/{s["axis_deviation_p95_deg"]:<8.1f} '
                       f'{where:>34} {time.perf_counter() - start:7.1f} {cura[0]:>7} '
