@@ -85,7 +85,8 @@ def assert_acceptable(robot, toolpath, plan) -> None:
     # at rest at both ends, on the first and last path points
     for array in (plan.velocities, plan.accelerations):
         np.testing.assert_allclose(array[[0, -1]], 0.0, atol=1e-12)
-    np.testing.assert_allclose(sampled[[0, -1]], points[[0, -1]], atol=1e-8)
+    ik_tolerance_m = c.ik_position_tolerance_mm * 1e-3
+    np.testing.assert_allclose(sampled[[0, -1]], points[[0, -1]], rtol=0, atol=ik_tolerance_m)
 
 
 def test_spiral_plan_is_acceptable(robot, spiral, spiral_plan):

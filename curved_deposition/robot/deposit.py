@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from curved_deposition.geometry.axis import axis_deviation_summary, unit
+from curved_deposition.geometry.frames import m_to_mm
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.robot.model import Robot
 from curved_deposition.robot.timing import Limits
@@ -68,7 +69,7 @@ def deposit(toolpath: Toolpath, rotations: np.ndarray, tips_m: np.ndarray, posit
     n = len(toolpath.points)
     point = np.clip(np.floor(position).astype(int), 0, n - 2)
     depositing = toolpath.extrude[point + 1]
-    steps = np.linalg.norm(np.diff(tips_m, axis=0), axis=1) * 1e3
+    steps = m_to_mm(np.linalg.norm(np.diff(tips_m, axis=0), axis=1))
     laid = steps * depositing[:-1]
     total = float(laid.sum())
     scale = toolpath.length_mm / total if total > 0.0 else 0.0
@@ -139,8 +140,8 @@ def point_times(toolpath: Toolpath, position: np.ndarray, times: np.ndarray) -> 
     return np.interp(np.arange(len(toolpath.points)), position[rising], times[rising])
 
 
-def part_axes(machine: Robot, rotations: np.ndarray, pose: np.ndarray) -> np.ndarray:
+def part_axes(robot: Robot, rotations: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """Nozzle axes (k, 3) of world nozzle rotations (k, 3, 3), in the part frame, unit."""
-    _, axes = machine.world_to_base(np.zeros((len(rotations), 3)), -rotations[:, :, 2])
+    _, axes = robot.world_to_base(np.zeros((len(rotations), 3)), -rotations[:, :, 2])
     axes = axes @ pose[:3, :3]
     return axes / np.linalg.norm(axes, axis=1, keepdims=True)

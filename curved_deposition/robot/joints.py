@@ -22,7 +22,7 @@ from typing import Callable, List, Optional, Tuple, Union
 import numpy as np
 
 from curved_deposition.errors import PlanError, UnreachableError
-from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_base
+from curved_deposition.geometry.frames import m_to_mm, part_axes_in_base, part_points_in_base
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.outputs.poses import check_placement
@@ -126,7 +126,7 @@ class Knots:
     @property
     def tool_steps_mm(self) -> np.ndarray:
         """Tip moves between consecutive knots, mm."""
-        return np.linalg.norm(np.diff(self.positions, axis=0), axis=1) * 1e3
+        return m_to_mm(np.linalg.norm(np.diff(self.positions, axis=0), axis=1))
 
 
 KNOT_FIELDS = ('positions', 'directions', 'q_ik', 'q', 'index', 'exact')
@@ -141,7 +141,7 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     Raises UnreachableError naming the first points out of reach, PlanError if the trajectory
     cannot be verified; a progress callback raising PlanCancelled stops it.
     """
-    machine = robot if isinstance(robot, Robot) else load_robot(robot)
+    robot = robot if isinstance(robot, Robot) else load_robot(robot)
     notify = progress or (lambda stage, fraction: None)
     if len(toolpath.points) < 2:
         raise PlanError('the toolpath needs at least two points')
@@ -150,31 +150,31 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
         raise PlanError('the toolpath does not move: every point repeats the first')
     path = take_points(toolpath, keep)
     numbering = np.flatnonzero(keep)
-    solver = Solver(machine)
+    solver = Solver(robot)
     if part_pose is not None:
         pose = check_placement(part_pose)
         ik = solve_placed(solver, path, pose, notify, numbering)
     else:
         pose, ik = place_and_solve(solver, path, notify, numbering)
-    targets = path_targets(machine, path, pose)
-    path_positions = machine.actuate(ik.q)
+    targets = path_targets(robot, path, pose)
+    path_positions = robot.actuate(ik.q)
     n = len(path_positions)
     knots = Knots(*targets, ik.q, path_positions, np.arange(n), np.ones(n, dtype=bool))
     notify('timing', 0.0)
     start = time.perf_counter()
-    kept = thin_knots(machine, knots)
+    kept = thin_knots(robot, knots)
     refined, spline = refine_knots(solver, kept, knots)
-    spline = measured_tool_ratio(machine, spline, refined)
+    spline = measured_tool_ratio(robot, spline, refined)
     notify('timing', 0.3)
-    c = machine.config
-    timing = time_spline(spline, machine.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
+    c = robot.config
+    timing = time_spline(spline, robot.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
                          c.timing_limit_margin)
     notify('timing', 0.7)
-    report, rotations, tips = verify(machine, targets, path_positions, refined, spline, timing,
+    report, rotations, tips = verify(robot, targets, path_positions, refined, spline, timing,
                                      ik)
     position = path_point_of(timing.parameter, spline.u, *refined.spans())
     laid = deposit(path, rotations, tips, position, c.timing_sample_rate_hz)
-    report.update(deposit_report(machine, path, pose, timing, laid))
+    report.update(deposit_report(robot, path, pose, timing, laid))
     report.update(knots=len(refined.q), path_points_skipped=int(n - refined.exact.sum()),
                   knots_inserted=int((~refined.exact).sum()), repeated_points=int((~keep).sum()),
                   timing_seconds=time.perf_counter() - start,
@@ -182,11 +182,11 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
                   timing_stretch=timing.stretch)
     notify('timing', 1.0)
     LOG.info('%s: %d points, %.1f s of motion (%.2f x the print speed), deviation %.4f mm',
-             machine.name, len(toolpath.points), timing.duration, report['print_speed_ratio'],
+             robot.name, len(toolpath.points), timing.duration, report['print_speed_ratio'],
              report['max_path_deviation_mm'])
     every = np.cumsum(keep) - 1                      # each path point's distinct point
-    return JointPlan(robot=machine.name, base_frame=machine.base_frame,
-                     joint_names=machine.joint_names, times=timing.times,
+    return JointPlan(robot=robot.name, base_frame=robot.base_frame,
+                     joint_names=robot.joint_names, times=timing.times,
                      positions=timing.positions, velocities=timing.velocities,
                      accelerations=timing.accelerations, path_positions=path_positions[every],
                      part_pose=pose, bead_mm=laid.bead_mm,
@@ -214,26 +214,26 @@ def take_points(toolpath: Toolpath, keep: np.ndarray) -> Toolpath:
                     toolpath.extrude[keep], normals)
 
 
-def deposit_report(machine: Robot, path: Toolpath, pose: np.ndarray, timing: Timing,
+def deposit_report(robot: Robot, path: Toolpath, pose: np.ndarray, timing: Timing,
                    laid: Deposit) -> dict:
     """Speed, bead, axis and binding-limit figures of the timed trajectory."""
-    c = machine.config
+    c = robot.config
     slow = laid.speed < SLOW_SHARE * c.print_speed_mm_s
     layer = path.layer[np.minimum(laid.point + 1, len(path.points) - 1)]
     return {**speed_figures(laid, timing.duration, c.print_speed_mm_s),
             'depositing_length_mm': path.length_mm,
-            **axis_figures(path, part_axes(machine, laid.rotations, pose), laid.position),
-            'binding': binding_limit(timing.positions, c.timing_sample_rate_hz, machine.limits,
-                                     machine.joint_names, slow, layer)}
+            **axis_figures(path, part_axes(robot, laid.rotations, pose), laid.position),
+            'binding': binding_limit(timing.positions, c.timing_sample_rate_hz, robot.limits,
+                                     robot.joint_names, slow, layer)}
 
 
-def path_targets(machine: Robot, toolpath: Toolpath,
+def path_targets(robot: Robot, toolpath: Toolpath,
                  pose: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """World tip targets (n, 3) m and nozzle z directions (n, 3) of the placed toolpath."""
     points = part_points_in_base(toolpath.points, pose)
     axes = part_axes_in_base(toolpath.axes, pose)
     axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
-    return machine.base_to_world(points, -axes)
+    return robot.base_to_world(points, -axes)
 
 
 def solve_placed(solver: Solver, toolpath: Toolpath, pose: np.ndarray, notify: Progress,
@@ -242,14 +242,14 @@ def solve_placed(solver: Solver, toolpath: Toolpath, pose: np.ndarray, notify: P
 
     numbering : (n,) the index each point has in the caller's path (errors name those)
     """
-    machine = solver.robot
-    positions, directions = path_targets(machine, toolpath, pose)
+    robot = solver.robot
+    positions, directions = path_targets(robot, toolpath, pose)
     notify('ik', 0.0)
     q_start, _ = solver.approach(positions[0], directions[0])
     ik = solver.solve_path(positions, directions, q_start, lambda f: notify('ik', f))
     problems = ik_problems(solver, ik)
     if problems:
-        raise unreachable(machine, toolpath, pose, problems, numbering)
+        raise unreachable(robot, toolpath, pose, problems, numbering)
     return ik
 
 
@@ -296,27 +296,27 @@ def search_offsets(radius: float, step: float) -> List[np.ndarray]:
 
 def ik_problems(solver: Solver, ik) -> List[Tuple[int, str]]:
     """(index, reason) of path points without a valid IK solution, by index."""
-    machine, s = solver.robot, solver.settings
+    robot, s = solver.robot, solver.settings
     problems = {}
     for i in np.flatnonzero(~ik.converged).tolist():
-        at_limit = [name for k, name in enumerate(machine.config.ik_joints)
+        at_limit = [name for k, name in enumerate(robot.config.ik_joints)
                     if not solver.lower[k] + 1e-9 < ik.q[i, k] < solver.upper[k] - 1e-9]
         problems[i] = (f'no IK solution within {s.max_iterations} iterations: tip '
-                       f'{ik.position_error[i] * 1e3:.3f} mm and axis '
+                       f'{m_to_mm(ik.position_error[i]):.3f} mm and axis '
                        f'{np.degrees(ik.axis_error[i]):.2f} deg off' +
                        (f', {", ".join(at_limit)} at their limit' if at_limit else ''))
     steps = np.abs(np.diff(ik.q, axis=0))
     for i, k in zip(*np.nonzero(steps > solver.max_step)):
-        unit = 'rad' if machine.ik_revolute[k] else 'm'
-        problems.setdefault(int(i) + 1, f'{machine.config.ik_joints[k]} jumps {steps[i, k]:.3f} '
+        unit = 'rad' if robot.ik_revolute[k] else 'm'
+        problems.setdefault(int(i) + 1, f'{robot.config.ik_joints[k]} jumps {steps[i, k]:.3f} '
                             f'{unit} from the previous point (max_joint_step_{unit} '
                             f'{solver.max_step[k]:g}): a branch flip')
-    for i, reason in machine.limit_problems(ik.q):
+    for i, reason in robot.limit_problems(ik.q):
         problems.setdefault(i, reason)
     return sorted(problems.items())
 
 
-def unreachable(machine: Robot, toolpath: Toolpath, pose: np.ndarray,
+def unreachable(robot: Robot, toolpath: Toolpath, pose: np.ndarray,
                 problems: List[Tuple[int, str]],
                 numbering: Optional[np.ndarray] = None) -> UnreachableError:
     """Build the error naming the first unreachable points (index, part-frame mm, reason)."""
@@ -324,8 +324,8 @@ def unreachable(machine: Robot, toolpath: Toolpath, pose: np.ndarray,
     named = [f'#{number(i)} at ({", ".join(f"{v:.3f}" for v in toolpath.points[i])}) mm: {reason}'
              for i, reason in problems[:REPORTED_POINTS]]
     error = UnreachableError(
-        f'{machine.name} cannot follow {len(problems)} of {len(toolpath.points)} path points '
-        f'with the part frame at {np.round(pose[:3, 3], 4).tolist()} m in {machine.base_frame}; '
+        f'{robot.name} cannot follow {len(problems)} of {len(toolpath.points)} path points '
+        f'with the part frame at {np.round(pose[:3, 3], 4).tolist()} m in {robot.base_frame}; '
         f'first: {"; ".join(named)}. Move the part (placement in the robot config, or '
         'part_pose) or set placement.search: true.')
     error.points = [{'index': number(i), 'position_mm': toolpath.points[i].tolist(),
@@ -334,15 +334,15 @@ def unreachable(machine: Robot, toolpath: Toolpath, pose: np.ndarray,
     return error
 
 
-def thin_knots(machine: Robot, knots: Knots) -> Knots:
+def thin_knots(robot: Robot, knots: Knots) -> Knots:
     """Keep one knot per THIN_STEP_MM of path parameter (and always the first and last).
 
     Dense, slightly jittery path points make a jerky joint spline (third derivatives grow as
     1/step^3); :func:`refine_knots` brings skipped points back wherever the nozzle would leave
     the path tolerance, so corners are rounded only within it.
     """
-    c = machine.config
-    du = parameter_steps(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
+    c = robot.config
+    du = parameter_steps(knots.q, knots.tool_steps_mm, robot.limits, c.print_speed_mm_s)
     keep = np.ones(len(knots.q), dtype=bool)
     gap, last = 0.0, 0
     for i, step in enumerate(du.tolist(), start=1):
@@ -355,7 +355,7 @@ def thin_knots(machine: Robot, knots: Knots) -> Knots:
         keep[last] = last == 0
         keep[-1] = True
     if keep.sum() < 2 or np.any(parameter_steps(knots.q[keep], knots.take(keep).tool_steps_mm,
-                                                machine.limits, c.print_speed_mm_s) <= 0.0):
+                                                robot.limits, c.print_speed_mm_s) <= 0.0):
         raise PlanError('the toolpath does not move: every point repeats the first')
     return knots.take(keep)
 
@@ -370,11 +370,11 @@ def refine_knots(solver: Solver, knots: Knots, path: Knots) -> Tuple[Knots, Join
     path tolerance of the stretch of path it follows, at CHECK_FRACTIONS of every segment
     (after REFINE_ROUNDS, within the tolerance itself).
     """
-    machine = solver.robot
-    c = machine.config
+    robot = solver.robot
+    c = robot.config
     limit = REFINE_SHARE * c.timing_path_tolerance_mm
-    spline = joint_spline(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
-    deviation = segment_deviation(machine, spline, knots, path.positions)
+    spline = joint_spline(knots.q, knots.tool_steps_mm, robot.limits, c.print_speed_mm_s)
+    deviation = segment_deviation(robot, spline, knots, path.positions)
     for _ in range(REFINE_ROUNDS):
         bad = np.flatnonzero(deviation > limit)
         if not len(bad):
@@ -382,20 +382,20 @@ def refine_knots(solver: Solver, knots: Knots, path: Knots) -> Tuple[Knots, Join
         knots = insert_knots(solver, knots, path, bad)
         at = bad + 1 + np.arange(len(bad))               # the new knots' indices
         deviation = np.insert(deviation, bad + 1, np.nan)   # old values move with their segments
-        spline = joint_spline(knots.q, knots.tool_steps_mm, machine.limits, c.print_speed_mm_s)
+        spline = joint_spline(knots.q, knots.tool_steps_mm, robot.limits, c.print_speed_mm_s)
         near = np.unique(np.clip((at[:, None] + np.arange(-REACH, REACH)).ravel(), 0,
                                  len(deviation) - 1))
-        deviation[near] = segment_deviation(machine, spline, knots, path.positions, near)
+        deviation[near] = segment_deviation(robot, spline, knots, path.positions, near)
     if deviation.max() <= c.timing_path_tolerance_mm:
         return knots, spline            # within the tolerance, if not within the target share
     bad = np.flatnonzero(deviation > c.timing_path_tolerance_mm)
-    raise PlanError(f'{machine.name}: the joint path leaves the tool path by '
+    raise PlanError(f'{robot.name}: the joint path leaves the tool path by '
                     f'{deviation.max():.4f} mm near knots {bad[:REPORTED_POINTS].tolist()} even '
                     f'after {REFINE_ROUNDS} refinements (tolerance '
                     f'{c.timing_path_tolerance_mm} mm)')
 
 
-def measured_tool_ratio(machine: Robot, spline: JointSpline, knots: Knots) -> JointSpline:
+def measured_tool_ratio(robot: Robot, spline: JointSpline, knots: Knots) -> JointSpline:
     """Return the spline with its tool ratio measured on RATIO_SAMPLES steps of each segment.
 
     The knots' chords give the mean tool mm per mm of u; the nozzle's own path (forward
@@ -406,12 +406,12 @@ def measured_tool_ratio(machine: Robot, spline: JointSpline, knots: Knots) -> Jo
     h = np.diff(spline.u)
     u = spline.u[:-1, None] + h[:, None] * fractions
     segment = np.repeat(np.arange(len(h)), len(fractions))
-    _, tips = machine.forward(spline(u.ravel()), near=knots.q_ik[segment])
+    _, tips = robot.forward(spline(u.ravel()), near=knots.q_ik[segment])
     steps = np.linalg.norm(np.diff(tips.reshape(len(h), len(fractions), 3), axis=1), axis=2)
-    return replace(spline, tool_profile=steps * 1e3 * RATIO_SAMPLES / h[:, None])
+    return replace(spline, tool_profile=m_to_mm(steps) * RATIO_SAMPLES / h[:, None])
 
 
-def segment_deviation(machine: Robot, spline: JointSpline, knots: Knots, path: np.ndarray,
+def segment_deviation(robot: Robot, spline: JointSpline, knots: Knots, path: np.ndarray,
                       segments: Optional[np.ndarray] = None) -> np.ndarray:
     """Largest distance mm from the spline's nozzle to the path on each knot segment.
 
@@ -423,10 +423,10 @@ def segment_deviation(machine: Robot, spline: JointSpline, knots: Knots, path: n
     fractions = np.asarray(CHECK_FRACTIONS)
     u = (spline.u[segments, None] + h[:, None] * fractions).ravel()
     segment = np.repeat(segments, len(fractions))
-    _, tips = machine.forward(spline(u), near=knots.q_ik[segment])
+    _, tips = robot.forward(spline(u), near=knots.q_ik[segment])
     first, last = knots.spans()
     distance = span_distance(tips, path, first[segment], last[segment])
-    return distance.reshape(len(h), len(fractions)).max(axis=1) * 1e3
+    return m_to_mm(distance.reshape(len(h), len(fractions)).max(axis=1))
 
 
 def span_distance(points: np.ndarray, path: np.ndarray, first: np.ndarray,
@@ -470,7 +470,7 @@ def insert_knots(solver: Solver, knots: Knots, path: Knots, segments: np.ndarray
                    for f, values in zip(KNOT_FIELDS, new)))
 
 
-def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_positions: np.ndarray,
+def verify(robot: Robot, targets: Tuple[np.ndarray, np.ndarray], path_positions: np.ndarray,
            knots: Knots, spline: JointSpline, timing: Timing,
            ik) -> Tuple[dict, np.ndarray, np.ndarray]:
     """Measure the plan: IK accuracy by forward kinematics, path deviation and limits.
@@ -481,23 +481,23 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
     Returns the report and the samples' nozzle rotations (k, 3, 3) and tips (k, 3) m, world.
     Raises PlanError if a sample leaves the path tolerance or breaks a joint limit.
     """
-    c = machine.config
-    rotations, tips = machine.forward(path_positions, near=ik.q)
+    c = robot.config
+    rotations, tips = robot.forward(path_positions, near=ik.q)
     position_error, axis_error = position_axis_errors(rotations, tips, *targets)
     segment = spline.segment_of(timing.parameter)
-    sampled_rotations, sampled, bent = machine.checked_forward(timing.positions,
-                                                               near=knots.q_ik[segment])
+    sampled_rotations, sampled, bent = robot.checked_forward(timing.positions,
+                                                             near=knots.q_ik[segment])
     first, last = knots.spans()
-    deviation = span_distance(sampled, targets[0], first[segment], last[segment]) * 1e3
-    limits = finite_difference_check(timing.times, timing.positions, machine.limits)
+    deviation = m_to_mm(span_distance(sampled, targets[0], first[segment], last[segment]))
+    limits = finite_difference_check(timing.times, timing.positions, robot.limits)
     if deviation.max() > c.timing_path_tolerance_mm or not limits['ok'] or bent:
-        raise PlanError(f'{machine.name}: the timed trajectory fails its check: path deviation '
+        raise PlanError(f'{robot.name}: the timed trajectory fails its check: path deviation '
                         f'{deviation.max():.4f} mm (tolerance {c.timing_path_tolerance_mm}), '
                         f'limit ratios {limits}, joint limits {bent[:1]}')
     steps = np.abs(np.diff(ik.q, axis=0))
-    prismatic = ~np.array([name in machine.config.ik_joints and
-                           bool(machine.ik_revolute[machine.config.ik_joints.index(name)])
-                           for name in machine.joint_names])
+    prismatic = ~np.array([name in robot.config.ik_joints and
+                           bool(robot.ik_revolute[robot.config.ik_joints.index(name)])
+                           for name in robot.joint_names])
     report = {
         'duration_s': timing.duration,
         'samples': len(timing.times),
@@ -505,18 +505,18 @@ def verify(machine: Robot, targets: Tuple[np.ndarray, np.ndarray], path_position
         'print_speed_mm_s': c.print_speed_mm_s,
         'ik_seconds': ik.seconds,
         'ik_poses_per_s': len(path_positions) / max(ik.seconds, 1e-9),
-        'ik_max_position_error_mm': float(position_error.max() * 1e3),
+        'ik_max_position_error_mm': float(m_to_mm(position_error.max())),
         'ik_max_axis_error_deg': float(np.degrees(axis_error.max())),
-        'max_joint_step_rad': float(steps[:, machine.ik_revolute].max(initial=0.0)),
+        'max_joint_step_rad': float(steps[:, robot.ik_revolute].max(initial=0.0)),
         'max_path_deviation_mm': float(deviation.max()),
         'path_tolerance_mm': c.timing_path_tolerance_mm,
         'limits_ok': limits['ok'],
         'limit_usage': {k: limits[k] for k in ('velocity', 'acceleration', 'jerk')},
-        'joint_limits': {'position': np.column_stack([machine.limits.lower,
-                                                      machine.limits.upper]).tolist(),
-                         'velocity': machine.limits.velocity.tolist(),
-                         'acceleration': machine.limits.acceleration.tolist(),
-                         'jerk': machine.limits.jerk.tolist()},
+        'joint_limits': {'position': np.column_stack([robot.limits.lower,
+                                                      robot.limits.upper]).tolist(),
+                         'velocity': robot.limits.velocity.tolist(),
+                         'acceleration': robot.limits.acceleration.tolist(),
+                         'jerk': robot.limits.jerk.tolist()},
         'unreachable': [],
     }
     if prismatic.any():

@@ -364,7 +364,10 @@ def moving_average(u: np.ndarray, width: int) -> np.ndarray:
     """
     padded = np.concatenate([np.full(width, u[0]), u, np.full(width, u[-1])])
     total = np.concatenate([[0.0], np.cumsum(padded - u[0])])
-    return u[0] + (total[width:] - total[:-width]) / width
+    averaged = u[0] + (total[width:] - total[:-width]) / width
+    # the first and last windows hold only the rest values: exact, free of the sums' round-off
+    averaged[0], averaged[-1] = u[0], u[-1]
+    return averaged
 
 
 def usage(positions: np.ndarray, rate: float, limits: Limits) -> Tuple[np.ndarray, ...]:
