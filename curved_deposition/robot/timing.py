@@ -63,7 +63,7 @@ MIN_CAP_MM_S = 0.01       # no cap on du/dt goes below this
 USAGE_TARGET = 0.999      # every finite-difference ratio must end at or below this
 JOINT_SCALE = 1e3         # toppra sees joints in mrad or mm (see CappedPath)
 RUCKIG_ATTEMPTS = 20      # ruckig calculations per stretch before the pass gives up
-RUCKIG_EVERY = 8           # grid points between the states ruckig joins, at most
+RUCKIG_EVERY = 8          # grid points between the states ruckig joins, at most
 RUCKIG_BRAKE = 0.7        # share of a speed drop kept when ruckig cannot brake in time
 RUCKIG_FLOOR = 0.25       # u's acceleration and jerk bounds keep this share of the limits
 JERK_METHODS = ('fir', 'ruckig')
@@ -517,7 +517,10 @@ def moving_average(u: np.ndarray, width: int) -> np.ndarray:
     """
     padded = np.concatenate([np.full(width, u[0]), u, np.full(width, u[-1])])
     total = np.concatenate([[0.0], np.cumsum(padded - u[0])])
-    return u[0] + (total[width:] - total[:-width]) / width
+    averaged = u[0] + (total[width:] - total[:-width]) / width
+    # the first and last windows hold only the rest values: exact, free of the sums' round-off
+    averaged[0], averaged[-1] = u[0], u[-1]
+    return averaged
 
 
 def usage(positions: np.ndarray, rate: float, limits: Limits) -> Tuple[np.ndarray, ...]:
