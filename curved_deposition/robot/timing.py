@@ -24,9 +24,10 @@ nozzle stays on the spline whatever the speed.
 
 ``jerk_method: ruckig`` replaces step 2 with offline 1-D ruckig trajectories on u, state to
 state along the grey opening of TOPP-RA's du/dt (its local extrema and every RUCKIG_EVERY grid
-points), each at least as long as TOPP-RA's time; u's acceleration and jerk bounds come from
-the joint limits through q'(u), q''(u) and q'''(u). ruckig's intermediate waypoints (a cloud
-API) are never used. Measured (README, Robots) it is 8-11 % slower than the FIR on the star.
+points), each no shorter than TOPP-RA's time where ruckig can; u's acceleration and jerk
+bounds come from the joint limits through q'(u), q''(u) and q'''(u). ruckig's intermediate
+waypoints (a cloud API) are never used. Measured (README, Robots) it is 4-21 % slower than
+the FIR on the star and the 20 mm dome, so ``fir`` is the default.
 """
 
 from dataclasses import dataclass
@@ -294,7 +295,7 @@ def ruckig_profile(path: JointSpline, grid: np.ndarray, speeds: np.ndarray, rate
     RUCKIG_EVERY grid points between; one ruckig trajectory runs each from (u, du/dt, d2u/dt2)
     to the next (d2u/dt2 = du/dt d(du/dt)/du of the speeds), du/dt within [0, the stretch's
     largest speed], d2u/dt2 and d3u/dt3 within :func:`parameter_bounds` (/ slow^2, / slow^3
-    for a uniform slow-down), at least as long as TOPP-RA's time. An end ruckig cannot reach
+    for a uniform slow-down), as long as TOPP-RA's time where it can. An end ruckig cannot reach
     is first made to end coasting (d2u/dt2 = 0), then lowered: towards the start speed when
     speeding up from coasting, else by RUCKIG_BRAKE on the stretch before, whose end then
     coasts too.
@@ -373,10 +374,11 @@ def parameter_bounds(path: JointSpline, grid: np.ndarray, speeds: np.ndarray,
 def ruckig_stretch(generator: 'ruckig.Ruckig', state: Tuple[float, float, float],
                    target: Tuple[float, float, float], bounds: Tuple[float, float, float],
                    duration: float) -> Optional['ruckig.Trajectory']:
-    """One offline 1-D ruckig trajectory from state to target (u, du, d2u), at least duration.
+    """Return one offline 1-D ruckig trajectory from state to target (u, du, d2u), or None.
 
     bounds : largest du/dt, d2u/dt2 and d3u/dt3; du/dt stays >= 0 (forwards along the path)
-    Returns None where ruckig finds none (its Result or its error).
+    It lasts at least ``duration`` where ruckig finds such a trajectory, else ruckig's own
+    minimum; None where ruckig finds none (a Result other than Working/Finished, or its error).
     """
     given = ruckig.InputParameter(1)
     given.current_position, given.current_velocity, given.current_acceleration = \
