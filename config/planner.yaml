@@ -26,6 +26,10 @@ planner:
     ring_method: geodesic       # geodesic (heat-method iso-lines on the layer) | offset (flat polygon offsets)
     # --- path ---
     max_tilt_deg: 60.0          # nozzle axis is limited to this angle from +Z
+    # --- sub-volumes: a vertical nozzle must miss what is printed (decompose.py) ---
+    nozzle_cone_deg: 40.0       # half-angle of the nozzle cone from its tip, degrees
+    nozzle_length_mm: 8.0       # height of the cone above the tip; the holder starts there
+    holder_radius_mm: 12.0      # radius of the holder (heater block, carriage), a cylinder
     # --- ROS planner node only (the library and the CLI ignore these) ---
     robot: ur5                  # robot of a request that names none (config/<robot>.yaml)
     frame_id: ''                # frame of /deposition_path and markers; '' = the robot's base frame

@@ -103,6 +103,9 @@ class PlannerConfig:
     fill_percent: float
     ring_method: str
     max_tilt_deg: float
+    nozzle_cone_deg: float
+    nozzle_length_mm: float
+    holder_radius_mm: float
 
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':

@@ -16,7 +16,9 @@ import trimesh
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
-from curved_deposition.geometry.layers import build_layers, Layer
+from curved_deposition.geometry.connect import BRIDGE
+from curved_deposition.geometry.decompose import decompose
+from curved_deposition.geometry.layers import Layer
 from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import fill_layers, join_layers, Toolpath
 from curved_deposition.geometry.pieces import layer_pieces
@@ -52,7 +54,7 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
         mesh, more = clock.run('load', validate_mesh, mesh, config, 'part')
         repairs = list(repairs) + list(more)
     notify('layers', 0.0)
-    layers, layer_info = clock.run('layers', build_layers, mesh, config, notify)
+    layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify)
     pieces, stats = [], []
     for i, layer in enumerate(layers):
         notify('flatten', i / len(layers))
@@ -68,6 +70,10 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     notify('path', 1.0)
     summary = summarise(mesh, config, layers, toolpath, stats, layer_info, clock, repairs)
     summary['max_layer_hop_mm'] = max(hops, default=0.0)
+    summary['sub_volumes'] = volumes
+    summary['clearance_conflicts'] = layer_info.get('clearance_conflicts', 0)
+    summary['max_bridge_mm'] = max([p.bridge_mm for p in paths] + [
+        hop for hop in hops if hop <= BRIDGE * config.path_spacing_mm], default=0.0)
     if abs(summary['volume_ratio'] - 1.0) > TOL.volume_ratio_limit:
         raise PlanError(f"the planned path would deposit {summary['volume_ratio']:.2f} x the "
                         f'part volume with {config.layer_method} layers: they do not fit this '
@@ -103,6 +109,7 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
         'volume_ratio': length * spacing * height / volume,
         'paper_volume_ratio': length * bead / volume,
         'travel_moves': toolpath.travel_moves,
+        'travel_length_mm': toolpath.travel_length_mm,
         'max_step_mm': float(toolpath.steps.max()) if len(toolpath.points) > 1 else 0.0,
         'max_tilt_deg': float(tilt.max()),
         'eq2_mean_per_face': (float(np.mean([s['eq2_mean'] for s in curved]))

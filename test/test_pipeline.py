@@ -12,7 +12,8 @@ import trimesh
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanCancelled, PlanError
 from curved_deposition.geometry import parts
-from curved_deposition.geometry.fill import fill_polygons, iso_loops
+from curved_deposition.geometry.connect import join_rings
+from curved_deposition.geometry.fill import iso_loops, offset_rings
 from curved_deposition.geometry.layers import build_layers, eq1_directions
 from curved_deposition.geometry.mapping import FlatMap
 from curved_deposition.geometry.quality import coverage, layer_spacing, max_outside
@@ -126,7 +127,7 @@ def test_propagation_and_level_set_layers_agree_on_a_convex_cap():
 def test_contour_parallel_fill_of_a_disk_is_one_spiral_like_path():
     from shapely.geometry import Point
     disk = Point(0.0, 0.0).buffer(5.0, 128)
-    flat = fill_polygons([disk], 0.4)
+    flat = join_rings(offset_rings([disk], 0.4), 0.4)
     steps = np.linalg.norm(np.diff(flat.points, axis=0), axis=1)
     assert not flat.travel.any()
     assert steps[~flat.travel[1:]].sum() * 0.4 == pytest.approx(disk.area, rel=0.02)

@@ -1,22 +1,19 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Stage 4: fill a flat layer with contour-parallel rings and join them into one path.
+"""Stage 4: the contour-parallel rings of a layer piece, level by level.
 
-Rings are inward offsets of the outline at (k + 1/2)·spacing, computed with pyclipper (Clipper's
-integer offsetting, each ring from the previous one, cleaned so round joins do not pile up
-vertices).  Each ring is cut open at one nozzle width and linked to the adjacent inner ring at the
-point nearest to where the previous ring stopped, as in the paper; rings nest as a tree, walked
-depth first, so a ring with holes returns outward along its hole rings.
+Flat layers: inward offsets of the outline at (k + 1/2)·spacing, computed with pyclipper
+(Clipper's integer offsetting, each ring from the previous one, cleaned so round joins do not
+pile up vertices).  Curved layers: iso-lines of the geodesic distance from the rim.  Joining
+the rings into one walk is :mod:`connect`'s job.
 """
 
-from dataclasses import dataclass
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence
 
 import numpy as np
 import pyclipper
 from scipy.spatial import cKDTree
-from shapely.geometry import LineString, MultiLineString, Polygon
-from shapely.ops import unary_union
+from shapely.geometry import Polygon
 
 from curved_deposition.config import TOL
 from curved_deposition.geometry.flatten import heat_solver
@@ -24,34 +21,8 @@ from curved_deposition.geometry.meshtools import boundary_edges, sample_segments
 
 SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
-LEAF_GAP = 0.05    # the last ring of a chain closes to within this fraction of the spacing
 SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
 NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used
-
-
-@dataclass(eq=False)
-class Ring:
-    """A closed offset ring: ``points`` (k, 2) mm, not repeating the first point."""
-
-    points: np.ndarray
-    depth: int
-    hole: bool
-    children: List['Ring']
-
-
-@dataclass(frozen=True)
-class LayerPath2D:
-    """One layer's path in its flat domain.
-
-    points : (n, 2) float, mm
-    travel : (n,) bool, True where the move into point i does not deposit (a jump between
-        islands or between rings that are not adjacent)
-    ring : (n,) int, depth of the ring each point lies on (0 = outermost)
-    """
-
-    points: np.ndarray
-    travel: np.ndarray
-    ring: np.ndarray
 
 
 def _to_clipper(points: np.ndarray) -> List[List[int]]:
@@ -113,153 +84,6 @@ def offset_rings(polygons: Sequence[Polygon], spacing: float) -> List[List[np.nd
 def _signed_area(points: np.ndarray) -> float:
     x, y = points[:, 0], points[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-
-
-def ring_tree(levels: List[List[np.ndarray]]) -> List[Ring]:
-    """Nest rings: each ring of level k+1 becomes a child of the level-k ring it lies next to."""
-    roots: List[Ring] = []
-    previous: List[Ring] = []
-    for depth, level in enumerate(levels):
-        current = [Ring(points=p, depth=depth, hole=_signed_area(p) < 0, children=[])
-                   for p in level]
-        for ring in current:
-            parent = _nearest_ring(previous, ring.points[0]) if previous else None
-            (parent.children if parent else roots).append(ring)
-        previous = current
-    return roots
-
-
-def _nearest_ring(rings: List[Ring], point: np.ndarray) -> Ring:
-    return min(rings, key=lambda r: np.min(np.linalg.norm(r.points - point, axis=1)))
-
-
-def _closest_on_ring(points: np.ndarray, target: np.ndarray) -> Tuple[int, np.ndarray]:
-    """Index of the segment start and the point on the closed ring nearest to ``target``."""
-    a = points
-    b = np.roll(points, -1, axis=0)
-    ab = b - a
-    t = np.clip(np.einsum('ij,ij->i', target - a, ab) / np.maximum(
-        np.einsum('ij,ij->i', ab, ab), 1e-18), 0.0, 1.0)
-    closest = a + t[:, None] * ab
-    i = int(np.argmin(np.linalg.norm(closest - target, axis=1)))
-    return i, closest[i]
-
-
-def cut_ring(points: np.ndarray, start_near: np.ndarray, gap: float) -> np.ndarray:
-    """Open a closed ring at the point nearest ``start_near``; leave a ``gap`` before closing.
-
-    Returns the open polyline (k, 2) from the start point along the ring's orientation.
-    """
-    i, start = _closest_on_ring(points, start_near)
-    order = np.concatenate([points[i + 1:], points[:i + 1]])
-    line = np.concatenate([start[None], order, start[None]])
-    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
-    length = float(seg.sum())
-    keep = length - min(gap, 0.25 * length)
-    if keep >= length:
-        return line
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    j = int(np.searchsorted(cum, keep, side='right'))
-    t = (keep - cum[j - 1]) / max(seg[j - 1], 1e-18)
-    end = line[j - 1] + t * (line[j] - line[j - 1])
-    return np.concatenate([line[:j], end[None]])
-
-
-def _walk(ring: Ring, position: np.ndarray, gap: float,
-          out: List[Tuple[np.ndarray, int]]) -> np.ndarray:
-    """Depth-first walk: this ring, its children nearest first, then back out."""
-    line = cut_ring(ring.points, position, gap if ring.children else LEAF_GAP * gap)
-    out.append((line, ring.depth))
-    position = line[-1]
-    children = list(ring.children)
-    while children:
-        child = _nearest_ring(children, position)
-        children.remove(child)
-        position = _walk(child, position, gap, out)
-    return position
-
-
-def _chain(ring: Ring) -> Optional[List[Ring]]:
-    """Return the rings of a simple-chain subtree (no branching), root first, else None."""
-    chain = [ring]
-    while len(chain[-1].children) == 1:
-        chain.append(chain[-1].children[0])
-    return chain if not chain[-1].children else None
-
-
-def _ring_distance(ring: Ring, point: np.ndarray) -> float:
-    return float(np.min(np.linalg.norm(ring.points - point, axis=1)))
-
-
-def _next_root(roots: List[Ring], position: np.ndarray) -> Tuple[Ring, bool]:
-    """Return the root to walk next and whether to walk its chain innermost first.
-
-    Only chains that start at a hole may be walked innermost first: they lead back out to the
-    hole, which keeps an outside-in walk of the outer rings continuous.
-    """
-    best = (np.inf, roots[0], False)
-    for root in roots:
-        forward = _ring_distance(root, position)
-        if forward < best[0]:
-            best = (forward, root, False)
-        chain = _chain(root) if root.hole else None
-        if chain and len(chain) > 1:
-            backward = _ring_distance(chain[-1], position)
-            if backward < best[0]:
-                best = (backward, root, True)
-    return best[1], best[2]
-
-
-def fill_polygons(polygons: Sequence[Polygon], spacing: float,
-                  start_near: Optional[np.ndarray] = None) -> Optional[LayerPath2D]:
-    """One continuous contour-parallel path of offset rings over the polygons, or None."""
-    return fill_rings(offset_rings(polygons, spacing), polygons, spacing, start_near)
-
-
-def fill_rings(levels: List[List[np.ndarray]], polygons: Sequence[Polygon], spacing: float,
-               start_near: Optional[np.ndarray] = None) -> Optional[LayerPath2D]:
-    """Cut and join rings into one path, or None if there are none.
-
-    Rings are taken level by level, outer rings counter-clockwise, holes clockwise.
-
-    The walk starts on the outer ring nearest ``start_near``.  A move between consecutive rings
-    deposits when they are adjacent (at most ~1.5 spacing apart) or when it stays inside the
-    region without crossing other rings; anything else (a jump between islands) is travel.
-    """
-    if not levels:
-        return None
-    roots = ring_tree(levels)
-    outer_roots = [r for r in roots if not r.hole] or roots
-    position = np.asarray(start_near if start_near is not None else outer_roots[0].points[0],
-                          dtype=float)
-    lines: List[Tuple[np.ndarray, int]] = []
-    remaining = list(roots)
-    first = _nearest_ring(outer_roots, position)
-    remaining.remove(first)
-    position = _walk(first, position, spacing, lines)
-    while remaining:
-        root, reverse = _next_root(remaining, position)
-        remaining.remove(root)
-        if reverse:
-            chain = _chain(root)[::-1]
-            for i, ring in enumerate(chain):
-                gap = spacing if i < len(chain) - 1 else LEAF_GAP * spacing
-                lines.append((cut_ring(ring.points, position, gap), ring.depth))
-                position = lines[-1][0][-1]
-        else:
-            position = _walk(root, position, spacing, lines)
-    region = unary_union(list(polygons)).buffer(1e-6)
-    rings = MultiLineString([line for line, _ in lines if len(line) > 1])
-    points, travel, depth = [], [], []
-    for line, ring_depth in lines:
-        flags = np.zeros(len(line), dtype=bool)
-        if points:
-            flags[0] = _is_travel(points[-1][-1], line[0], spacing, region, rings)
-        points.append(line)
-        travel.append(flags)
-        depth.append(np.full(len(line), ring_depth))
-    return LayerPath2D(points=np.concatenate(points), travel=np.concatenate(travel),
-                       ring=np.concatenate(depth))
 
 
 def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spacing: float,
@@ -385,14 +209,3 @@ def _face_gradients(corners: np.ndarray, values: np.ndarray) -> np.ndarray:
     gx = (rhs[:, 0] * edges[:, 1, 1] - rhs[:, 1] * edges[:, 0, 1]) / det
     gy = (edges[:, 0, 0] * rhs[:, 1] - edges[:, 1, 0] * rhs[:, 0]) / det
     return np.column_stack([gx, gy])
-
-
-def _is_travel(a: np.ndarray, b: np.ndarray, spacing: float, region, rings) -> bool:
-    """Tell whether a hop is travel.
-
-    A hop deposits if it is short, or stays in the region without crossing other rings.
-    """
-    if np.linalg.norm(b - a) <= 1.5 * spacing:
-        return False
-    hop = LineString([a, b])
-    return not region.contains(hop) or hop.crosses(rings)

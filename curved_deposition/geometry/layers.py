@@ -25,6 +25,7 @@ from typing import Callable, List, Optional, Tuple
 
 import igl
 import numpy as np
+import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from skimage.measure import marching_cubes
 import trimesh
@@ -63,6 +64,29 @@ class Layer:
         if self.kind == 'flat':
             return float(sum(p.area for p in self.polygons))
         return float(triangle_areas(self.vertices, self.faces).sum())
+
+
+@dataclass(frozen=True)
+class Column:
+    """Where one upward region's curved layers go: the region and the XY footprint under it.
+
+    faces : (m,) bool mask of the region's faces in the part mesh
+    footprint : the region's XY shadow; its curved layers are clipped to the prism over it
+    """
+
+    faces: np.ndarray
+    footprint: Polygon
+
+    def field(self, points: np.ndarray) -> np.ndarray:
+        """Signed XY distance (k,) of points (k, 2 or 3) to the footprint edge, positive inside."""
+        xy = shapely.points(np.asarray(points)[:, :2])
+        distance = shapely.distance(self.footprint.boundary, xy)
+        return np.where(shapely.contains(self.footprint, xy), distance, -distance)
+
+    def box(self, mesh: trimesh.Trimesh, z_f: float) -> np.ndarray:
+        """Bounds (2, 3) of the column: the footprint's box from z_f to the part's top."""
+        x0, y0, x1, y1 = self.footprint.bounds
+        return np.array([[x0, y0, max(z_f, mesh.bounds[0, 2])], [x1, y1, mesh.bounds[1, 2]]])
 
 
 def upper_surface(mesh: trimesh.Trimesh, config: PlannerConfig) -> np.ndarray:
@@ -280,9 +304,12 @@ def _distance_to(surface: trimesh.Trimesh, points: np.ndarray,
 
 
 def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
-                    z_f: float, config: PlannerConfig) -> Tuple[np.ndarray, np.ndarray]:
-    """Clip a layer surface to the solid and to z > z_f; drop faces under the area tolerance."""
+                    z_f: float, config: PlannerConfig,
+                    column: Optional[Column] = None) -> Tuple[np.ndarray, np.ndarray]:
+    """Clip a layer surface to the solid, to z > z_f and to the column; drop tiny faces."""
     vertices, faces = clip_mesh(vertices, faces, vertices[:, 2] - z_f)
+    if len(faces) and column is not None:
+        vertices, faces = clip_mesh(vertices, faces, column.field(vertices))
     if len(faces) == 0:
         return vertices, faces
     vertices, faces = clip_mesh(vertices, faces, _inside_field(mesh, vertices, faces))
@@ -314,20 +341,23 @@ def curved_levels(phi_max: float, h: float) -> np.ndarray:
     return levels
 
 
-def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float) -> float:
-    """Largest depth below the upper surface inside the solid above z_f, mm.
+def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
+             column: Optional[Column] = None) -> float:
+    """Largest depth below the upper surface inside the solid (and column) above z_f, mm.
 
     Random samples locate the deepest region; three rounds of resampling around the best point
     refine it to a small fraction of the part size.
     """
     rng = np.random.default_rng(0)
-    lo, hi = mesh.bounds.copy()
-    lo[2] = max(lo[2], z_f)
+    lo, hi = _box(mesh, z_f, column)
     best, radius = None, float(np.linalg.norm(hi - lo))
     candidates = np.concatenate([rng.uniform(lo, hi, size=(8000, 3)),
                                  mesh.vertices[mesh.vertices[:, 2] >= z_f]])
     for _ in range(4):
-        pts = candidates[(candidates[:, 2] >= z_f) & _inside(mesh, candidates)]
+        keep = (candidates[:, 2] >= z_f) & _inside(mesh, candidates)
+        if column is not None:
+            keep &= column.field(candidates) >= 0
+        pts = candidates[keep]
         if best is not None:
             pts = np.concatenate([pts, best[None]])
         if len(pts) == 0:
@@ -395,11 +425,19 @@ def _gradient_at(values: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.stack(columns, axis=1)
 
 
+def _box(mesh: trimesh.Trimesh, z_f: float, column: Optional[Column]) -> np.ndarray:
+    """Bounds (2, 3) of where curved layers go: the part above z_f, or the column."""
+    if column is not None:
+        return column.box(mesh, z_f)
+    box = mesh.bounds.copy()
+    box[0, 2] = max(box[0, 2], z_f)
+    return box
+
+
 def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi_max: float,
-                  config: PlannerConfig) -> DistanceGrid:
+                  config: PlannerConfig, column: Optional[Column] = None) -> DistanceGrid:
     """Sample the distance to the upper surface over the region above z_f, bounded in size."""
-    lo, hi = mesh.bounds.copy()
-    lo[2] = max(lo[2], z_f)
+    lo, hi = _box(mesh, z_f, column)
     extent = hi - lo
     step = float(np.clip((float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0),
                          config.layer_height_mm / 4.0, config.layer_height_mm))
@@ -438,16 +476,19 @@ def orient_layer(vertices: np.ndarray, faces: np.ndarray,
 
 
 def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
-                  progress: Optional[Progress] = None,
-                  first_index: int = 0) -> Tuple[List[Layer], dict]:
-    """Curved layers above z_f, deepest first (print order); plus build statistics."""
-    up = upper_surface(mesh, config)
+                  progress: Optional[Progress] = None, first_index: int = 0,
+                  column: Optional[Column] = None) -> Tuple[List[Layer], dict]:
+    """Curved layers above z_f, deepest first (print order); plus build statistics.
+
+    With a ``column`` the layers follow that region only and stay inside its footprint.
+    """
+    up = upper_surface(mesh, config) if column is None else column.faces.copy()
     up &= mesh.vertices[mesh.faces][:, :, 2].max(axis=1) > z_f
     upper = trimesh.Trimesh(mesh.vertices, mesh.faces[up], process=False)
     upper.remove_unreferenced_vertices()
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
-    phi_max = _phi_max(mesh, upper, z_f)
+    phi_max = _phi_max(mesh, upper, z_f, column)
     depths = curved_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)
@@ -459,15 +500,15 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
         method = config.layer_method
         if method == 'propagation':
             verts, faces, folded = propagated_surface(upper, directions, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces[~folded], z_f, config)
+            verts, faces = _clip_to_region(mesh, verts, faces[~folded], z_f, config, column)
             if folded.any():
                 folded_layers += 1
         else:
             method = 'level_set'
             if grid is None:
-                grid = distance_grid(mesh, upper, z_f, phi_max, config)
+                grid = distance_grid(mesh, upper, z_f, phi_max, config, column)
             verts, faces = level_set_surface(upper, grid, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config)
+            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config, column)
         if len(faces) == 0:
             continue
         if i == 0 and grid is not None and _thin_remainder(mesh, grid, z_f, depths, verts, faces,

@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
-from curved_deposition.geometry.fill import fill_rings
+from curved_deposition.geometry.connect import BRIDGE, Rings
 from curved_deposition.geometry.layers import Layer
 from curved_deposition.geometry.mapping import densify
 from curved_deposition.geometry.meshtools import split_segments
@@ -50,15 +50,17 @@ class Toolpath:
 
     @property
     def travel_moves(self) -> int:
-        """Count the moves that do not deposit (0 for one continuous path)."""
-        return int((~self.extrude[1:]).sum())
+        """Count the travel moves: runs of consecutive non-depositing steps (0 if continuous)."""
+        travel = ~self.extrude[1:]
+        return int((travel & ~np.concatenate([[False], travel[:-1]])).sum())
+
+    @property
+    def travel_length_mm(self) -> float:
+        """Total length of the non-depositing moves, mm."""
+        return float(self.steps[~self.extrude[1:]].sum())
 
 
-REVERSE_TRIES = 4  # start points tried so an inside-out layer begins near the previous end
-HOP_ADJACENT = 1.5   # moves up to this × spacing between pieces deposit (adjacent beads)
-LAYER_HOP = 10.0     # a hop between layers up to this × max(spacing, layer height) deposits:
-#                      where shallow curved layers meet the flat ones their rims lie a few beads
-#                      apart on the split plane, and the hop runs over the last flat layer
+MAX_SEAMS = 256  # candidate start points per layer for the seam search
 
 
 @dataclass(frozen=True)
@@ -66,7 +68,8 @@ class LayerPath:
     """One layer's mapped path.
 
     points (k, 3) mm, axes (k, 3) unit, travel (k,) bool flags of the move into each point,
-    ring (k,) int ring depth (0 = outermost), and the layer index.
+    ring (k,) int ring depth (0 = outermost), the layer index and the longest depositing
+    connection between its rings or pieces (3D chord, mm).
     """
 
     points: np.ndarray
@@ -74,24 +77,22 @@ class LayerPath:
     travel: np.ndarray
     ring: np.ndarray
     layer: int
-
-    def backwards(self) -> 'LayerPath':
-        """Return the same path walked in reverse (the move flags follow their moves)."""
-        travel = np.concatenate([[False], self.travel[1:][::-1]])
-        return LayerPath(self.points[::-1], self.axes[::-1], travel, self.ring[::-1],
-                         self.layer)
+    bridge_mm: float = 0.0
 
     @staticmethod
     def concatenate(pieces: List['LayerPath'], spacing: float) -> 'LayerPath':
-        """Join the pieces of one layer; a hop longer than adjacent beads is travel."""
+        """Join the pieces of one layer; a hop longer than a bridge is travel."""
         travel = [pieces[0].travel]
+        longest = max(p.bridge_mm for p in pieces)
         for before, piece in zip(pieces, pieces[1:]):
             flags = piece.travel.copy()
-            flags[0] = np.linalg.norm(piece.points[0] - before.points[-1]) > HOP_ADJACENT * spacing
+            hop = float(np.linalg.norm(piece.points[0] - before.points[-1]))
+            flags[0] = hop > BRIDGE * spacing
+            longest = longest if flags[0] else max(longest, hop)
             travel.append(flags)
         return LayerPath(np.concatenate([p.points for p in pieces]),
                          np.concatenate([p.axes for p in pieces]), np.concatenate(travel),
-                         np.concatenate([p.ring for p in pieces]), pieces[0].layer)
+                         np.concatenate([p.ring for p in pieces]), pieces[0].layer, longest)
 
 
 def limit_tilt(axes: np.ndarray, max_tilt_deg: float) -> np.ndarray:
@@ -121,12 +122,12 @@ def _hop(start: np.ndarray, end: np.ndarray, axis_start: np.ndarray, axis_end: n
 def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     """Join layer paths bottom to top into one Toolpath with short depositing hops.
 
-    Consecutive points end up at most one spacing apart; a layer hop longer than LAYER_HOP ×
-    max(spacing, layer height) is marked as travel rather than deposited.  Also returns the
-    length of each hop between layers, mm.
+    Consecutive points end up at most one spacing apart; a layer hop longer than BRIDGE ×
+    spacing is marked as travel rather than deposited.  Also returns the length of each hop
+    between layers, mm.
     """
     spacing = config.path_spacing_mm
-    far = LAYER_HOP * max(spacing, config.layer_height_mm)
+    far = BRIDGE * spacing
     points, axes, layer, travel, hops = [], [], [], [], []
     for path in paths:
         if points:
@@ -154,126 +155,93 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
                     extrude=~all_travel), hops
 
 
-def orientations(paths: List[LayerPath]) -> Tuple[List[bool], List[np.ndarray]]:
-    """Choose per layer whether to walk it outside-in or reversed, minimising layer hops.
+def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
+               config: PlannerConfig, position: Optional[np.ndarray],
+               clock: StageClock) -> Optional[LayerPath]:
+    """Fill every piece of a layer, nearest piece first, starting near ``position``.
 
-    Each layer path (walked outside-in) can start anywhere on its outer ring and ends at its
-    inner end; reversed, it starts at the inner end and ends on the outer ring.  A two-state
-    dynamic programme over the layers picks the orientations; it also returns, per layer, the
-    outer-ring point a reversed layer should end at (its cut hint).
+    Each piece's rings are joined into one walk (:mod:`connect`) that closes where it started.
     """
-    outer = [cKDTree(p.points[p.ring == p.ring.min()]) for p in paths]
-    inner = [p.points[-1] for p in paths]
-    n = len(paths)
-    cost = np.zeros((n, 2))
-    choice = np.zeros((n, 2), dtype=int)
-    hint = [[None, None] for _ in range(n)]
-    for i in range(1, n):
-        for b in (0, 1):
-            options = []
-            for a in (0, 1):
-                hop, point = _hop_cost(outer, inner, i - 1, a, i, b)
-                options.append((cost[i - 1, a] + hop, a, point))
-            best = min(options, key=lambda o: o[0])
-            cost[i, b], choice[i, b] = best[0], best[1]
-            hint[i][b] = best[2]
-    state = int(np.argmin(cost[-1]))
-    reverse = [False] * n
-    ends: List[np.ndarray] = [None] * n
-    for i in range(n - 1, -1, -1):
-        reverse[i] = bool(state)
-        if i > 0:
-            previous = choice[i, state]
-            ends[i - 1] = hint[i][state] if previous else None
-            state = previous
-    return reverse, ends
-
-
-def _hop_cost(outer, inner, i: int, a: int, j: int, b: int) -> Tuple[float, np.ndarray]:
-    """Shortest hop from layer i (state a) to layer j (state b), and layer i's end point."""
-    if a == 0 and b == 0:
-        return outer[j].query(inner[i])[0], inner[i]
-    if a == 0 and b == 1:
-        return float(np.linalg.norm(inner[j] - inner[i])), inner[i]
-    if b == 1:
-        d, k = outer[i].query(inner[j])
-        return d, outer[i].data[k]
-    d, k = outer[j].query(outer[i].data)
-    best = int(np.argmin(d))
-    return float(d[best]), outer[i].data[best]
-
-
-def fill_layer(pieces: List[LayerPiece], index: int, config: PlannerConfig,
-               position: Optional[np.ndarray], clock: StageClock) -> Optional[LayerPath]:
-    """Fill every piece of a layer outside-in, nearest piece first, starting near ``position``."""
     spacing = config.path_spacing_mm
     walked: List[LayerPath] = []
-    todo = list(pieces)
+    todo = list(range(len(pieces)))
     while todo:
-        piece = todo.pop(int(np.argmin([p.distance(position) for p in todo])))
-        flat = clock.run('fill', lambda: fill_rings(piece.rings(spacing), piece.polygons,
-                                                    spacing, piece.flat_hint(position)))
+        k = todo.pop(int(np.argmin([pieces[k].distance(position) for k in todo])))
+        flat = clock.run('fill', rings[k].join, position)
         if flat is None:
             continue
         labels = np.column_stack([flat.travel, flat.ring]).astype(np.int64)
-        xyz, axes, labels = clock.run('map', densify, flat.points, labels, spacing, piece.lift)
-        walked.append(LayerPath(xyz, axes, labels[:, 0].astype(bool), labels[:, 1], index))
+        xyz, axes, labels = clock.run('map', densify, flat.points, labels, spacing,
+                                      pieces[k].lift)
+        walked.append(LayerPath(xyz, axes, labels[:, 0].astype(bool), labels[:, 1], index,
+                                flat.longest_bridge_mm))
         position = xyz[-1]
     return LayerPath.concatenate(walked, spacing) if walked else None
 
 
 def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: PlannerConfig,
                 clock: StageClock, notify: Callable[[str, float], None]) -> List[LayerPath]:
-    """Fill all layers, choose their walking directions, then refill with the final start hints."""
-    first, kept = [], []
-    position = None
-    for i, (layer, layer_pieces) in enumerate(zip(layers, pieces)):
+    """Fill the layers in print order, each starting at its seam point (``seams``)."""
+    spacing = config.path_spacing_mm
+    rings = []
+    for i, layer_pieces in enumerate(pieces):
         notify('fill', 0.5 * i / len(layers))
-        path = fill_layer(layer_pieces, layer.index, config, position, clock)
+        rings.append([clock.run('fill', Rings, p.rings(spacing), spacing,
+                                lambda uv, p=p: p.lift(uv)[0]) for p in layer_pieces])
+    candidates = [np.concatenate([r.points for r in layer] or [np.zeros((0, 3))])
+                  for layer in rings]
+    starts = clock.run('fill', seams, candidates, BRIDGE * spacing)
+    paths = []
+    for i, layer in enumerate(layers):
+        notify('fill', 0.5 + 0.5 * i / len(layers))
+        path = fill_layer(pieces[i], rings[i], layer.index, config, starts[i], clock)
         if path is not None:
-            first.append(path)
-            kept.append(i)
-            position = path.points[-1]
-    if not first:
-        return []
-    reverse, ends = orientations(first)
-    paths, position = [], None
-    for n, i in enumerate(kept):
-        notify('fill', 0.5 + 0.5 * n / len(kept))
-        if reverse[n]:
-            path = reversed_layer(pieces[i], layers[i].index, config, position, ends[n],
-                                  first[n], clock)
-        else:
-            path = fill_layer(pieces[i], layers[i].index, config, position, clock)
-        paths.append(path)
-        position = path.points[-1]
+            paths.append(path)
     return paths
 
 
-def reversed_layer(pieces: List[LayerPiece], index: int, config: PlannerConfig,
-                   position: Optional[np.ndarray], end_hint: Optional[np.ndarray],
-                   forward: LayerPath, clock: StageClock) -> LayerPath:
-    """Walk a layer inside-out with its inner start as close as possible to ``position``.
+def seams(candidates: List[np.ndarray], reach: float) -> List[Optional[np.ndarray]]:
+    """Choose where each layer's closed walk starts (and so ends) so layer hops stay short.
 
-    Where the outside-in walk starts on the outer ring decides where it ends, so the start is
-    moved along the outer ring by the arc length that the end missed by, a few times.
+    candidates : per layer, (k, 3) ring points on it, mm (k may be 0).  A dynamic programme
+    over the layers picks one point per layer minimising the hops longer than ``reach`` (each
+    a travel move), then the total hop length.  Returns the points (None for empty layers).
     """
-    ring = forward.points[forward.ring == forward.ring.min()]
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
-    tree = cKDTree(ring)
+    picks = _seam_candidates(candidates)
+    used = [i for i, c in enumerate(picks) if len(c)]
+    if not used:
+        return [None] * len(candidates)
+    cost = np.zeros(len(picks[used[0]]))
+    choices = []
+    for before, after in zip(used, used[1:]):
+        hop = np.linalg.norm(picks[before][:, None] - picks[after][None], axis=2)
+        total = cost[:, None] + (hop > reach) + 1e-3 * hop / reach
+        choices.append(np.argmin(total, axis=0))
+        cost = total.min(axis=0)
+    chosen = [int(np.argmin(cost))]
+    for choice in choices[::-1]:
+        chosen.append(int(choice[chosen[-1]]))
+    result: List[Optional[np.ndarray]] = [None] * len(candidates)
+    for layer, pick in zip(used, chosen[::-1]):
+        result[layer] = picks[layer][pick]
+    return result
 
-    def arc_of(point: np.ndarray) -> float:
-        return float(arc[tree.query(point)[1]])
 
-    hint = end_hint if end_hint is not None else position
-    best = None
-    for _ in range(REVERSE_TRIES):
-        path = fill_layer(pieces, index, config, hint, clock).backwards()
-        gap = 0.0 if position is None else float(np.linalg.norm(path.points[0] - position))
-        if best is None or gap < best[0]:
-            best = (gap, path)
-        if gap <= 1.5 * config.layer_height_mm or arc[-1] <= 0:
-            break
-        target = (arc_of(hint) + arc_of(position) - arc_of(path.points[0])) % arc[-1]
-        hint = ring[int(np.searchsorted(arc, target).clip(0, len(ring) - 1))]
-    return best[1]
+def _seam_candidates(candidates: List[np.ndarray]) -> List[np.ndarray]:
+    """Per layer, a spread of its points plus the points nearest the previous layer's picks.
+
+    The nearest points carry every candidate up the stack, so a short hop is found even where
+    the spread alone is sparser than a bead.
+    """
+    picks: List[np.ndarray] = []
+    previous = np.zeros((0, 3))
+    for points in candidates:
+        spread = points[np.linspace(0, len(points) - 1, min(len(points), MAX_SEAMS)).astype(int)]
+        if len(points) and len(previous):
+            nearest = np.unique(points[cKDTree(points).query(previous)[1]], axis=0)
+            nearest = nearest[np.linspace(0, len(nearest) - 1,
+                                          min(len(nearest), MAX_SEAMS)).astype(int)]
+            spread = np.unique(np.concatenate([spread, nearest]), axis=0)
+        picks.append(spread)
+        previous = spread if len(spread) else previous
+    return picks

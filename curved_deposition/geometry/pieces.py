@@ -55,14 +55,6 @@ class LayerPiece:
         tree = cKDTree(self.vertices) if self.vertices is not None else None
         object.__setattr__(self, '_tree', tree)
 
-    def flat_hint(self, point: Optional[np.ndarray]) -> Optional[np.ndarray]:
-        """Express a 3D point in this piece's flat coordinates (nearest vertex if curved)."""
-        if point is None:
-            return None
-        if self.uv is None:
-            return np.asarray(point[:2], dtype=float)
-        return self.uv[int(self._tree.query(point)[1])]
-
     def distance(self, point: Optional[np.ndarray]) -> float:
         """Distance from a 3D point to the piece (0 for flat layers, which are one piece)."""
         if point is None or self.vertices is None:

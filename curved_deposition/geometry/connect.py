@@ -1,0 +1,302 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Stage 4b: join a layer's rings into one path without travel, keeping the bead spacing.
+
+Rings (closed loops at (k + 1/2)·spacing from the rim) are nodes of a graph whose edges join
+rings that come within a bridge's reach of each other.  A spanning tree of that graph, rooted at
+the ring nearest where the nozzle is, is walked depth first: each ring is walked all the way
+round but for one spacing, and every child ring is spliced in where it comes closest: the walk
+leaves the parent ring, walks the child (and its own children) round to one spacing beside
+where it entered, and steps back onto the parent one spacing further on.  The two bridges of a
+splice are parallel, one spacing apart, and replace the spacing of ring they skip, as in
+connected Fermat spirals (Zhao et al., SIGGRAPH 2016); the walk ends one spacing beside where it
+started.  Rings that no bridge reaches (islands) are joined by moves longer than a bridge; those
+are travel.
+"""
+
+from dataclasses import dataclass
+from typing import Callable, List, Optional, Tuple
+
+import numpy as np
+from scipy.sparse import coo_matrix, diags
+from scipy.sparse.csgraph import breadth_first_order, minimum_spanning_tree
+from scipy.spatial import cKDTree
+
+from curved_deposition.geometry.meshtools import sample_segments
+
+BRIDGE = 1.5        # a depositing connection spans at most this × spacing (one bead over)
+SAMPLE = 0.25       # rings are resampled at this × spacing to find where they come closest
+SKIP = 1.5          # a splice skips at most this × spacing of the child ring it enters
+MARGIN = 0.5        # splices keep this × spacing clear of one another on a ring
+CLOSE = 0.05       # the root ring closes to within this × spacing of where the walk began
+
+
+@dataclass(frozen=True)
+class JoinedPath:
+    """A layer's rings joined in the flat domain.
+
+    points : (n, 2) float, mm, flat coordinates
+    travel : (n,) bool, the move into point i does not deposit (longer than a bridge)
+    ring : (n,) int, depth of the ring a point lies on (0 = outermost)
+    longest_bridge_mm : the longest depositing connection between rings, measured on the layer
+    """
+
+    points: np.ndarray
+    travel: np.ndarray
+    ring: np.ndarray
+    longest_bridge_mm: float
+
+
+Lift = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(eq=False)
+class _Loop:
+    """A closed ring sampled densely: flat (k, 2) and on the layer (k, 3), mm.
+
+    ``arc`` (k + 1,) is the arc length on the layer, arc[-1] the ring's length, so spans,
+    skips and bridges are measured where the bead is laid, not in the flattening.
+    """
+
+    flat: np.ndarray
+    points: np.ndarray
+    arc: np.ndarray
+    depth: int
+
+    @property
+    def length(self) -> float:
+        """Length of the closed ring on the layer, mm."""
+        return float(self.arc[-1])
+
+    def span(self, gap: float) -> float:
+        """Length walked: all of the ring but ``gap`` (half of a ring shorter than two gaps)."""
+        return max(self.length - gap, 0.5 * self.length)
+
+    def at(self, s: np.ndarray, flat: bool = False) -> np.ndarray:
+        """Return layer points (k, 3), or flat ones (k, 2), at arc positions s (modulo length)."""
+        s = np.mod(np.asarray(s, dtype=float), self.length)
+        source = self.flat if flat else self.points
+        closed = np.vstack([source, source[:1]])
+        return np.column_stack([np.interp(s, self.arc, closed[:, i])
+                                for i in range(closed.shape[1])])
+
+    def walk(self, start: float, direction: int, length: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Flat and layer points from arc ``start`` along ``direction`` (+1/-1) for ``length``."""
+        offsets = np.mod(direction * (self.arc[:-1] - start), self.length)
+        inside = np.sort(offsets[(offsets > 1e-9) & (offsets < length - 1e-9)])
+        s = start + direction * np.concatenate([[0.0], inside, [length]])
+        return self.at(s, flat=True), self.at(s)
+
+
+def _loop(points: np.ndarray, depth: int, step: float, lift: Lift) -> _Loop:
+    """Sample a closed flat polyline (k, 2) at most ``step`` apart and lift it to the layer."""
+    flat = sample_segments(points, np.roll(points, -1, axis=0), step)
+    xyz = lift(flat)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(
+        np.diff(np.vstack([xyz, xyz[:1]]), axis=0), axis=1))])
+    return _Loop(flat=flat, points=xyz, arc=arc, depth=depth)
+
+
+def flat_lift(points: np.ndarray) -> np.ndarray:
+    """Lift flat points (k, 2) to z = 0: for layers that are planar."""
+    return np.column_stack([points, np.zeros(len(points))])
+
+
+def _ring_graph(loops: List[_Loop], reach: float) -> np.ndarray:
+    """Minimum spanning forest (sparse, symmetric) over rings closer than ``reach``."""
+    trees = [cKDTree(loop.points) for loop in loops]
+    rows, cols, weights = [], [], []
+    for i, loop in enumerate(loops):
+        for j in range(i + 1, len(loops)):
+            if abs(loops[j].depth - loop.depth) > 1:
+                continue
+            gap = float(trees[j].query(loop.points, distance_upper_bound=reach)[0].min())
+            if gap <= reach:
+                rows.append(i)
+                cols.append(j)
+                weights.append(gap + 1e-9)
+    graph = coo_matrix((weights, (rows, cols)), shape=(len(loops),) * 2).tocsr()
+    forest = minimum_spanning_tree(graph)
+    return (forest + forest.T).tocsr()
+
+
+class Rings:
+    """A layer piece's rings ready to join: sampled on the layer, with their bridge graph."""
+
+    def __init__(self, levels: List[List[np.ndarray]], spacing: float,
+                 lift: Lift = flat_lift) -> None:
+        """Sample ring levels (level k: closed flat loops (m, 2) at depth k) on the layer.
+
+        ``lift`` maps flat points (k, 2) onto the layer (k, 3); lengths are measured there.
+        """
+        self.spacing = spacing
+        self.loops = [_loop(np.asarray(p, dtype=float), depth, SAMPLE * spacing, lift)
+                      for depth, level in enumerate(levels) for p in level if len(p) >= 3]
+        self.forest = _ring_graph(self.loops, BRIDGE * spacing) if self.loops else None
+
+    @property
+    def points(self) -> np.ndarray:
+        """All ring samples on the layer (k, 3), mm: where a walk may start."""
+        return (np.concatenate([loop.points for loop in self.loops]) if self.loops
+                else np.zeros((0, 3)))
+
+    def join(self, start_near: Optional[np.ndarray] = None) -> Optional[JoinedPath]:
+        """Join the rings into one walk from the ring point nearest ``start_near`` (3,), or None.
+
+        The walk closes on its start; rings that no splice reaches follow, nearest first, each
+        after a move that is travel when longer than a bridge.
+        """
+        if not self.loops:
+            return None
+        loops, spacing = self.loops, self.spacing
+        position = np.asarray(start_near, dtype=float) if start_near is not None else None
+        done = np.zeros(len(loops), dtype=bool)
+        pieces: List[Tuple[np.ndarray, ...]] = []
+        while not done.all():
+            root, s = _nearest(loops, np.flatnonzero(~done), position)
+            keep = diags((~done).astype(float))
+            order, parents = breadth_first_order(keep @ self.forest @ keep, root, directed=False)
+            children = {int(i): [] for i in order}
+            for i in order[1:]:
+                children[int(parents[i])].append(int(i))
+            pieces.append(_walk(loops, children, root, s, 1, loops[root].span(CLOSE * spacing),
+                                spacing, done))
+            position = pieces[-1][1][-1]
+        return _assemble(pieces, spacing)
+
+
+def join_rings(levels: List[List[np.ndarray]], spacing: float,
+               start_near: Optional[np.ndarray] = None,
+               lift: Lift = flat_lift) -> Optional[JoinedPath]:
+    """Join ring levels into one walk from the point nearest ``start_near`` (see ``Rings``)."""
+    return Rings(levels, spacing, lift).join(start_near)
+
+
+def _nearest(loops: List[_Loop], todo: np.ndarray,
+             position: Optional[np.ndarray]) -> Tuple[int, float]:
+    """Ring (of ``todo``) and arc position of the sample nearest ``position`` (first if None)."""
+    if position is None:
+        return int(todo[0]), 0.0
+    owner = np.concatenate([np.full(len(loops[i].points), i) for i in todo])
+    arc = np.concatenate([loops[i].arc[:-1] for i in todo])
+    points = np.concatenate([loops[i].points for i in todo])
+    best = int(np.argmin(np.linalg.norm(points - position, axis=1)))
+    return int(owner[best]), float(arc[best])
+
+
+def _nearest_arc(loop: _Loop, point: np.ndarray) -> float:
+    """Arc position of the ring sample nearest ``point``."""
+    return float(loop.arc[int(np.argmin(np.linalg.norm(loop.points - point, axis=1)))])
+
+
+def _walk(loops: List[_Loop], children: dict, index: int, start: float, direction: int,
+          span: float, spacing: float, done: np.ndarray) -> Tuple[np.ndarray, ...]:
+    """Walk ring ``index`` from arc ``start`` for ``span`` mm, splicing in its subtree.
+
+    Returns (flat, layer points, depth, bridge) of the walk and marks the rings walked in
+    ``done``; a child that cannot be spliced stays unmarked for a later walk.
+    """
+    done[index] = True
+    loop = loops[index]
+    parts: List[Tuple[np.ndarray, ...]] = []
+    walked = 0.0
+    for offset, skip, child, child_start, child_direction, child_span in _splice_sites(
+            loops, children[index], loop, start, direction, span, spacing):
+        parts.append(_stretch(loop, start + direction * walked, direction,
+                              max(offset - walked, 0.0), walked > 0))
+        sub = _walk(loops, children, child, child_start, child_direction, child_span, spacing,
+                    done)
+        parts.append(sub[:3] + (np.concatenate([[True], sub[3][1:]]),))
+        walked = min(offset + skip, span)
+    parts.append(_stretch(loop, start + direction * walked, direction, max(span - walked, 0.0),
+                          walked > 0))
+    return tuple(np.concatenate(column) for column in zip(*parts))
+
+
+def _stretch(loop: _Loop, start: float, direction: int, length: float,
+             bridged: bool) -> Tuple[np.ndarray, ...]:
+    """Return a stretch of ring as (flat, layer, depth, bridge).
+
+    Its first move is a bridge when it returns from a splice.
+    """
+    flat, xyz = loop.walk(start, direction, length)
+    flags = np.zeros(len(flat), dtype=bool)
+    flags[0] = bridged
+    return flat, xyz, np.full(len(flat), loop.depth), flags
+
+
+def _splice_sites(loops: List[_Loop], kids: List[int], loop: _Loop, start: float,
+                  direction: int, span: float, spacing: float) -> List[tuple]:
+    """Choose where to splice each child ring: (offset, skip, child, start, direction, span).
+
+    Every walk offset is scored (``_splices``); offsets stay inside the walked span, a spacing
+    plus a margin clear of each other, so the bridges of one splice never run into another's.
+    A child that no offset can take is left for a later walk.
+    """
+    offsets = np.mod(direction * (loop.arc[:-1] - start), loop.length)
+    taken: List[float] = []
+    sites = []
+    clear = spacing * (1.0 + MARGIN)
+    for child in sorted(kids, key=lambda c: -loops[c].length):
+        allowed = offsets <= span - spacing
+        for t in taken:
+            allowed &= np.abs(offsets - t) >= clear
+        if not allowed.any():
+            allowed = offsets <= span
+        cost, skip, enter_at, e, child_span = _splices(loop, loops[child], start, direction,
+                                                       offsets, spacing)
+        cost = np.where(allowed, cost, np.inf)
+        if not np.isfinite(cost).any():
+            continue
+        best = int(np.argmin(cost))
+        taken.append(float(offsets[best]))
+        sites.append((float(offsets[best]), float(skip[best]), child, float(enter_at[best]),
+                      int(e[best]), float(child_span[best])))
+    return sorted(sites, key=lambda site: site[0])
+
+
+def _splices(loop: _Loop, child: _Loop, start: float, direction: int, offsets: np.ndarray,
+             spacing: float) -> Tuple[np.ndarray, ...]:
+    """Score splices at walk ``offsets`` (k,): cost, parent skip, child start, direction, span.
+
+    A splice enters the child opposite the offset and leaves it opposite a point a quarter to
+    one spacing further on (the parent's skip), walking the child the long way round between
+    them, so the two bridges run side by side.  The cost is the longer bridge plus how far the
+    two skipped stretches are from the bridges' length (what keeps the volume); a bridge
+    longer than BRIDGE spacings or a child skip longer than SKIP spacings rules the splice out.
+    """
+    tree = cKDTree(child.points)
+    entry = loop.at(start + direction * offsets)
+    enter_at = child.arc[tree.query(entry)[1]]
+    reach = np.linalg.norm(child.at(enter_at) - entry, axis=1)
+    best = (np.full(len(offsets), np.inf),) + (np.zeros(len(offsets)),) * 4
+    for skip in spacing * np.linspace(0.25, SKIP, 6):
+        leave = loop.at(start + direction * (offsets + skip))
+        forward = np.mod(child.arc[tree.query(leave)[1]] - enter_at, child.length)
+        e = np.where(forward >= 0.5 * child.length, 1, -1)
+        span = np.where(e > 0, forward, child.length - forward)
+        whole = (forward < 1e-9) | (child.length - forward < 1e-9)
+        span = np.where(whole, child.span(CLOSE * spacing), span)
+        e = np.where(whole, 1, e)
+        back = np.linalg.norm(child.at(enter_at + e * span) - leave, axis=1)
+        child_skip = child.length - span
+        cost = np.maximum(reach, back) + 2.0 * np.abs(child_skip + skip - reach - back)
+        cost[(np.maximum(reach, back) > BRIDGE * spacing) | (child_skip > SKIP * spacing)] = np.inf
+        better = cost < best[0]
+        best = tuple(np.where(better, new, old) for new, old in
+                     zip((cost, np.full(len(offsets), skip), enter_at, e, span), best))
+    return best
+
+
+def _assemble(pieces: List[Tuple[np.ndarray, ...]], spacing: float) -> JoinedPath:
+    """Concatenate the walks; a connection longer than a bridge on the layer is travel."""
+    flat, xyz, depth, bridge = (np.concatenate(column) for column in zip(*pieces))
+    starts = np.cumsum([0] + [len(p[0]) for p in pieces[:-1]])
+    bridge[starts[1:]] = True
+    bridge[0] = False
+    chord = np.concatenate([[0.0], np.linalg.norm(np.diff(xyz, axis=0), axis=1)])
+    travel = bridge & (chord > BRIDGE * spacing)
+    deposited = chord[bridge & ~travel]
+    return JoinedPath(points=flat, travel=travel, ring=depth,
+                      longest_bridge_mm=float(deposited.max()) if len(deposited) else 0.0)
