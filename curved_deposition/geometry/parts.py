@@ -335,3 +335,103 @@ def height_field_prism(plane: np.ndarray, faces: np.ndarray, top: np.ndarray,
     vertices = np.vstack([np.column_stack([plane, top]),
                           np.column_stack([plane, np.zeros(count)]), wall])
     return finish(vertices, np.vstack([faces, faces[:, ::-1] + count, walls]))
+
+
+def ribbed_dome(diameter: float = 10.0, wall_height: float = 1.5, cap_height: float = 2.0,
+                ribs: int = 6, rib_height: float = 0.8, rib_width: float = 1.0,
+                edge_mm: float = 0.4) -> trimesh.Trimesh:
+    """Return a domed cylinder with ``ribs`` radial ribs standing on its top.
+
+    The ribs run from a quarter of the radius to the rim, ``rib_height`` tall with a rounded
+    (parabolic) section ``rib_width`` wide, so near the top the curved layers split around
+    them.
+    """
+    radius = diameter / 2.0
+    plane, faces = disk_triangulation(radius, edge_mm)
+    r = np.linalg.norm(plane, axis=1)
+    top = wall_height + cap_height * (1.0 - (r / radius) ** 2)
+    theta = np.arctan2(plane[:, 1], plane[:, 0])
+    for k in range(ribs):
+        across = r * np.abs(np.sin(theta - 2.0 * math.pi * k / ribs))
+        along = r * np.cos(theta - 2.0 * math.pi * k / ribs)
+        bump = np.clip(1.0 - (2.0 * across / rib_width) ** 2, 0.0, None)
+        top = top + rib_height * bump * (along > 0.25 * radius)
+    return height_field_prism(plane, faces, top, edge_mm)
+
+
+def slab_with_bosses(width: float = 16.0, depth: float = 8.0, thickness: float = 2.0,
+                     bosses: tuple = ((-4.0, 0.0, 2.5, 5.0), (4.0, 0.0, 2.0, 3.5)),
+                     edge_mm: float = 0.3) -> trimesh.Trimesh:
+    """Return a flat slab with round bosses of different heights, each with a domed top.
+
+    ``bosses`` holds (x, y, radius, height) per boss; each is a steep-walled column whose top
+    is a spherical-looking cap rising a radius' third above its wall.
+    """
+    plane, faces = grid_triangulation(width, depth, edge_mm)
+    top = np.full(len(plane), thickness)
+    for x, y, radius, height in bosses:
+        d = np.linalg.norm(plane - [x, y], axis=1) / radius
+        cap = height - radius / 3.0 + radius / 3.0 * np.sqrt(np.clip(1.0 - d ** 2, 0.0, None))
+        wall = np.clip((1.0 - d) / (edge_mm / radius) + 1.0, 0.0, 1.0)   # one edge wide
+        top = np.maximum(top, thickness + (cap - thickness) * wall)
+    return height_field_prism(plane, faces, top, edge_mm)
+
+
+def cone_with_peg(diameter: float = 8.0, length: float = 7.0, peg_diameter: float = 3.0,
+                  peg_length: float = 3.0, edge_mm: float = 0.3) -> trimesh.Trimesh:
+    """Return a cone with a cylindrical peg on its base, lying on its side (axis along x).
+
+    Its upper surface is two separate upward regions, the cone's and the peg's, so layers
+    under one hang beside the other: a real spinning top exported lying down.
+    """
+    radius, peg = diameter / 2.0, peg_diameter / 2.0
+    segments = [line((0.0, -peg_length), (peg, -peg_length)),
+                line((peg, -peg_length), (peg, 0.0)), line((peg, 0.0), (radius, 0.0)),
+                line((radius, 0.0), (0.0, length))]
+    mesh = revolve(segments, edge_mm)
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2.0, [0, 1, 0]))
+    return finish(mesh.vertices, mesh.faces)
+
+
+def disk_triangulation(radius: float, edge_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulate a disk with concentric rings about ``edge_mm`` apart; faces wound CCW."""
+    rings, points, start = [], [np.zeros((1, 2))], 1
+    rings.append(np.array([0]))
+    for r in np.linspace(0.0, radius, max(1, math.ceil(radius / edge_mm)) + 1)[1:]:
+        count = max(MIN_RING, math.ceil(2.0 * math.pi * r / edge_mm))
+        theta = 2.0 * math.pi * np.arange(count) / count
+        points.append(np.column_stack([r * np.cos(theta), r * np.sin(theta)]))
+        rings.append(np.arange(start, start + count))
+        start += count
+    faces = np.vstack([stitch(inner, outer) for inner, outer in zip(rings[:-1], rings[1:])])
+    plane = np.vstack(points)
+    return plane, ccw(plane, faces)
+
+
+def grid_triangulation(width: float, depth: float,
+                       edge_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulate a ``width`` x ``depth`` rectangle centred on the origin; faces wound CCW."""
+    nx, ny = max(1, math.ceil(width / edge_mm)), max(1, math.ceil(depth / edge_mm))
+    x, y = np.meshgrid(np.linspace(-width / 2, width / 2, nx + 1),
+                       np.linspace(-depth / 2, depth / 2, ny + 1))
+    corner = (np.arange(ny)[:, None] * (nx + 1) + np.arange(nx)[None]).ravel()
+    right, up = corner + 1, corner + nx + 1
+    faces = np.concatenate([np.stack([corner, right, up + 1], axis=1),
+                            np.stack([corner, up + 1, up], axis=1)])
+    plane = np.column_stack([x.ravel(), y.ravel()])
+    return plane, ccw(plane, faces)
+
+
+def ccw(plane: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Wind planar triangles counter-clockwise."""
+    a, b, c = plane[faces[:, 0]], plane[faces[:, 1]], plane[faces[:, 2]]
+    cross = (b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0]
+    return np.where((cross < 0)[:, None], faces[:, ::-1], faces)
+
+
+SUB_VOLUME_PARTS: dict[str, Callable[..., trimesh.Trimesh]] = {
+    'ribbed_dome': ribbed_dome,
+    'cone_with_peg': cone_with_peg,
+    'slab_with_bosses': slab_with_bosses,
+}
+"""Parts whose top splits the rings or falls into several upward regions (issue 13)."""
