@@ -74,3 +74,33 @@ def layer_spacing(layers: List[Layer]) -> Dict[str, float]:
         return {'count': 0}
     return {'count': int(len(ratio)), 'p5': float(np.percentile(ratio, 5)),
             'p50': float(np.percentile(ratio, 50)), 'p95': float(np.percentile(ratio, 95))}
+
+
+def max_outside_depositing(mesh: trimesh.Trimesh, toolpath: Toolpath) -> float:
+    """Largest distance outside the part of a depositing move's end points, mm."""
+    deposits = np.concatenate([[False], toolpath.extrude[1:]])
+    ends = deposits | np.concatenate([deposits[1:], [False]])
+    return max_outside(mesh, Toolpath(toolpath.points[ends], toolpath.axes[ends],
+                                      toolpath.layer[ends], toolpath.extrude[ends]))
+
+
+def unsupported_pieces(toolpath: Toolpath, layer_height: float) -> int:
+    """Count layer pieces that start in mid-air: nothing printed before within 1.5 layers.
+
+    A piece is a layer's depositing stretch between travel moves; it rests on the bed when it
+    reaches down to within a layer height of the lowest point.
+    """
+    points, layer = toolpath.points, toolpath.layer
+    travel = np.concatenate([[True], ~toolpath.extrude[1:]])
+    piece = np.cumsum(travel | np.concatenate([[True], np.diff(layer) != 0]))
+    bed = points[:, 2].min() + layer_height
+    count = 0
+    for k in np.unique(piece[toolpath.extrude]):
+        here = (piece == k) & toolpath.extrude
+        first = int(np.argmax(here))
+        if points[here, 2].min() <= bed or first == 0:
+            continue
+        before = points[:first][layer[:first] < layer[first]]
+        if len(before) == 0 or cKDTree(before).query(points[here])[0].min() > 1.5 * layer_height:
+            count += 1
+    return count
