@@ -99,7 +99,8 @@ def write_plan_folder(plan, folder: Path, up_axis: str, joints=None, preview: bo
         joints.write_csv(folder / TRAJECTORY_FILE)
         summary['robot'] = joints.summary()
     if preview:
-        write_preview(plan.toolpath, folder / 'preview.png', title=title)
+        write_preview(plan.toolpath, folder / 'preview.png', title=title,
+                      sub_volumes=plan.summary.get('sub_volumes'))
     return summary
 
 
