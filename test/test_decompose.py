@@ -22,7 +22,7 @@ PLANS = {}
 
 
 def ribbed_disk():
-    """A disk cut by six radial slots: its inner rings split into sectors."""
+    """Return a disk cut by six radial slots: its inner rings split into sectors."""
     disk = Point(0.0, 0.0).buffer(8.0, 128)
     for k in range(6):
         disk = disk.difference(rotate(box(1.5, -0.6, 9.0, 0.6), 60 * k, origin=(0, 0)))
@@ -30,7 +30,7 @@ def ribbed_disk():
 
 
 def two_holes():
-    """A square plate with two round holes: rings split around them and meet between."""
+    """Return a square plate with two round holes: rings split around them, meet between."""
     plate = box(-8.0, -6.0, 8.0, 6.0)
     return plate.difference(Point(-3.5, 0.0).buffer(2.0)).difference(Point(3.5, 0.0).buffer(2.0))
 
@@ -59,7 +59,7 @@ def test_islands_are_joined_by_counted_travel():
 
 
 def layer(points, index):
-    """A LayerPath along the given points, all depositing."""
+    """Return a LayerPath along the given points, all depositing."""
     points = np.asarray(points, dtype=float)
     return LayerPath(points, np.tile([0.0, 0.0, 1.0], (len(points), 1)),
                      np.zeros(len(points), dtype=bool), np.zeros(len(points), dtype=int), index)

@@ -80,8 +80,8 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig,
     volumes = _flat_stacks(mesh, columns, config)
     for column, z_f in columns:
         layers, _ = curved_layers(mesh, z_f, config, progress, column=column)
-        layers = [layer for layer in map(lambda la: _without_specks(la, config), layers)
-                  if layer is not None]
+        layers = [kept for kept in (_without_specks(layer, config) for layer in layers)
+                  if kept is not None]
         if layers:
             rests = [v.index for v in volumes
                      if v.kind == 'flat' and _under(v, column, z_f, config.layer_height_mm)]
