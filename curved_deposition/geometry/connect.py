@@ -29,6 +29,7 @@ BRIDGE = 1.5        # a depositing connection spans at most this × spacing (one
 SAMPLE = 0.25       # rings are resampled at this × spacing to find where they come closest
 SKIP = 1.5          # a splice skips at most this × spacing of the child ring it enters
 MARGIN = 0.5        # splices keep this × spacing clear of one another on a ring
+REACH = 0.95        # a shortened walk ends this share of a bridge from the next start
 CLOSE = 0.05       # the root ring closes to within this × spacing of where the walk began
 
 
@@ -141,16 +142,22 @@ class Rings:
         return (np.concatenate([loop.points for loop in self.loops]) if self.loops
                 else np.zeros((0, 3)))
 
-    def join(self, start_near: Optional[np.ndarray] = None) -> Optional[JoinedPath]:
+    def join(self, start_near: Optional[np.ndarray] = None,
+             arriving_from: Optional[np.ndarray] = None,
+             leaving_to: Optional[np.ndarray] = None) -> Optional[JoinedPath]:
         """Join the rings into one walk from the ring point nearest ``start_near`` (3,), or None.
 
-        The walk closes on its start; rings that no splice reaches follow, nearest first, each
-        after a move that is travel when longer than a bridge.
+        The walk closes on its start, short of it by up to the depositing hop that arrives
+        there from ``arriving_from`` (3,), so the hop's bead takes the place of the ring's last
+        stretch instead of adding to it; short only so far that the end stays within a bridge
+        of ``leaving_to`` (3,), where the nozzle goes next.  Rings that no splice reaches
+        follow, nearest first, each after a move that is travel when longer than a bridge.
         """
         if not self.loops:
             return None
         loops, spacing = self.loops, self.spacing
         position = np.asarray(start_near, dtype=float) if start_near is not None else None
+        arrive = arriving_from if arriving_from is not None else position
         done = np.zeros(len(loops), dtype=bool)
         pieces: List[Tuple[np.ndarray, ...]] = []
         while not done.all():
@@ -160,10 +167,24 @@ class Rings:
             children = {int(i): [] for i in order}
             for i in order[1:]:
                 children[int(parents[i])].append(int(i))
-            pieces.append(_walk(loops, children, root, s, 1, loops[root].span(CLOSE * spacing),
-                                spacing, done))
-            position = pieces[-1][1][-1]
+            gap = _closing_gap(loops[root], s, arrive, leaving_to, spacing)
+            pieces.append(_walk(loops, children, root, s, 1, loops[root].span(gap), spacing,
+                                done))
+            position = arrive = pieces[-1][1][-1]
         return _assemble(pieces, spacing)
+
+
+def _closing_gap(loop: _Loop, start: float, arrive: Optional[np.ndarray],
+                 leave: Optional[np.ndarray], spacing: float) -> float:
+    """How far short of its start a root ring's walk ends (see ``Rings.join``), mm."""
+    hop = 0.0 if arrive is None else float(np.linalg.norm(loop.at([start])[0] - arrive))
+    if hop > BRIDGE * spacing:
+        hop = 0.0
+    for gap in np.linspace(hop, 0.0, 5):
+        if leave is None or np.linalg.norm(loop.at([start - gap])[0] - leave) <= \
+                REACH * BRIDGE * spacing:
+            return max(float(gap), CLOSE * spacing)
+    return CLOSE * spacing
 
 
 def join_rings(levels: List[List[np.ndarray]], spacing: float,

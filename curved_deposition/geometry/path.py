@@ -157,17 +157,21 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
 
 def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
                config: PlannerConfig, position: Optional[np.ndarray],
-               clock: StageClock) -> Optional[LayerPath]:
+               clock: StageClock, arriving_from: Optional[np.ndarray] = None,
+               leaving_to: Optional[np.ndarray] = None) -> Optional[LayerPath]:
     """Fill every piece of a layer, nearest piece first, starting near ``position``.
 
-    Each piece's rings are joined into one walk (:mod:`connect`) that closes where it started.
+    Each piece's rings are joined into one walk (:mod:`connect`) that closes where it started;
+    ``arriving_from`` is where the nozzle comes from (the previous layer's end), ``leaving_to``
+    where it goes next (the next layer's start).
     """
     spacing = config.path_spacing_mm
     walked: List[LayerPath] = []
     todo = list(range(len(pieces)))
     while todo:
         k = todo.pop(int(np.argmin([pieces[k].distance(position) for k in todo])))
-        flat = clock.run('fill', rings[k].join, position)
+        flat = clock.run('fill', rings[k].join, position, arriving_from,
+                         leaving_to if not todo else None)
         if flat is None:
             continue
         labels = np.column_stack([flat.travel, flat.ring]).astype(np.int64)
@@ -175,7 +179,7 @@ def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
                                       pieces[k].lift)
         walked.append(LayerPath(xyz, axes, labels[:, 0].astype(bool), labels[:, 1], index,
                                 flat.longest_bridge_mm))
-        position = xyz[-1]
+        position = arriving_from = xyz[-1]
     return LayerPath.concatenate(walked, spacing) if walked else None
 
 
@@ -191,10 +195,13 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
     candidates = [np.concatenate([r.points for r in layer] or [np.zeros((0, 3))])
                   for layer in rings]
     starts = clock.run('fill', seams, candidates, BRIDGE * spacing)
-    paths = []
+    paths: List[LayerPath] = []
     for i, layer in enumerate(layers):
         notify('fill', 0.5 + 0.5 * i / len(layers))
-        path = fill_layer(pieces[i], rings[i], layer.index, config, starts[i], clock)
+        end = paths[-1].points[-1] if paths else None
+        following = next((p for p in starts[i + 1:] if p is not None), None)
+        path = fill_layer(pieces[i], rings[i], layer.index, config, starts[i], clock, end,
+                          following)
         if path is not None:
             paths.append(path)
     return paths
