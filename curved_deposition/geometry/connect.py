@@ -157,7 +157,7 @@ class Rings:
             return None
         loops, spacing = self.loops, self.spacing
         position = np.asarray(start_near, dtype=float) if start_near is not None else None
-        arrive = arriving_from if arriving_from is not None else position
+        arrive = arriving_from
         done = np.zeros(len(loops), dtype=bool)
         pieces: List[Tuple[np.ndarray, ...]] = []
         while not done.all():
