@@ -209,7 +209,7 @@ def _flat_stacks(mesh: trimesh.Trimesh, columns: List[Tuple[Column, float]],
                 stack = SubVolume(len(stacks), 'flat',
                                   rests_on=sorted({previous[j][1] for j in supports}))
                 stacks.append(stack)
-            stack.layers.append(Layer(index=0, kind='flat', level_mm=z, polygons=(q,)))
+            stack.layers.append(Layer(index=0, kind='flat', height_mm=z, polygons=(q,)))
             current.append((q, stack.index))
         previous = current
     return stacks
@@ -247,7 +247,7 @@ def _without_specks(layer: Layer, config: PlannerConfig) -> Optional[Layer]:
 
 def _under(volume: SubVolume, column: Column, z_f: float, h: float) -> bool:
     """Tell whether a flat stack has a layer just below z_f that meets the column's footprint."""
-    return any(z_f - h <= layer.level_mm < z_f and layer.polygons[0].intersects(column.footprint)
+    return any(z_f - h <= layer.height_mm < z_f and layer.polygons[0].intersects(column.footprint)
                for layer in volume.layers)
 
 
@@ -348,7 +348,7 @@ def _row(volume: SubVolume) -> dict:
 
 def _lowest(layer: Layer) -> float:
     """Lowest z of a layer, mm."""
-    return float(layer.level_mm) if layer.kind == 'flat' else float(layer.vertices[:, 2].min())
+    return float(layer.height_mm) if layer.kind == 'flat' else float(layer.vertices[:, 2].min())
 
 
 def _layer_points(layer: Layer) -> np.ndarray:
@@ -357,4 +357,4 @@ def _layer_points(layer: Layer) -> np.ndarray:
         return layer.vertices
     rings = [np.asarray(p.exterior.coords) for p in layer.polygons]
     xy = np.concatenate(rings) if rings else np.zeros((0, 2))
-    return np.column_stack([xy[:, :2], np.full(len(xy), layer.level_mm)])
+    return np.column_stack([xy[:, :2], np.full(len(xy), layer.height_mm)])

@@ -2,10 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """Stage 4: the contour-parallel rings of a layer piece, level by level.
 
-Flat layers: inward offsets of the outline at (k + 1/2)·spacing, computed with pyclipper
-(Clipper's integer offsetting, each ring from the previous one, cleaned so round joins do not
-pile up vertices).  Curved layers: iso-lines of the geodesic distance from the rim.  Joining
-the rings into one walk is :mod:`connect`'s job.
+Rings sit at (k + 1/2)·spacing from the piece's rim, made one of two ways (``ring_method``):
+
+* ``geodesic`` (default): iso-lines of the geodesic distance from the rim computed on the curved
+  layer itself (potpourri3d heat method; near the rim the straight rim distance), traced on the
+  piece's flat map by marching triangles, so their 3D spacing is the bead spacing;
+* ``offset`` (the paper's): inward offsets of the flat outline with pyclipper (Clipper's integer
+  offsetting, each ring from the previous one, cleaned so round joins do not pile up vertices).
+
+Joining the rings into one walk without travel is :mod:`connect`'s job.
 """
 
 from typing import List, Optional, Sequence
