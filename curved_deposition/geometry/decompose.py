@@ -74,10 +74,8 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig,
     """All layers in print order, the sub-volumes they form (summary rows) and build stats."""
     columns = _columns(mesh, config) if config.layer_method != 'flat' else []
     if len(columns) < 2:
-        layers, stats = build_layers(mesh, config, progress)
-        volume = SubVolume(0, 'mixed', layers)
-        return layers, [_row(volume)], dict(stats, clearance_conflicts=0)
-    volumes = _flat_stacks(mesh, columns, config)
+        return _mixed(mesh, config, progress)
+    volumes = _stacks(_flat_sections(mesh, columns, config))
     for column, z_f in columns:
         layers, _ = curved_layers(mesh, z_f, config, progress, column=column)
         layers = [kept for kept in (_without_specks(layer, config) for layer in layers)
@@ -87,17 +85,43 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig,
                      if v.kind == 'flat' and _under(v, column, z_f, config.layer_height_mm)]
             volumes.append(SubVolume(len(volumes), 'curved', layers, rests))
     order, conflicts = _print_order(volumes, config)
+    layers, rows = _in_order(order)
+    if not layers:
+        raise PlanError('the part yields no layers: is it thinner than one layer height?')
+    return layers, rows, {'split_height_mm': min(z for _, z in columns),
+                          'curved_method': config.layer_method,
+                          'clearance_conflicts': conflicts}
+
+
+def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig,
+           progress: Optional[Progress]) -> Tuple[List[Layer], List[dict], dict]:
+    """Return the paper's mixed layers, their flat part in stacks printed depth first.
+
+    The layers are those of :func:`layers.build_layers`; where a flat section falls apart (the
+    legs of a letter, separate bodies) each leg is a stack of its own, so it is printed up to
+    where the legs meet before the nozzle moves to the next, instead of once per layer.
+    """
+    layers, stats = build_layers(mesh, config, progress)
+    flats = [(layer.height_mm, list(layer.polygons)) for layer in layers if layer.kind == 'flat']
+    volumes = _stacks(flats)
+    curved = [layer for layer in layers if layer.kind == 'curved']
+    if curved:
+        top = max((z for z, _ in flats), default=None)
+        rests = [v.index for v in volumes if top is not None and v.layers[-1].height_mm == top]
+        volumes.append(SubVolume(len(volumes), 'curved', curved, rests))
+    order, conflicts = _print_order(volumes, config) if len(volumes) > 1 else (volumes, 0)
+    return _in_order(order) + (dict(stats, clearance_conflicts=conflicts),)
+
+
+def _in_order(order: List[SubVolume]) -> Tuple[List[Layer], List[dict]]:
+    """Return the layers of sub-volumes numbered in print order, and the summary rows."""
     layers, rows = [], []
     for volume in order:
         volume.layers = [replace(layer, index=len(layers) + i)
                          for i, layer in enumerate(volume.layers)]
         layers.extend(volume.layers)
         rows.append(_row(volume))
-    if not layers:
-        raise PlanError('the part yields no layers: is it thinner than one layer height?')
-    return layers, rows, {'split_height_mm': min(z for _, z in columns),
-                          'curved_method': config.layer_method,
-                          'clearance_conflicts': conflicts}
+    return layers, rows
 
 
 def _columns(mesh: trimesh.Trimesh, config: PlannerConfig) -> List[Tuple[Column, float]]:
@@ -188,16 +212,24 @@ def _rests(mesh: trimesh.Trimesh, column: Column, z_f: float, config: PlannerCon
     return area > 0 and column.footprint.intersection(below).area >= SUPPORTED * area
 
 
-def _flat_stacks(mesh: trimesh.Trimesh, columns: List[Tuple[Column, float]],
-                 config: PlannerConfig) -> List[SubVolume]:
-    """Flat sections outside the columns, grouped into stacks that neither split nor merge."""
+def _flat_sections(mesh: trimesh.Trimesh, columns: List[Tuple[Column, float]],
+                   config: PlannerConfig) -> List[Tuple[float, List[Polygon]]]:
+    """Flat sections (z, polygons) at (k + 1/2)·h above the bed, outside the columns."""
     z0, z1 = mesh.bounds[:, 2]
     h = config.layer_height_mm
+    heights = z0 + (np.arange(int(math.ceil((z1 - z0) / h))) + 0.5) * h
+    return [(float(z), _flat_section(mesh, z, columns, config)) for z in heights]
+
+
+def _stacks(sections: List[Tuple[float, List[Polygon]]]) -> List[SubVolume]:
+    """Group flat sections (z, polygons), bottom up, into stacks that neither split nor merge.
+
+    A piece continues the stack of the one piece under it that it overlaps when that piece has
+    no other piece over it; otherwise it starts a new stack resting on those under it.
+    """
     stacks: List[SubVolume] = []
     previous: List[Tuple[Polygon, int]] = []
-    for k in range(int(math.ceil((z1 - z0) / h))):
-        z = z0 + (k + 0.5) * h
-        polygons = _flat_section(mesh, z, columns, config)
+    for z, polygons in sections:
         below = [[j for j, (p, _) in enumerate(previous) if p.intersects(q)] for q in polygons]
         above = [sum(1 for b in below if j in b) for j in range(len(previous))]
         current = []
