@@ -6,6 +6,7 @@ Each stage lives in its own module; this one only sequences them, times them and
 """
 
 from dataclasses import dataclass, field
+import logging
 import math
 from pathlib import Path
 from typing import Callable, List, Optional, Sequence
@@ -23,6 +24,7 @@ from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import fill_layers, join_layers, Toolpath
 from curved_deposition.geometry.pieces import layer_pieces
 
+LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 
 
@@ -47,12 +49,40 @@ def plan_file(path, config: PlannerConfig, progress: Optional[Progress] = None) 
 def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
               progress: Optional[Progress] = None, repairs: Sequence[str] = (),
               clock: Optional[StageClock] = None) -> Plan:
-    """Plan one continuous curved-layer path for a watertight part mesh in mm."""
+    """Plan one continuous curved-layer path for a watertight part mesh in mm.
+
+    When the curved layers do not fit the part (the path would deposit more than
+    ``volume_ratio_limit`` off its volume), the part is planned once more with flat layers
+    only, and the summary says so under ``fallback``; if those do not fit either, it is
+    refused with both figures.
+    """
     clock = clock or StageClock()
-    notify = progress or (lambda stage, fraction: None)
     if 'load' not in clock.seconds:
         mesh, more = clock.run('load', validate_mesh, mesh, config, 'part')
         repairs = list(repairs) + list(more)
+    try:
+        return _plan(mesh, config, progress, repairs, clock)
+    except _DoesNotFit as exc:
+        if config.layer_method == 'flat':
+            raise PlanError(str(exc)) from None
+        LOG.info('%s; planning with flat layers instead', exc)
+        try:
+            plan = _plan(mesh, config.with_overrides(layer_method='flat'), progress, repairs,
+                         clock)
+        except _DoesNotFit as flat:
+            raise PlanError(f'{exc}; with flat layers too: {flat}') from None
+        plan.summary['fallback'] = f'flat layers: {exc}'
+        return plan
+
+
+class _DoesNotFit(PlanError):
+    """The planned path would deposit too much more or less than the part's volume."""
+
+
+def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progress],
+          repairs: Sequence[str], clock: StageClock) -> Plan:
+    """Plan a validated part with the configured layer method (see ``plan_mesh``)."""
+    notify = progress or (lambda stage, fraction: None)
     notify('layers', 0.0)
     layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify)
     pieces, stats = [], []
@@ -75,9 +105,8 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     summary['max_bridge_mm'] = max([p.bridge_mm for p in paths] + [
         hop for hop in hops if hop <= BRIDGE * config.path_spacing_mm], default=0.0)
     if abs(summary['volume_ratio'] - 1.0) > TOL.volume_ratio_limit:
-        raise PlanError(f"the planned path would deposit {summary['volume_ratio']:.2f} x the "
-                        f'part volume with {config.layer_method} layers: they do not fit this '
-                        "part's shape; try layer_method 'flat'")
+        raise _DoesNotFit(f"the planned path would deposit {summary['volume_ratio']:.2f} x the "
+                          f'part volume with {config.layer_method} layers')
     return Plan(toolpath=toolpath, layers=layers, summary=summary, part=mesh, layer_stats=stats)
 
 
