@@ -30,6 +30,14 @@ planner:
     nozzle_cone_deg: 40.0       # half-angle of the nozzle cone from its tip, degrees
     nozzle_length_mm: 8.0       # height of the cone above the tip; the holder starts there
     holder_radius_mm: 12.0      # radius of the holder (heater block, carriage), a cylinder
+    # --- mode ---
+    mode: solid                 # solid (curved layers filling a closed part) | shell (one wall climbing an open surface)
+    # --- shell mode (the surface is the wall's mid-surface; see geometry/shell.py) ---
+    walls: 1                    # beads side by side across the wall (1 = one continuous spiral)
+    min_layer_height_mm: 0.2    # thinnest bead between consecutive wall turns
+    max_layer_height_mm: 0.6    # thickest bead; the turn count is chosen to stay within both
+    start_boundary: lowest      # rim the wall starts from: lowest, or a loop number (0 = lowest point)
+    mid_surface_max_thickness_mm: 5.0  # a closed part thinner than this is printed along its mid-surface
     # --- ROS planner node only (the library and the CLI ignore these) ---
     robot: ur5                  # robot of a request that names none (config/<robot>.yaml)
     frame_id: ''                # frame of /deposition_path and markers; '' = the robot's base frame

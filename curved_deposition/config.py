@@ -106,6 +106,12 @@ class PlannerConfig:
     nozzle_cone_deg: float
     nozzle_length_mm: float
     holder_radius_mm: float
+    mode: str
+    walls: int
+    min_layer_height_mm: float
+    max_layer_height_mm: float
+    start_boundary: str
+    mid_surface_max_thickness_mm: float
 
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':
