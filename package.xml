@@ -5,7 +5,7 @@
   <version>0.1.0</version>
   <description>
     Curved-layer, contour-parallel continuous deposition paths for 6-DOF printing robots:
-    A part file in, one continuous toolpath, Pinocchio IK and ruckig-timed joint trajectories out, over ROS 2.
+    A part file in, one continuous toolpath, Pinocchio IK and TOPP-RA-timed joint trajectories out, over ROS 2.
   </description>
   <maintainer email="maintainers@curved-deposition.invalid">curved_deposition maintainers</maintainer>
   <license>Apache-2.0</license>
@@ -40,7 +40,7 @@
   <exec_depend>python3-lxml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <!-- No rosdep rule for Jazzy on Ubuntu 24.04, or only a pip one (which stops at PEP 668):
-       trimesh, potpourri3d, libigl, ruckig (Python module), example-robot-data, rosbags.
+       trimesh, potpourri3d, libigl, toppra, example-robot-data, rosbags.
        They are the README's pip step ("Jazzy workspace"), pinned in requirements.txt. -->
 
   <test_depend>ament_copyright</test_depend>

@@ -26,6 +26,10 @@ planner:
     ring_method: geodesic       # geodesic (heat-method iso-lines on the layer) | offset (flat polygon offsets)
     # --- path ---
     max_tilt_deg: 60.0          # nozzle axis is limited to this angle from +Z
+    axis_tolerance_deg: 15.0    # the axis may lean this far off the layer normal (bead still on it)
+    axis_smoothing_mm: 5.0      # Gaussian sigma (mm of path) of the axis field within that cone;
+    #                             0 = the layer normal at every point (the UR5 then lays the star
+    #                             at 8 mm/s instead of 17: its wrist's acceleration binds)
     # --- sub-volumes: a vertical nozzle must miss what is printed (decompose.py) ---
     nozzle_cone_deg: 40.0       # half-angle of the nozzle cone from its tip, degrees
     nozzle_length_mm: 8.0       # height of the cone above the tip; the holder starts there

@@ -103,6 +103,8 @@ class PlannerConfig:
     fill_percent: float
     ring_method: str
     max_tilt_deg: float
+    axis_tolerance_deg: float
+    axis_smoothing_mm: float
     nozzle_cone_deg: float
     nozzle_length_mm: float
     holder_radius_mm: float

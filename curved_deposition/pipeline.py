@@ -1,6 +1,6 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""The planner: mesh -> layers -> flat -> fill -> map back -> one path, with a summary.
+"""The planner: mesh -> layers -> pieces (flattened for offset rings) -> fill -> one path.
 
 Each stage lives in its own module; this one only sequences them, times them and reports.
 """
@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import logging
 import math
 from pathlib import Path
-from typing import Callable, List, Optional, Sequence
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 import trimesh
@@ -17,12 +17,13 @@ import trimesh
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.axis import axis_deviation_summary
 from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.decompose import decompose
 from curved_deposition.geometry.layers import Layer
 from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import fill_layers, join_layers, Toolpath
-from curved_deposition.geometry.pieces import layer_pieces
+from curved_deposition.geometry.pieces import layer_pieces, LayerPiece
 from curved_deposition.geometry.shell import plan_shell, ShellPath
 
 LOG = logging.getLogger(__name__)
@@ -96,12 +97,7 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
     notify = progress or (lambda stage, fraction: None)
     notify('layers', 0.0)
     layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify)
-    pieces, stats = [], []
-    for i, layer in enumerate(layers):
-        notify('flatten', i / len(layers))
-        found, info = layer_pieces(layer, config, clock)
-        pieces.append(found)
-        stats.append(info)
+    pieces, stats = all_pieces(layers, config, clock, notify)
     paths = fill_layers(layers, pieces, config, clock, notify)
     if not paths:
         raise PlanError('no layer is wide enough for one bead: the part is smaller than the '
@@ -121,6 +117,23 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
     return Plan(toolpath=toolpath, layers=layers, summary=summary, part=mesh, layer_stats=stats)
 
 
+def all_pieces(layers: List[Layer], config: PlannerConfig, clock: StageClock,
+               notify: Progress) -> Tuple[List[List[LayerPiece]], List[dict]]:
+    """Every layer's pieces and per-layer stats, in layer order.
+
+    Layers are independent once built, but a process pool over them measured slower on the
+    2-core bench machine (50 mm dome shell: fill 2.8-3.6 s in-process, 7-10 s with two
+    workers): pickling the pieces back cost more than the second core gave.
+    """
+    pieces, stats = [], []
+    for i, layer in enumerate(layers):
+        notify('flatten', i / len(layers))
+        found, info = layer_pieces(layer, config, clock)
+        pieces.append(found)
+        stats.append(info)
+    return pieces, stats
+
+
 def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
               toolpath: Toolpath, stats: List[dict], layer_info: dict, clock: StageClock,
               repairs: Sequence[str]) -> dict:
@@ -131,6 +144,7 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
     bead = math.pi * (config.nozzle_diameter_mm / 2.0) ** 2
     tilt = np.degrees(np.arccos(np.clip(toolpath.axes[:, 2], -1.0, 1.0)))
     curved = [s for s in stats if s['kind'] == 'curved']
+    flattened = [s for s in curved if 'eq2_mean' in s]
     return {
         'mode': 'solid',
         'faces': int(len(mesh.faces)),
@@ -153,8 +167,9 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
         'travel_length_mm': toolpath.travel_length_mm,
         'max_step_mm': float(toolpath.steps.max()) if len(toolpath.points) > 1 else 0.0,
         'max_tilt_deg': float(tilt.max()),
-        'eq2_mean_per_face': (float(np.mean([s['eq2_mean'] for s in curved]))
-                              if curved else 0.0),
+        **axis_deviation_summary(toolpath.axes, toolpath.layer_normals),
+        'eq2_mean_per_face': (float(np.mean([s['eq2_mean'] for s in flattened]))
+                              if flattened else None),
         'unfilled_area_mm2': float(sum(s.get('unfilled_area_mm2', 0.0) for s in curved)),
         'stage_seconds': {k: round(v, 4) for k, v in clock.seconds.items()},
         'stage_peak_rss_mib': {k: round(v, 1) for k, v in clock.peak_mib.items()},

@@ -6,7 +6,8 @@ Rings sit at (k + 1/2)·spacing from the piece's rim, made one of two ways (``ri
 
 * ``geodesic`` (default): iso-lines of the geodesic distance from the rim computed on the curved
   layer itself (potpourri3d heat method; near the rim the straight rim distance), traced on the
-  piece's flat map by marching triangles, so their 3D spacing is the bead spacing;
+  layer itself by marching triangles (``geodesic_rings``, ``iso_loops``), so their 3D spacing is
+  the bead spacing and the walk below runs on 3D rings: no flattening, no map back;
 * ``offset`` (the paper's): inward offsets of the flat outline with pyclipper (Clipper's integer
   offsetting, each ring from the previous one, cleaned so round joins do not pile up vertices).
 
@@ -22,7 +23,8 @@ from shapely.geometry import Polygon
 
 from curved_deposition.config import TOL
 from curved_deposition.geometry.flatten import heat_solver
-from curved_deposition.geometry.meshtools import boundary_edges, sample_segments
+from curved_deposition.geometry.meshtools import boundary_edges
+from curved_deposition.geometry.meshtools import sample_segments
 
 SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
@@ -96,8 +98,9 @@ def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spac
     """Rings as iso-lines of the geodesic distance from the layer's boundary.
 
     ``distance`` (n,) is measured on the curved layer itself (heat method), so the rings are
-    evenly spaced in 3D whatever the flattening stretched; they are traced on the flat mesh
-    (uv (n, 2), faces (m, 3)) because the per-triangle map carries iso-lines to iso-lines.
+    evenly spaced in 3D.  ``uv`` is where they are traced: the layer itself (its vertices
+    (n, 3), the default path, no flattening) or a flat map of it (n, 2), which the per-triangle
+    map carries back iso-line to iso-line.
     Each ring is oriented with the farther region on its left (outer rings counter-clockwise),
     judged on the curved layer (``vertices`` (n, 3)) so a locally flipped flat face cannot break
     a ring.
@@ -142,19 +145,22 @@ def boundary_distance(vertices: np.ndarray, faces: np.ndarray, spacing: float) -
     heat = heat_solver(vertices, faces).compute_distance_multisource(
         np.unique(rim_edges).tolist())
     rim = sample_segments(vertices[rim_edges[:, 0]], vertices[rim_edges[:, 1]], 0.05 * spacing)
-    straight = cKDTree(rim).query(vertices)[0]
     near, far = NEAR_RIM * spacing, 2 * NEAR_RIM * spacing
+    straight = np.minimum(cKDTree(rim).query(vertices, distance_upper_bound=far)[0], far)
     weight = np.clip((far - straight) / (far - near), 0.0, 1.0)
     return weight * straight + (1.0 - weight) * heat
 
 
-def iso_loops(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float,
+def iso_loops(coords: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float,
               vertices: Optional[np.ndarray] = None) -> List[np.ndarray]:
-    """Trace the closed iso-lines field = value on a flat triangle mesh (marching triangles).
+    """Trace the iso-lines field = value of a triangle mesh (marching triangles).
 
+    coords : (n, d) float, where the lines are traced: a flat map (d = 2) or the curved mesh
+        itself (d = 3, pass it as ``vertices`` too); field : (n,) per-vertex values.
     Segments are directed so that the region above ``value`` lies on their left (seen from the
     face normal of ``vertices`` (n, 3) when given, else in the flat map), then chained through
-    the mesh edges they cross.
+    the mesh edges they cross.  Returns polylines (k, d): closed loops do not repeat their first
+    point; a line that ends on the mesh rim is open and keeps both ends.
     """
     f = field - value
     f = np.where(np.abs(f) < 1e-12, 1e-12, f)
@@ -165,27 +171,28 @@ def iso_loops(uv: np.ndarray, faces: np.ndarray, field: np.ndarray, value: float
     a, b = tri, np.roll(tri, -1, axis=1)                    # the three edges of each face
     crosses = (f[a] > 0) != (f[b] > 0)                      # exactly two per face
     t = f[a] / np.where(crosses, f[a] - f[b], 1.0)
-    points = uv[a] + t[..., None] * (uv[b] - uv[a])         # (k, 3, 2)
-    keys = np.minimum(a, b) * len(uv) + np.maximum(a, b)
+    points = coords[a] + t[..., None] * (coords[b] - coords[a])  # (k, 3, d)
+    keys = np.minimum(a, b) * len(coords) + np.maximum(a, b)
     order = np.argsort(~crosses, axis=1, kind='stable')[:, :2]
     rows = np.arange(len(tri))[:, None]
     p0, p1 = points[rows, order[:, :1]][:, 0], points[rows, order[:, 1:]][:, 0]
     k0, k1 = keys[rows, order[:, :1]][:, 0], keys[rows, order[:, 1:]][:, 0]
-    flip = _right_of_gradient(uv if vertices is None else vertices, tri, f, t, order, rows)
+    flip = _right_of_gradient(coords if vertices is None else vertices, tri, f, t, order, rows)
     p0[flip], p1[flip] = p1[flip], p0[flip].copy()
     k0[flip], k1[flip] = k1[flip], k0[flip].copy()
     following = dict(zip(k0.tolist(), range(len(k0))))
     used = np.zeros(len(k0), dtype=bool)
+    heads = ~np.isin(k0, k1)                                # open lines start on the rim
     loops = []
-    for start in range(len(k0)):
+    for start in np.concatenate([np.flatnonzero(heads), np.flatnonzero(~heads)]):
         if used[start]:
             continue
-        loop, i = [], start
+        loop, i = [], int(start)
         while i is not None and not used[i]:
             used[i] = True
             loop.append(i)
             i = following.get(int(k1[i]))
-        loops.append(p0[loop])
+        loops.append(p0[loop] if i is not None else np.vstack([p0[loop], p1[loop[-1:]]]))
     return loops
 
 

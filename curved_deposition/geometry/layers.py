@@ -26,6 +26,7 @@ from typing import Callable, List, Optional, Tuple
 
 import igl
 import numpy as np
+from scipy.ndimage import binary_dilation
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 import shapely
@@ -39,6 +40,8 @@ from curved_deposition.geometry.meshtools import boundary_edges, triangle_areas
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
+RAY_SHIFT = 1e-3 * np.sqrt([2.0, 3.0])  # parity rays beside the nodes (× step), off round values
+VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating the deepest point
 
 
 @dataclass(frozen=True)
@@ -135,27 +138,29 @@ def top_cap(mesh: trimesh.Trimesh, up: np.ndarray) -> np.ndarray:
 
 
 def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> List[Layer]:
-    """Planar sections at (k + 1/2)·h above the bed, up to ``z_top``."""
+    """Planar sections at (k + 1/2)·h above the bed, up to ``z_top``, all cut in one pass."""
     z0 = mesh.bounds[0, 2]
     h = config.layer_height_mm
-    count = int(round((z_top - z0) / h))
+    heights = (np.arange(int(round((z_top - z0) / h))) + 0.5) * h
+    if len(heights) == 0:
+        return []
+    sections = mesh.section_multiplane(plane_origin=[0.0, 0.0, z0], plane_normal=[0.0, 0.0, 1.0],
+                                       heights=heights)
     layers = []
-    for k in range(count):
-        z = z0 + (k + 0.5) * h
-        polygons = section_polygons(mesh, z)
+    for height, section in zip(heights, sections):
+        polygons = section_polygons(section)
         if polygons:
-            layers.append(Layer(index=len(layers), kind='flat', height_mm=z, polygons=polygons))
+            layers.append(Layer(index=len(layers), kind='flat', height_mm=float(z0 + height),
+                                polygons=polygons))
     return layers
 
 
-def section_polygons(mesh: trimesh.Trimesh, z: float) -> Tuple[Polygon, ...]:
-    """Cross-section of the solid at height z as XY polygons with holes."""
-    section = mesh.section(plane_origin=[0.0, 0.0, z], plane_normal=[0.0, 0.0, 1.0])
+def section_polygons(section: Optional[trimesh.path.Path2D]) -> Tuple[Polygon, ...]:
+    """Return a planar cross-section (XY, from ``section_multiplane``) as polygons with holes."""
     if section is None:
         return ()
-    planar, transform = section.to_2D(to_2D=np.eye(4))
     polys = []
-    for poly in planar.polygons_full:
+    for poly in section.polygons_full:
         fixed = poly.buffer(0)
         parts = fixed.geoms if isinstance(fixed, MultiPolygon) else [fixed]
         polys.extend(p for p in parts if p.area > 0)
@@ -302,6 +307,7 @@ def _distance_to(surface: trimesh.Trimesh, points: np.ndarray,
 
 def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
                     z_f: float, config: PlannerConfig,
+                    grid: Optional['DistanceGrid'] = None,
                     column: Optional[Column] = None) -> Tuple[np.ndarray, np.ndarray]:
     """Clip a layer surface to the solid, to z > z_f and to the column; drop tiny faces."""
     vertices, faces = clip_mesh(vertices, faces, vertices[:, 2] - z_f)
@@ -309,19 +315,20 @@ def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarr
         vertices, faces = clip_mesh(vertices, faces, column.field(vertices))
     if len(faces) == 0:
         return vertices, faces
-    vertices, faces = clip_mesh(vertices, faces, _inside_field(mesh, vertices, faces))
+    vertices, faces = clip_mesh(vertices, faces, _inside_field(mesh, vertices, faces, grid))
     if len(faces) == 0:
         return vertices, faces
     return vertices, faces[triangle_areas(vertices, faces) > config.area_tolerance_mm2]
 
 
-def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
+                  grid: Optional['DistanceGrid'] = None) -> np.ndarray:
     """Return a field that is positive inside the solid.
 
     It is the exact signed distance on faces that cross the boundary (where the clip interpolates
-    it), the winding-number sign elsewhere.
+    it), the winding-number sign elsewhere (read off the grid where one is given).
     """
-    inside = _inside(mesh, vertices)
+    inside = _inside(mesh, vertices) if grid is None else grid.contains(mesh, vertices)
     field = np.where(inside, 1.0, -1.0)
     crossing = inside[faces].any(axis=1) & ~inside[faces].all(axis=1)
     near = np.unique(faces[crossing])
@@ -348,8 +355,9 @@ def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
     rng = np.random.default_rng(0)
     lo, hi = _box(mesh, z_f, column)
     best, radius = None, float(np.linalg.norm(hi - lo))
+    above = mesh.vertices[mesh.vertices[:, 2] >= z_f]
     candidates = np.concatenate([rng.uniform(lo, hi, size=(8000, 3)),
-                                 mesh.vertices[mesh.vertices[:, 2] >= z_f]])
+                                 above[rng.permutation(len(above))[:VERTEX_SAMPLES]]])
     for _ in range(4):
         keep = (candidates[:, 2] >= z_f) & _inside(mesh, candidates)
         if column is not None:
@@ -387,17 +395,41 @@ def level_set_surface(upper: trimesh.Trimesh, grid: 'DistanceGrid',
     if not (values.min() < depth < values.max()):
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
     verts, faces, _, _ = marching_cubes(values, level=depth, spacing=(grid.step,) * 3,
-                                        allow_degenerate=False)
+                                        allow_degenerate=False, mask=grid.cells)
     return verts + grid.origin, faces.astype(np.int64)
 
 
 @dataclass(frozen=True)
 class DistanceGrid:
-    """Distance to the upper surface sampled on a regular grid (values[i, j, k], mm)."""
+    """Distance to the upper surface sampled on a regular grid (values[i, j, k], mm).
+
+    inside : bool grid, nodes inside the solid; cells : bool grid, the cells (by their first
+    corner) that marching cubes visits: the solid's nodes dilated by one.  Values are exact on
+    the nodes of those cells and capped elsewhere, where they are never read.
+    """
 
     origin: np.ndarray
     step: float
     values: np.ndarray
+    inside: np.ndarray
+    cells: np.ndarray
+
+    def contains(self, mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+        """Inside test (k,) bool: the grid's where all 8 corners of a point's cell agree.
+
+        Only points in cells that straddle the part's surface get the winding-number test.
+        """
+        corner = np.clip(np.floor((points - self.origin) / self.step).astype(int), 0,
+                         np.array(self.inside.shape) - 2)
+        votes = np.zeros(len(points), dtype=int)
+        for offset in np.ndindex(2, 2, 2):
+            index = corner + offset
+            votes += self.inside[index[:, 0], index[:, 1], index[:, 2]]
+        inside = votes == 8
+        mixed = (votes > 0) & (votes < 8)
+        if mixed.any():
+            inside[mixed] = _inside(mesh, points[mixed])
+        return inside
 
     def slope(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Sign of the field's change along ``directions`` at ``points``.
@@ -441,12 +473,54 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     lo = lo - 2 * step
     shape = np.ceil((extent + 4 * step) / step).astype(int) + 1
     axes = [lo[i] + step * np.arange(shape[i]) for i in range(3)]
-    pts = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1).reshape(-1, 3)
-    values = _distance_to(upper, pts, upper_bound=phi_max + 2 * step)
-    values = np.minimum(values, phi_max + 2 * step)
-    values = _nudge_off_levels(values.reshape(shape), curved_levels(phi_max,
-                               config.layer_height_mm), step)
-    return DistanceGrid(origin=lo, step=step, values=values)
+    inside = inside_nodes(mesh, axes)
+    cube = np.ones((3, 3, 3), dtype=bool)
+    cells = binary_dilation(inside, cube)
+    read = np.argwhere(binary_dilation(cells, cube))
+    cap = phi_max + 2 * step
+    values = np.full(shape, cap)
+    values[tuple(read.T)] = np.minimum(_distance_to(upper, lo + step * read, upper_bound=cap), cap)
+    values = _nudge_off_levels(values, curved_levels(phi_max, config.layer_height_mm), step)
+    return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells)
+
+
+def inside_nodes(mesh: trimesh.Trimesh, axes: List[np.ndarray]) -> np.ndarray:
+    """Inside test of every node of a regular grid at once, by ray parity along z.
+
+    axes : three (k_i,) float arrays, mm, the grid's node coordinates.  Each triangle is crossed
+    by the vertical lines through the grid columns under its xy footprint; a node is inside when
+    an odd number of crossings lie below it (a closed surface, nested shells as cavities).  The
+    lines run RAY_SHIFT steps beside the nodes, off round coordinates, so none meets an edge
+    exactly.
+    Returns a bool array of shape (k_x, k_y, k_z).
+    """
+    x, y, z = axes
+    step = x[1] - x[0]
+    x, y = x + RAY_SHIFT[0] * step, y + RAY_SHIFT[1] * step
+    tri = mesh.vertices[mesh.faces]
+    first = np.ceil((tri[:, :, :2].min(axis=1) - [x[0], y[0]]) / step).astype(int)
+    last = np.floor((tri[:, :, :2].max(axis=1) - [x[0], y[0]]) / step).astype(int)
+    count = np.maximum(last - first + 1, 0)
+    per_face = count[:, 0] * count[:, 1]                     # grid columns under each face
+    face = np.repeat(np.arange(len(tri)), per_face)
+    k = np.arange(len(face)) - np.repeat(np.cumsum(per_face) - per_face, per_face)
+    i = first[face, 0] + k // count[face, 1]
+    j = first[face, 1] + k % count[face, 1]
+    a, b, c = tri[face, 0], tri[face, 1], tri[face, 2]
+    px, py = x[i] - a[:, 0], y[j] - a[:, 1]
+    ux, uy, vx, vy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1], c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]
+    det = ux * vy - uy * vx
+    safe = np.where(det == 0, 1.0, det)
+    s, t = (px * vy - py * vx) / safe, (ux * py - uy * px) / safe
+    hit = (det != 0) & (s >= 0) & (t >= 0) & (s + t <= 1)
+    height = (a[:, 2] + s * (b[:, 2] - a[:, 2]) + t * (c[:, 2] - a[:, 2]))[hit]
+    column = (i * len(y) + j)[hit]
+    span = float(z[-1] - z[0]) + 1.0
+    crossings = np.sort(column * span + np.clip(height - z[0], -0.5, span - 0.5))
+    columns = np.arange(len(x) * len(y))
+    before = np.searchsorted(crossings, columns[:, None] * span + (z - z[0])[None, :])
+    start = np.searchsorted(crossings, columns * span - 0.5)
+    return ((before - start[:, None]) % 2 == 1).reshape(len(x), len(y), len(z))
 
 
 def _nudge_off_levels(values: np.ndarray, levels: np.ndarray, step: float) -> np.ndarray:
@@ -497,7 +571,8 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
         method = config.layer_method
         if method == 'propagation':
             verts, faces, folded = propagated_surface(upper, directions, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces[~folded], z_f, config, column)
+            verts, faces = _clip_to_region(mesh, verts, faces[~folded], z_f, config,
+                                           column=column)
             if folded.any():
                 folded_layers += 1
         else:
@@ -505,10 +580,10 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
             if grid is None:
                 grid = distance_grid(mesh, upper, z_f, phi_max, config, column)
             verts, faces = level_set_surface(upper, grid, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config, column)
+            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config, grid, column)
         if len(faces) == 0:
             continue
-        if i == 0 and grid is not None and _thin_remainder(mesh, grid, z_f, depths, verts, faces,
+        if i == 0 and grid is not None and _thin_remainder(grid, z_f, depths, verts, faces,
                                                            config.layer_height_mm):
             LOG.info('deepest curved layer at %.3f mm dropped: too little material below it',
                      depth)
@@ -521,22 +596,20 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
                     'grid_step_mm': None if grid is None else grid.step}
 
 
-def _thin_remainder(mesh: trimesh.Trimesh, grid: DistanceGrid, z_f: float, depths: np.ndarray,
-                    vertices: np.ndarray, faces: np.ndarray, h: float) -> bool:
+def _thin_remainder(grid: DistanceGrid, z_f: float, depths: np.ndarray, vertices: np.ndarray,
+                    faces: np.ndarray, h: float) -> bool:
     """Tell whether the deepest layer's slab is thin.
 
     True when the slab of the deepest layer holds under half the material the layer would lay
-    down (area × h): a sliver of depth left near a rim, not a layer's worth.
+    down (area × h): a sliver of depth left near a rim, not a layer's worth.  The slab's volume
+    is counted on the grid's inside nodes, no point list built.
     """
     if len(depths) < 2:
         return False
     area = triangle_areas(vertices, faces).sum()
-    axes = [grid.origin[i] + grid.step * np.arange(grid.values.shape[i]) for i in range(3)]
-    deep = grid.values > (len(depths) - 1) * h
-    points = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1)[deep]
-    points = points[points[:, 2] > z_f]
-    volume = float(_inside(mesh, points).sum()) * grid.step ** 3 if len(points) else 0.0
-    return volume < 0.5 * area * h
+    above = grid.origin[2] + grid.step * np.arange(grid.values.shape[2]) > z_f
+    deep = (grid.values > (len(depths) - 1) * h) & grid.inside & above[None, None, :]
+    return float(deep.sum()) * grid.step ** 3 < 0.5 * area * h
 
 
 def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,

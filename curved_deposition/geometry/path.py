@@ -10,6 +10,8 @@ from scipy.spatial import cKDTree
 
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
+from curved_deposition.geometry.axis import (
+    MAX_TURN_DEG, smooth_axes, split_rows, turn_splits, unit)
 from curved_deposition.geometry.connect import BRIDGE, Rings
 from curved_deposition.geometry.layers import Layer
 from curved_deposition.geometry.mapping import densify
@@ -25,12 +27,20 @@ class Toolpath:
     axes : (n, 3) float, unit nozzle axis (pointing away from deposited material)
     layer : (n,) int, layer index, 0 = printed first
     extrude : (n,) bool, True when the move from row i-1 to row i deposits material
+    normals : (n, 3) float, unit layer normal within the tilt limit, or None when the axes are
+        the normals; the axes stay within ``axis_tolerance_deg`` of them
     """
 
     points: np.ndarray
     axes: np.ndarray
     layer: np.ndarray
     extrude: np.ndarray
+    normals: Optional[np.ndarray] = None
+
+    @property
+    def layer_normals(self) -> np.ndarray:
+        """Return the unit layer normals (n, 3): ``normals``, or the axes if none were kept."""
+        return self.axes if self.normals is None else self.normals
 
     @property
     def steps(self) -> np.ndarray:
@@ -45,8 +55,9 @@ class Toolpath:
     def rotated(self, rotation: np.ndarray) -> 'Toolpath':
         """Return the path with points and axes rotated by a (3, 3) matrix (e.g. back to Y-up)."""
         rotation = np.asarray(rotation, dtype=float)
+        normals = None if self.normals is None else self.normals @ rotation.T
         return Toolpath(self.points @ rotation.T, self.axes @ rotation.T, self.layer,
-                        self.extrude)
+                        self.extrude, normals)
 
     @property
     def travel_moves(self) -> int:
@@ -123,7 +134,9 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     """Join layer paths bottom to top into one Toolpath with short depositing hops.
 
     Consecutive points end up at most one spacing apart; a layer hop longer than BRIDGE ×
-    spacing is marked as travel rather than deposited.  Also returns the length of each hop
+    spacing is marked as travel rather than deposited. The nozzle axes are the layer normals
+    smoothed along the path within their cone (:mod:`.axis`), with points added where they
+    would turn by more than MAX_TURN_DEG in one move. Also returns the length of each hop
     between layers, mm.
     """
     spacing = config.path_spacing_mm
@@ -149,10 +162,18 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
         travel.append(first)
     all_travel = np.concatenate(travel)
     all_travel[0] = False
-    return Toolpath(points=np.concatenate(points),
-                    axes=limit_tilt(np.concatenate(axes), config.max_tilt_deg),
-                    layer=np.concatenate(layer).astype(np.int64),
-                    extrude=~all_travel), hops
+    points = np.concatenate(points)
+    normals = limit_tilt(np.concatenate(axes), config.max_tilt_deg)
+    axes = smooth_axes(points, normals, config.axis_smoothing_mm, config.axis_tolerance_deg,
+                       config.max_tilt_deg)
+    move, fraction = turn_splits(axes, MAX_TURN_DEG)
+    inside = fraction > 0.0                     # points added inside a move take its flags
+    owner = np.append(np.where(inside, move + 1, move), len(points) - 1)
+    return Toolpath(points=split_rows(points, move, fraction),
+                    axes=unit(split_rows(axes, move, fraction)),
+                    layer=np.concatenate(layer).astype(np.int64)[owner],
+                    extrude=~all_travel[owner],
+                    normals=unit(split_rows(normals, move, fraction))), hops
 
 
 def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
