@@ -207,7 +207,7 @@ def _rests(mesh: trimesh.Trimesh, column: Column, z_f: float, config: PlannerCon
     """Tell whether most of the footprint is solid half a layer below the split height."""
     if z_f <= mesh.bounds[0, 2] + 1e-9:
         return True
-    below = shapely.union_all(section_polygons(mesh, z_f - 0.5 * config.layer_height_mm))
+    below = shapely.union_all(_sections(mesh, [z_f - 0.5 * config.layer_height_mm])[0])
     area = column.footprint.area
     return area > 0 and column.footprint.intersection(below).area >= SUPPORTED * area
 
@@ -218,7 +218,15 @@ def _flat_sections(mesh: trimesh.Trimesh, columns: List[Tuple[Column, float]],
     z0, z1 = mesh.bounds[:, 2]
     h = config.layer_height_mm
     heights = z0 + (np.arange(int(math.ceil((z1 - z0) / h))) + 0.5) * h
-    return [(float(z), _flat_section(mesh, z, columns, config)) for z in heights]
+    return [(float(z), _flat_section(section, z, columns, config))
+            for z, section in zip(heights, _sections(mesh, heights))]
+
+
+def _sections(mesh: trimesh.Trimesh, heights: np.ndarray) -> List[Tuple[Polygon, ...]]:
+    """Cross-sections of the solid at the given heights as XY polygons, cut in one pass."""
+    cuts = mesh.section_multiplane(plane_origin=[0.0, 0.0, 0.0],
+                                   plane_normal=[0.0, 0.0, 1.0], heights=list(heights))
+    return [section_polygons(cut) for cut in cuts]
 
 
 def _stacks(sections: List[Tuple[float, List[Polygon]]]) -> List[SubVolume]:
@@ -247,10 +255,10 @@ def _stacks(sections: List[Tuple[float, List[Polygon]]]) -> List[SubVolume]:
     return stacks
 
 
-def _flat_section(mesh: trimesh.Trimesh, z: float, columns: List[Tuple[Column, float]],
-                  config: PlannerConfig) -> List[Polygon]:
+def _flat_section(polygons: Tuple[Polygon, ...], z: float,
+                  columns: List[Tuple[Column, float]], config: PlannerConfig) -> List[Polygon]:
     """Return the section at z without the columns standing there, pieces wide enough."""
-    section = shapely.union_all(section_polygons(mesh, z))
+    section = shapely.union_all(polygons)
     for column, z_f in columns:
         if z > z_f:
             section = section.difference(column.footprint)

@@ -498,8 +498,10 @@ def inside_nodes(mesh: trimesh.Trimesh, axes: List[np.ndarray]) -> np.ndarray:
     step = x[1] - x[0]
     x, y = x + RAY_SHIFT[0] * step, y + RAY_SHIFT[1] * step
     tri = mesh.vertices[mesh.faces]
-    first = np.ceil((tri[:, :, :2].min(axis=1) - [x[0], y[0]]) / step).astype(int)
-    last = np.floor((tri[:, :, :2].max(axis=1) - [x[0], y[0]]) / step).astype(int)
+    first = np.maximum(np.ceil((tri[:, :, :2].min(axis=1) - [x[0], y[0]]) / step), 0)
+    last = np.minimum(np.floor((tri[:, :, :2].max(axis=1) - [x[0], y[0]]) / step),
+                      [len(x) - 1, len(y) - 1])          # a grid may cover part of the mesh
+    first, last = first.astype(int), last.astype(int)
     count = np.maximum(last - first + 1, 0)
     per_face = count[:, 0] * count[:, 1]                     # grid columns under each face
     face = np.repeat(np.arange(len(tri)), per_face)
