@@ -105,6 +105,9 @@ class PlannerConfig:
     max_tilt_deg: float
     axis_tolerance_deg: float
     axis_smoothing_mm: float
+    nozzle_cone_deg: float
+    nozzle_length_mm: float
+    holder_radius_mm: float
     mode: str
     walls: int
     min_layer_height_mm: float

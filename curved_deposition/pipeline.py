@@ -6,6 +6,7 @@ Each stage lives in its own module; this one only sequences them, times them and
 """
 
 from dataclasses import dataclass, field
+import logging
 import math
 from pathlib import Path
 from typing import Callable, List, Optional, Sequence, Tuple
@@ -17,12 +18,15 @@ from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.axis import axis_deviation_summary
-from curved_deposition.geometry.layers import build_layers, Layer
+from curved_deposition.geometry.connect import BRIDGE
+from curved_deposition.geometry.decompose import decompose
+from curved_deposition.geometry.layers import Layer
 from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import fill_layers, join_layers, Toolpath
 from curved_deposition.geometry.pieces import layer_pieces, LayerPiece
 from curved_deposition.geometry.shell import plan_shell, ShellPath
 
+LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 MODES = ('solid', 'shell')
 
@@ -48,7 +52,13 @@ def plan_file(path, config: PlannerConfig, progress: Optional[Progress] = None) 
 def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
               progress: Optional[Progress] = None, repairs: Sequence[str] = (),
               clock: Optional[StageClock] = None) -> Plan:
-    """Plan one continuous path for a part mesh in mm: curved layers, or a wall in shell mode."""
+    """Plan one continuous path for a part mesh in mm: curved layers, or a wall in shell mode.
+
+    When the curved layers do not fit the part (the path would deposit more than
+    ``volume_ratio_limit`` off its volume), the part is planned once more with flat layers
+    only, and the summary says so under ``fallback``; if those do not fit either, it is
+    refused with both figures.
+    """
     clock = clock or StageClock()
     notify = progress or (lambda stage, fraction: None)
     if config.mode not in MODES:
@@ -62,8 +72,31 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
         notify('shell', 1.0)
         summary = summarise_shell(mesh, config, shell, clock, repairs)
         return Plan(toolpath=shell.toolpath, layers=[], summary=summary, part=mesh)
+    try:
+        return _plan(mesh, config, progress, repairs, clock)
+    except _DoesNotFit as exc:
+        if config.layer_method == 'flat':
+            raise PlanError(str(exc)) from None
+        LOG.info('%s; planning with flat layers instead', exc)
+        try:
+            plan = _plan(mesh, config.with_overrides(layer_method='flat'), progress, repairs,
+                         clock)
+        except _DoesNotFit as flat:
+            raise PlanError(f'{exc}; with flat layers too: {flat}') from None
+        plan.summary['fallback'] = f'flat layers: {exc}'
+        return plan
+
+
+class _DoesNotFit(PlanError):
+    """The planned path would deposit too much more or less than the part's volume."""
+
+
+def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progress],
+          repairs: Sequence[str], clock: StageClock) -> Plan:
+    """Plan a validated part with the configured layer method (see ``plan_mesh``)."""
+    notify = progress or (lambda stage, fraction: None)
     notify('layers', 0.0)
-    layers, layer_info = clock.run('layers', build_layers, mesh, config, notify)
+    layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify)
     pieces, stats = all_pieces(layers, config, clock, notify)
     paths = fill_layers(layers, pieces, config, clock, notify)
     if not paths:
@@ -74,10 +107,13 @@ def plan_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     notify('path', 1.0)
     summary = summarise(mesh, config, layers, toolpath, stats, layer_info, clock, repairs)
     summary['max_layer_hop_mm'] = max(hops, default=0.0)
+    summary['sub_volumes'] = volumes
+    summary['clearance_conflicts'] = layer_info.get('clearance_conflicts', 0)
+    summary['max_bridge_mm'] = max([p.bridge_mm for p in paths] + [
+        hop for hop in hops if hop <= BRIDGE * config.path_spacing_mm], default=0.0)
     if abs(summary['volume_ratio'] - 1.0) > TOL.volume_ratio_limit:
-        raise PlanError(f"the planned path would deposit {summary['volume_ratio']:.2f} x the "
-                        f'part volume with {config.layer_method} layers: they do not fit this '
-                        "part's shape; try layer_method 'flat'")
+        raise _DoesNotFit(f"the planned path would deposit {summary['volume_ratio']:.2f} x the "
+                          f'part volume with {config.layer_method} layers')
     return Plan(toolpath=toolpath, layers=layers, summary=summary, part=mesh, layer_stats=stats)
 
 
@@ -128,6 +164,7 @@ def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
         'volume_ratio': length * spacing * height / volume,
         'paper_volume_ratio': length * bead / volume,
         'travel_moves': toolpath.travel_moves,
+        'travel_length_mm': toolpath.travel_length_mm,
         'max_step_mm': float(toolpath.steps.max()) if len(toolpath.points) > 1 else 0.0,
         'max_tilt_deg': float(tilt.max()),
         **axis_deviation_summary(toolpath.axes, toolpath.layer_normals),

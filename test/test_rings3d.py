@@ -10,8 +10,8 @@ import trimesh
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
-from curved_deposition.geometry.fill import fill_rings, geodesic_rings, iso_loops, ring_tree
-from curved_deposition.geometry.fill import Surface
+from curved_deposition.geometry.connect import join_rings
+from curved_deposition.geometry.fill import geodesic_rings, iso_loops
 from curved_deposition.geometry.layers import flat_layers, inside_nodes, Layer
 from curved_deposition.geometry.meshtools import boundary_edges
 from curved_deposition.geometry.pieces import layer_pieces
@@ -56,20 +56,17 @@ def test_geodesic_rings_on_the_layer_are_one_spacing_apart_in_3d_and_nest():
     assert piece.rings(0.4) is levels                              # computed once
     polar = [np.median(np.arccos(level[0][:, 2] / 10.0) * 10.0) for level in levels[:10]]
     assert np.allclose(np.diff(polar), -0.4, atol=0.02)          # 0.4 mm apart on the cap
-    roots = ring_tree(levels, piece.surface.up)
-    assert len(roots) == 1 and not roots[0].hole
+    walk = join_rings(levels, 0.4, lift=lambda points: points)     # rings in 3D already
+    assert not walk.travel.any()
 
 
 def test_a_ring_path_on_the_layer_is_continuous_and_stays_on_it():
     mesh = spherical_cap()
-    normals = np.asarray(mesh.vertex_normals)
-    tree = cKDTree(mesh.vertices)
     polar = np.arccos(np.clip(mesh.vertices[:, 2] / 10.0, -1, 1))
     rim = polar[np.unique(boundary_edges(mesh.faces))].min()
     levels = geodesic_rings(mesh.vertices, mesh.faces, 10.0 * np.maximum(rim - polar, 0), 0.4,
                             mesh.vertices)
-    path = fill_rings(levels, None, 0.4, mesh.vertices[0],
-                      Surface(tree=tree, normals=normals, up=np.array([0.0, 0.0, 1.0])))
+    path = join_rings(levels, 0.4, mesh.vertices[0], lift=lambda points: points)
     assert path.points.shape[1] == 3 and not path.travel.any()
     squared = igl.point_mesh_squared_distance(path.points, mesh.vertices, mesh.faces)[0]
     assert np.sqrt(squared).max() < 1e-6

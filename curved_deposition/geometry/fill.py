@@ -1,6 +1,6 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Stage 4: fill a layer piece with contour-parallel rings and join them into one path.
+"""Stage 4: the contour-parallel rings of a layer piece, level by level.
 
 Rings sit at (k + 1/2)·spacing from the piece's rim, made one of two ways (``ring_method``):
 
@@ -11,56 +11,25 @@ Rings sit at (k + 1/2)·spacing from the piece's rim, made one of two ways (``ri
 * ``offset`` (the paper's): inward offsets of the flat outline with pyclipper (Clipper's integer
   offsetting, each ring from the previous one, cleaned so round joins do not pile up vertices).
 
-Each ring is cut open at one nozzle width and linked to the adjacent inner ring at the point
-nearest to where the previous ring stopped, as in the paper; rings nest as a tree, walked depth
-first, so a ring with holes returns outward along its hole rings.
+Joining the rings into one walk without travel is :mod:`connect`'s job.
 """
 
-from dataclasses import dataclass
-from typing import Callable, List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence
 
 import numpy as np
 import pyclipper
 from scipy.spatial import cKDTree
-from shapely.geometry import LineString, MultiLineString, Polygon
-from shapely.ops import unary_union
+from shapely.geometry import Polygon
 
 from curved_deposition.config import TOL
 from curved_deposition.geometry.flatten import heat_solver
-from curved_deposition.geometry.meshtools import boundary_edges, resample_polyline
+from curved_deposition.geometry.meshtools import boundary_edges
 from curved_deposition.geometry.meshtools import sample_segments
 
 SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
-LEAF_GAP = 0.05    # the last ring of a chain closes to within this fraction of the spacing
 SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
 NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used
-HOP_SAMPLE = 0.05  # a long hop on a curved layer is checked at samples this × spacing apart
-
-
-@dataclass(eq=False)
-class Ring:
-    """A closed offset ring: ``points`` (k, 2) mm, not repeating the first point."""
-
-    points: np.ndarray
-    depth: int
-    hole: bool
-    children: List['Ring']
-
-
-@dataclass(frozen=True)
-class LayerPath2D:
-    """One layer's path in its flat domain.
-
-    points : (n, 2) float, mm
-    travel : (n,) bool, True where the move into point i does not deposit (a jump between
-        islands or between rings that are not adjacent)
-    ring : (n,) int, depth of the ring each point lies on (0 = outermost)
-    """
-
-    points: np.ndarray
-    travel: np.ndarray
-    ring: np.ndarray
 
 
 def _to_clipper(points: np.ndarray) -> List[List[int]]:
@@ -122,189 +91,6 @@ def offset_rings(polygons: Sequence[Polygon], spacing: float) -> List[List[np.nd
 def _signed_area(points: np.ndarray) -> float:
     x, y = points[:, 0], points[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-
-
-def ring_tree(levels: List[List[np.ndarray]], up: Optional[np.ndarray] = None) -> List[Ring]:
-    """Nest rings: each ring of level k+1 becomes a child of the level-k ring it lies next to.
-
-    Rings are points (k, 2) in a flat domain or (k, 3) on a curved layer; a hole ring runs
-    clockwise, in the plane or seen from ``up`` (the curved layer's mean normal).  The nearest
-    ring of the level before is found with one k-d tree per level, not ring by ring.
-    """
-    roots: List[Ring] = []
-    previous: List[Ring] = []
-    for depth, level in enumerate(levels):
-        current = [Ring(points=p, depth=depth, hole=_orientation(p, up) < 0, children=[])
-                   for p in level]
-        if previous:
-            owner = np.concatenate([np.full(len(r.points), i) for i, r in enumerate(previous)])
-            tree = cKDTree(np.concatenate([r.points for r in previous]))
-            nearest = owner[tree.query(np.array([r.points[0] for r in current]))[1]]
-        for i, ring in enumerate(current):
-            (previous[nearest[i]].children if previous else roots).append(ring)
-        previous = current
-    return roots
-
-
-def _orientation(points: np.ndarray, up: Optional[np.ndarray]) -> float:
-    """Signed area of a closed ring: in the plane (2D), else its vector area along ``up``."""
-    if points.shape[1] == 2:
-        return _signed_area(points)
-    return float(0.5 * np.cross(points, np.roll(points, -1, axis=0)).sum(axis=0) @ up)
-
-
-def _nearest_ring(rings: List[Ring], point: np.ndarray) -> Ring:
-    return min(rings, key=lambda r: np.min(np.linalg.norm(r.points - point, axis=1)))
-
-
-def _closest_on_ring(points: np.ndarray, target: np.ndarray) -> Tuple[int, np.ndarray]:
-    """Index of the segment start and the point on the closed ring nearest to ``target``."""
-    a = points
-    b = np.roll(points, -1, axis=0)
-    ab = b - a
-    t = np.clip(np.einsum('ij,ij->i', target - a, ab) / np.maximum(
-        np.einsum('ij,ij->i', ab, ab), 1e-18), 0.0, 1.0)
-    closest = a + t[:, None] * ab
-    i = int(np.argmin(np.linalg.norm(closest - target, axis=1)))
-    return i, closest[i]
-
-
-def cut_ring(points: np.ndarray, start_near: np.ndarray, gap: float) -> np.ndarray:
-    """Open a closed ring at the point nearest ``start_near``; leave a ``gap`` before closing.
-
-    Returns the open polyline (k, 2) from the start point along the ring's orientation.
-    """
-    i, start = _closest_on_ring(points, start_near)
-    order = np.concatenate([points[i + 1:], points[:i + 1]])
-    line = np.concatenate([start[None], order, start[None]])
-    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
-    length = float(seg.sum())
-    keep = length - min(gap, 0.25 * length)
-    if keep >= length:
-        return line
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    j = int(np.searchsorted(cum, keep, side='right'))
-    t = (keep - cum[j - 1]) / max(seg[j - 1], 1e-18)
-    end = line[j - 1] + t * (line[j] - line[j - 1])
-    return np.concatenate([line[:j], end[None]])
-
-
-def _walk(ring: Ring, position: np.ndarray, gap: float,
-          out: List[Tuple[np.ndarray, int]]) -> np.ndarray:
-    """Depth-first walk: this ring, its children nearest first, then back out."""
-    line = cut_ring(ring.points, position, gap if ring.children else LEAF_GAP * gap)
-    out.append((line, ring.depth))
-    position = line[-1]
-    children = list(ring.children)
-    while children:
-        child = _nearest_ring(children, position)
-        children.remove(child)
-        position = _walk(child, position, gap, out)
-    return position
-
-
-def _chain(ring: Ring) -> Optional[List[Ring]]:
-    """Return the rings of a simple-chain subtree (no branching), root first, else None."""
-    chain = [ring]
-    while len(chain[-1].children) == 1:
-        chain.append(chain[-1].children[0])
-    return chain if not chain[-1].children else None
-
-
-class _Roots:
-    """The root rings still to walk, with one k-d tree over all their entry points.
-
-    A root is entered on its own ring (walked outside-in) or, for a chain that starts at a hole,
-    on the chain's innermost ring (walked innermost first: it leads back out to the hole, which
-    keeps an outside-in walk of the outer rings continuous).
-    """
-
-    def __init__(self, roots: List[Ring]) -> None:
-        """Index the entry points of every root once."""
-        self.roots = list(roots)
-        self.left = np.ones(len(roots), dtype=bool)
-        points, owner, inward = [], [], []
-        for i, root in enumerate(roots):
-            entries = [(root, False)]
-            chain = _chain(root) if root.hole else None
-            if chain and len(chain) > 1:
-                entries.append((chain[-1], True))
-            for ring, reverse in entries:
-                points.append(ring.points)
-                owner.append(np.full(len(ring.points), i))
-                inward.append(np.full(len(ring.points), reverse))
-        if roots:
-            self.owner, self.inward = np.concatenate(owner), np.concatenate(inward)
-            self.tree = cKDTree(np.concatenate(points))
-
-    def take(self, position: np.ndarray) -> Tuple[Ring, bool]:
-        """Remove and return the root nearest ``position`` and whether to walk it inward first."""
-        k = 1
-        while True:
-            k = min(4 * k, self.tree.n)
-            index = np.asarray(self.tree.query(position, k=k)[1]).reshape(-1)
-            alive = index[self.left[self.owner[index]]]
-            if len(alive) or k == self.tree.n:
-                break
-        self.left[self.owner[alive[0]]] = False
-        return self.roots[self.owner[alive[0]]], bool(self.inward[alive[0]])
-
-    def __bool__(self) -> bool:
-        """Tell whether roots are left to walk."""
-        return bool(self.left.any())
-
-
-def fill_polygons(polygons: Sequence[Polygon], spacing: float,
-                  start_near: Optional[np.ndarray] = None) -> Optional[LayerPath2D]:
-    """One continuous contour-parallel path of offset rings over the polygons, or None."""
-    return fill_rings(offset_rings(polygons, spacing), polygons, spacing, start_near)
-
-
-def fill_rings(levels: List[List[np.ndarray]], polygons: Optional[Sequence[Polygon]],
-               spacing: float, start_near: Optional[np.ndarray] = None,
-               surface: Optional['Surface'] = None) -> Optional[LayerPath2D]:
-    """Cut and join rings into one path, or None if there are none.
-
-    Rings are taken level by level, outer rings counter-clockwise, holes clockwise.
-
-    The walk starts on the outer ring nearest ``start_near``.  A move between consecutive rings
-    deposits when they are adjacent (at most ~1.5 spacing apart) or when it stays inside the
-    region without crossing other rings; anything else (a jump between islands) is travel.
-    Rings traced on a curved layer (points (k, 3)) come with that layer's ``surface`` instead
-    of flat ``polygons``; the returned points are then 3D.
-    """
-    if not levels:
-        return None
-    roots = ring_tree(levels, None if surface is None else surface.up)
-    outer_roots = [r for r in roots if not r.hole] or roots
-    position = np.asarray(start_near if start_near is not None else outer_roots[0].points[0],
-                          dtype=float)
-    lines: List[Tuple[np.ndarray, int]] = []
-    first = _nearest_ring(outer_roots, position)
-    remaining = _Roots([r for r in roots if r is not first])
-    position = _walk(first, position, spacing, lines)
-    while remaining:
-        root, reverse = remaining.take(position)
-        if reverse:
-            chain = _chain(root)[::-1]
-            for i, ring in enumerate(chain):
-                gap = spacing if i < len(chain) - 1 else LEAF_GAP * spacing
-                lines.append((cut_ring(ring.points, position, gap), ring.depth))
-                position = lines[-1][0][-1]
-        else:
-            position = _walk(root, position, spacing, lines)
-    is_travel = (_flat_hops(polygons, lines, spacing) if surface is None
-                 else _surface_hops(surface, lines, spacing))
-    points, travel, depth = [], [], []
-    for line, ring_depth in lines:
-        flags = np.zeros(len(line), dtype=bool)
-        if points:
-            flags[0] = is_travel(points[-1][-1], line[0])
-        points.append(line)
-        travel.append(flags)
-        depth.append(np.full(len(line), ring_depth))
-    return LayerPath2D(points=np.concatenate(points), travel=np.concatenate(travel),
-                       ring=np.concatenate(depth))
 
 
 def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spacing: float,
@@ -435,73 +221,3 @@ def _face_gradients(corners: np.ndarray, values: np.ndarray) -> np.ndarray:
     gx = (rhs[:, 0] * edges[:, 1, 1] - rhs[:, 1] * edges[:, 0, 1]) / det
     gy = (edges[:, 0, 0] * rhs[:, 1] - edges[:, 1, 0] * rhs[:, 0]) / det
     return np.column_stack([gx, gy])
-
-
-def _flat_hops(polygons: Sequence[Polygon], lines: List[Tuple[np.ndarray, int]],
-               spacing: float) -> Callable[[np.ndarray, np.ndarray], bool]:
-    """Return the travel test of hops between flat rings: leaving the region or crossing rings."""
-    region = unary_union(list(polygons)).buffer(1e-6)
-    rings = MultiLineString([line for line, _ in lines if len(line) > 1])
-    return lambda a, b: _is_travel(a, b, spacing, region, rings)
-
-
-@dataclass(frozen=True)
-class Surface:
-    """The curved layer piece rings were traced on: vertex tree, unit normals (n, 3), mean up."""
-
-    tree: cKDTree
-    normals: np.ndarray
-    up: np.ndarray
-
-
-def _surface_hops(surface: Surface, lines: List[Tuple[np.ndarray, int]],
-                  spacing: float) -> Callable[[np.ndarray, np.ndarray], bool]:
-    """Return the travel test of hops between rings traced on a curved layer.
-
-    As on a flat layer: a hop longer than adjacent beads deposits when it stays on the layer
-    (samples HOP_SAMPLE spacings apart, each within a spacing of a layer vertex) and crosses no
-    ring.  Crossing is judged in the layer's tangent plane at the hop's middle, against the ring
-    segments near the hop (found with one k-d tree of segment middles, built on first use).
-    """
-    segments: List[Tuple[np.ndarray, np.ndarray, cKDTree, float]] = []
-
-    def nearby_segments(middle: np.ndarray, radius: float) -> Tuple[np.ndarray, np.ndarray]:
-        if not segments:
-            a = np.concatenate([line[:-1] for line, _ in lines if len(line) > 1])
-            b = np.concatenate([line[1:] for line, _ in lines if len(line) > 1])
-            longest = float(np.linalg.norm(b - a, axis=1).max())
-            segments.append((a, b, cKDTree(0.5 * (a + b)), longest))
-        a, b, tree, longest = segments[0]
-        index = np.asarray(tree.query_ball_point(middle, radius + longest), dtype=np.int64)
-        return a[index], b[index]
-
-    def is_travel(start: np.ndarray, end: np.ndarray) -> bool:
-        length = float(np.linalg.norm(end - start))
-        if length <= 1.5 * spacing:
-            return False
-        samples = resample_polyline(np.stack([start, end]), HOP_SAMPLE * spacing)
-        if (surface.tree.query(samples)[0] > spacing).any():
-            return True
-        middle = 0.5 * (start + end)
-        normal = surface.normals[surface.tree.query(middle)[1]]
-        along = (end - start) / length
-        side = np.cross(normal, along)
-        a, b = nearby_segments(middle, 0.5 * length)
-        ya, yb = (a - start) @ side, (b - start) @ side
-        xa, xb = (a - start) @ along, (b - start) @ along
-        straddle = ya * yb < 0
-        x = xa[straddle] - ya[straddle] * (xb[straddle] - xa[straddle]) / (
-            yb[straddle] - ya[straddle])
-        return bool(((x > HOP_SAMPLE * spacing) & (x < length - HOP_SAMPLE * spacing)).any())
-    return is_travel
-
-
-def _is_travel(a: np.ndarray, b: np.ndarray, spacing: float, region, rings) -> bool:
-    """Tell whether a hop is travel.
-
-    A hop deposits if it is short, or stays in the region without crossing other rings.
-    """
-    if np.linalg.norm(b - a) <= 1.5 * spacing:
-        return False
-    hop = LineString([a, b])
-    return not region.contains(hop) or hop.crosses(rings)

@@ -25,7 +25,6 @@ from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.fill import boundary_distance, geodesic_rings, offset_rings
-from curved_deposition.geometry.fill import Surface
 from curved_deposition.geometry.flatten import flatten, is_injective, perimeter_distortion
 from curved_deposition.geometry.flatten import signed_areas
 from curved_deposition.geometry.layers import clip_mesh, Layer, split_pinched_vertices
@@ -71,30 +70,15 @@ class LayerPiece:
     def __post_init__(self) -> None:
         """Build the k-d tree of a curved piece's vertices once (hints and distances use it).
 
-        A piece filled on the layer itself also gets its ``surface`` (for the hop test) and its
-        lift (the points stay, normals come from the nearest vertices).
+        A piece filled on the layer itself also gets its lift (the points stay, normals come
+        from the nearest vertices).
         """
         tree = cKDTree(self.vertices) if self.vertices is not None else None
         object.__setattr__(self, '_tree', tree)
         object.__setattr__(self, '_rings', {})
-        surface = None
         if tree is not None and self.uv is None:
-            corners = self.vertices[self.faces]
-            up = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]).sum(0)
-            surface = Surface(tree=tree, normals=self.normals, up=up)
             lift = SurfaceNormals(self.vertices, self.normals, tree).to_3d
             object.__setattr__(self, 'lift', lift)
-        object.__setattr__(self, 'surface', surface)
-
-    def flat_hint(self, point: Optional[np.ndarray]) -> Optional[np.ndarray]:
-        """Express a 3D point in this piece's ring coordinates (nearest vertex if flattened)."""
-        if point is None:
-            return None
-        if self.surface is not None:
-            return np.asarray(point, dtype=float)
-        if self.uv is None:
-            return np.asarray(point[:2], dtype=float)
-        return self.uv[int(self._tree.query(point)[1])]
 
     def distance(self, point: Optional[np.ndarray]) -> float:
         """Distance from a 3D point to the piece (0 for flat layers, which are one piece)."""
