@@ -31,7 +31,7 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.layers import (build_layers, Column, curved_layers, Layer,
                                                section_polygons, upper_surface)
-from curved_deposition.geometry.meshtools import triangle_areas
+from curved_deposition.geometry.meshtools import face_components, triangle_areas
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
@@ -133,15 +133,9 @@ def _columns(mesh: trimesh.Trimesh, config: PlannerConfig) -> List[Tuple[Column,
     nz = mesh.face_normals[:, 2]
     steep = math.cos(math.radians(config.max_tilt_deg))
     candidate = upper_surface(mesh, config) & (nz < config.horizontal_normal_z) & (nz >= steep)
-    index = np.flatnonzero(candidate)
-    if len(index) == 0:
+    if not candidate.any():
         return []
-    adjacency = mesh.face_adjacency
-    keep = candidate[adjacency[:, 0]] & candidate[adjacency[:, 1]]
-    remap = np.full(len(mesh.faces), -1)
-    remap[index] = np.arange(len(index))
-    labels = trimesh.graph.connected_component_labels(remap[adjacency[keep]],
-                                                      node_count=len(index))
+    index, labels = face_components(mesh, candidate)
     regions = [index[labels == label] for label in np.unique(labels)]
     bead = config.path_spacing_mm ** 2
     regions = [r for r in regions if mesh.area_faces[r].sum() >= MIN_REGION_BEADS * bead]

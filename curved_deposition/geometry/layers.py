@@ -36,7 +36,7 @@ import trimesh
 
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
-from curved_deposition.geometry.meshtools import boundary_edges, triangle_areas
+from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
@@ -124,13 +124,7 @@ def split_height(mesh: trimesh.Trimesh, up: np.ndarray, config: PlannerConfig) -
 
 def top_cap(mesh: trimesh.Trimesh, up: np.ndarray) -> np.ndarray:
     """Mask (m,) of the connected upper-surface patch that contains the highest face."""
-    index = np.flatnonzero(up)
-    adjacency = mesh.face_adjacency
-    keep = up[adjacency[:, 0]] & up[adjacency[:, 1]]
-    remap = np.full(len(mesh.faces), -1)
-    remap[index] = np.arange(len(index))
-    labels = trimesh.graph.connected_component_labels(remap[adjacency[keep]],
-                                                      node_count=len(index))
+    index, labels = face_components(mesh, up)
     highest = np.argmax(mesh.vertices[mesh.faces[index]][:, :, 2].max(axis=1))
     mask = np.zeros(len(mesh.faces), dtype=bool)
     mask[index[labels == labels[highest]]] = True

@@ -20,6 +20,22 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     return edges[trimesh.grouping.group_rows(edges, require_count=1)]
 
 
+def face_components(mesh: trimesh.Trimesh, mask: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Label the connected patches of the faces in ``mask`` (m,) bool, joined through edges.
+
+    returns : the masked face indices (k,) and a patch label (k,) for each
+    """
+    index = np.flatnonzero(mask)
+    adjacency = mesh.face_adjacency
+    keep = mask[adjacency[:, 0]] & mask[adjacency[:, 1]]
+    remap = np.full(len(mesh.faces), -1)
+    remap[index] = np.arange(len(index))
+    labels = trimesh.graph.connected_component_labels(remap[adjacency[keep]],
+                                                      node_count=len(index))
+    return index, labels
+
+
 def triangle_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Areas (m,) of the triangles ``faces`` (m, 3) of ``vertices`` (n, 2 or 3)."""
     corners = np.asarray(vertices, dtype=float)[faces]
