@@ -206,11 +206,6 @@ def _nearest(loops: List[_Loop], todo: np.ndarray,
     return int(owner[best]), float(arc[best])
 
 
-def _nearest_arc(loop: _Loop, point: np.ndarray) -> float:
-    """Arc position of the ring sample nearest ``point``."""
-    return float(loop.arc[int(np.argmin(np.linalg.norm(loop.points - point, axis=1)))])
-
-
 def _walk(loops: List[_Loop], children: dict, index: int, start: float, direction: int,
           span: float, spacing: float, done: np.ndarray) -> Tuple[np.ndarray, ...]:
     """Walk ring ``index`` from arc ``start`` for ``span`` mm, splicing in its subtree.
