@@ -4,6 +4,7 @@
 
 import io
 from pathlib import Path
+import struct
 import zipfile
 
 import numpy as np
@@ -179,6 +180,14 @@ def test_too_large_file_is_refused(tmp_path, ball):
 def test_too_many_faces_are_refused(tmp_path, ball):
     path = write_binary_stl(tmp_path / 'big.stl', ball, b'binary')
     with pytest.raises(MeshError, match=rf'{len(ball.faces)} faces exceed max_faces = 100'):
+        load_part(path, CONFIG.with_overrides(max_faces=100))
+
+
+def test_binary_stl_face_count_is_checked_from_its_header(tmp_path):
+    # 200 all-zero triangles would be refused as degenerate if they were parsed first.
+    path = tmp_path / 'zeros.stl'
+    path.write_bytes(bytes(80) + struct.pack('<I', 200) + bytes(50 * 200))
+    with pytest.raises(MeshError, match=r'zeros\.stl: 200 faces exceed max_faces = 100'):
         load_part(path, CONFIG.with_overrides(max_faces=100))
 
 

@@ -74,7 +74,7 @@ def load_part(path: Union[str, Path], config: PlannerConfig) -> LoadedPart:
     path = Path(path)
     rotation = up_rotation(config.up_axis)
     check_file(path, config)
-    vertices, faces, repairs = read_mesh(path)
+    vertices, faces, repairs = read_mesh(path, config)
     mesh = trimesh.Trimesh(vertices @ rotation.T, faces, process=False)
     mesh, more = validate_mesh(mesh, config, path.name)
     return LoadedPart(mesh=mesh, repairs=repairs + more)
@@ -95,11 +95,11 @@ def check_file(path: Path, config: PlannerConfig) -> None:
                         f'{config.max_file_mb:g}; decimate the mesh or raise max_file_mb')
 
 
-def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def read_mesh(path: Path, config: PlannerConfig) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Read vertices (n, 3) mm and faces (m, 3) int with trimesh, without any processing."""
     file_type = FORMATS[path.suffix.lower()]
     if file_type == 'stl':
-        check_stl_layout(path)
+        check_stl_layout(path, config)
     try:
         loaded = trimesh.load(str(path), file_type=file_type, force='mesh', process=False)
     except Exception as exc:  # trimesh's readers raise many exception types on malformed files
@@ -117,25 +117,35 @@ def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
     return vertices, np.asarray(loaded.faces, dtype=np.int64), repairs
 
 
-def check_stl_layout(path: Path) -> None:
+def check_stl_layout(path: Path, config: PlannerConfig) -> None:
     """Refuse an STL that is neither binary of the announced size nor text (e.g. truncated).
 
     A binary STL is 84 + 50 n bytes for the n triangles its header announces, whatever its
-    80-byte header says (it may start with 'solid'); anything else must be text (UTF-8).
+    80-byte header says (it may start with 'solid'); anything else must be text (UTF-8). The
+    face count of a binary file is checked from its header, before any triangle is parsed.
     """
-    data = path.read_bytes()
-    if len(data) >= 84:
-        count = int(np.frombuffer(data[80:84], dtype='<u4')[0])
-        if len(data) == 84 + 50 * count:
-            return
+    size = path.stat().st_size
+    with path.open('rb') as stream:
+        header = stream.read(84)
+    count = int(np.frombuffer(header[80:84], dtype='<u4')[0]) if size >= 84 else 0
+    if size >= 84 and size == 84 + 50 * count:
+        check_face_count(count, config, path.name)
+        return
     try:
-        data.decode('utf-8')
+        path.read_bytes().decode('utf-8')
     except UnicodeDecodeError:
         announced = (f'its header announces {count} triangles ({84 + 50 * count} bytes)'
-                     if len(data) >= 84 else 'it is shorter than a binary header')
+                     if size >= 84 else 'it is shorter than a binary header')
         raise MeshError(f'{path.name}: not a valid STL: {announced} but the file has '
-                        f'{len(data)} bytes, and it is not ASCII text; the file is probably '
+                        f'{size} bytes, and it is not ASCII text; the file is probably '
                         'truncated, export it again') from None
+
+
+def check_face_count(count: int, config: PlannerConfig, name: str) -> None:
+    """Refuse a part with more faces than ``max_faces`` (planning time and memory grow with it)."""
+    if count > config.max_faces:
+        raise MeshError(f'{name}: {count} faces exceed max_faces = {config.max_faces}; '
+                        'decimate the mesh or raise max_faces')
 
 
 def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
@@ -150,9 +160,7 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
     if len(faces) == 0:
         raise MeshError(f'{name}: the mesh has no triangles; export the part as a solid')
-    if len(faces) > config.max_faces:
-        raise MeshError(f'{name}: {len(faces)} faces exceed max_faces = {config.max_faces}; '
-                        'decimate the mesh or raise max_faces')
+    check_face_count(len(faces), config, name)
     check_finite(vertices, faces, name)
     repairs: list[str] = []
     vertices, faces = merge_close_vertices(vertices, faces, repairs)
