@@ -47,6 +47,9 @@ ik:
   max_joint_step_m: 0.05          # platform travel per point (a 50 mm nozzle swings it)
 timing:
   path_tolerance_mm: 0.1
+  axis_tolerance_deg: 2.0         # nozzle axis within this of the planned axis at every
+  #                                 sample (the axis field keeps CONE_MARGIN_DEG, 2, inside
+  #                                 its cone: geometry/axis.py)
   sample_rate_hz: 250.0
   limit_margin: 0.95              # TOPP-RA plans to this fraction of the scaled v/a limits
   jerk_method: fir                # after TOPP-RA: fir (moving average of u(t)) | ruckig

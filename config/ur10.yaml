@@ -47,6 +47,9 @@ ik:
   max_joint_step_m: 0.01          # the same for prismatic joints
 timing:
   path_tolerance_mm: 0.1          # nozzle within this of the path at every sample
+  axis_tolerance_deg: 2.0         # nozzle axis within this of the planned axis at every
+  #                                 sample (the axis field keeps CONE_MARGIN_DEG, 2, inside
+  #                                 its cone: geometry/axis.py)
   sample_rate_hz: 250.0           # trajectory.csv sample rate
   limit_margin: 0.95              # TOPP-RA plans to this fraction of the scaled v/a limits;
   #                                 the jerk pass and its repairs use the rest

@@ -8,7 +8,9 @@ velocity, acceleration and jerk limits (finite differences); the nozzle within 0
 path; the nozzle axis within the cone of the layer normal and within max_tilt_deg of +Z;
 ``bead_mm`` non-decreasing, ending within 0.5 % of the depositing path length, its rate within
 5 % of the nozzle speed from forward kinematics wherever the nozzle deposits; the G-code feed
-rates take the robot's timing.
+rates take the robot's timing. The 3-4 mm analogs (sphere, icosahedron, spinning top, queen)
+run slower, but their nozzle too stays on the path with its axis in the cone at every sample
+(between joint knots the UR5's axis once leaned 2.4 deg past its planned field, out of it).
 """
 
 import numpy as np
@@ -17,16 +19,19 @@ from scipy.spatial import cKDTree
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
+from curved_deposition.geometry.axis import CONE_MARGIN_DEG
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.outputs.gcode import MachineConfig, read_gcode, write_gcode
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.model import load_robot, robot_names, RobotConfig
 
 ROBOTS = ('ur5', 'hexapod')
 PARTS = {'domed_star': parts.domed_star, 'flat_top_dome': parts.flat_top_dome}
+SMALL_PARTS = {'sphere': parts.sphere, 'icosahedron': parts.icosahedron,
+               'spinning_top': parts.spinning_top, 'queen': parts.queen}
 NEIGHBOURS = 8           # path points whose segments are searched for each sample
-AXIS_SLACK_DEG = 0.5     # the normal between two path points differs from the nearest one's
+AXIS_SLACK_DEG = 0.5     # path points by time, not by the plan's path parameter
 
 
 @pytest.fixture(scope='module', params=sorted(PARTS))
@@ -44,6 +49,21 @@ def planned(request, part):
     return robot, toolpath, config, plan_joints(toolpath, robot)
 
 
+@pytest.fixture(scope='module', params=sorted(SMALL_PARTS))
+def small_part(request):
+    """Return (toolpath, planner config) of each 3-4 mm analog."""
+    config = PlannerConfig.load()
+    return plan_mesh(SMALL_PARTS[request.param](), config).toolpath, config
+
+
+@pytest.fixture(scope='module', params=ROBOTS)
+def small_planned(request, small_part):
+    """Return (robot, toolpath, config, joint plan) for each small analog and robot."""
+    toolpath, config = small_part
+    robot = load_robot(request.param)
+    return robot, toolpath, config, plan_joints(toolpath, robot)
+
+
 def nozzle_in_part(robot, plan):
     """Sample tips (k, 3) mm and unit axes (k, 3) in the part frame, by forward kinematics."""
     tips, axes = robot.nozzle(plan.positions)
@@ -52,12 +72,27 @@ def nozzle_in_part(robot, plan):
 
 
 def nearest_segments(toolpath, tips):
-    """Distance (k,) mm from each tip to the path polyline and the nearest path point (k,)."""
+    """Return the distance (k,) mm from each tip to the path polyline."""
     points = toolpath.points
     _, near = cKDTree(points).query(tips, k=NEIGHBOURS)
     start = np.clip(np.concatenate([near - 1, near], axis=1), 0, len(points) - 2)
     distance = segment_distances(tips[:, None, :], points[start], points[start + 1])
-    return distance.min(axis=1), near[:, 0]
+    return distance.min(axis=1)
+
+
+def normals_at_sample_times(toolpath, plan):
+    """Return the unit layer normals (k, 3) where the plan puts each sample on the path.
+
+    From the times the nozzle passes each path point, linear between two points. The normal
+    at the nearest point in space will not do: where a ring turns tightly (an icosahedron's
+    apex) the normal turns 20 deg within the 0.1 mm the nozzle may cut the corner by.
+    """
+    position = np.interp(plan.times, plan.path_times, np.arange(len(toolpath.points)))
+    point = np.clip(np.floor(position).astype(int), 0, len(toolpath.points) - 2)
+    fraction = (position - point)[:, None]
+    normals = toolpath.layer_normals
+    between = (1.0 - fraction) * normals[point] + fraction * normals[point + 1]
+    return between / np.linalg.norm(between, axis=1, keepdims=True)
 
 
 def test_bead_is_laid_at_print_speed(planned):
@@ -80,11 +115,26 @@ def test_every_sample_is_within_the_joint_limits(planned):
 
 
 def test_nozzle_follows_the_path_with_its_axis_in_the_cone(planned):
-    robot, toolpath, config, plan = planned
+    assert_on_path_in_cone(*planned)
+
+
+def test_small_parts_keep_the_axis_in_the_cone(small_planned):
+    assert_on_path_in_cone(*small_planned)
+    robot, _, _, plan = small_planned
+    assert plan.summary()['max_planned_axis_error_deg'] <= robot.config.timing_axis_tolerance_deg
+
+
+def test_robots_follow_the_axis_within_the_field_margin():
+    # the field keeps CONE_MARGIN_DEG inside the cone; a robot may lean at most that far off it
+    for name in robot_names():
+        assert RobotConfig.load(name).timing_axis_tolerance_deg <= CONE_MARGIN_DEG
+
+
+def assert_on_path_in_cone(robot, toolpath, config, plan):
+    """Assert every sample's nozzle within 0.1 mm of the path, its axis in the cone and tilt."""
     tips, axes = nozzle_in_part(robot, plan)
-    distance, nearest = nearest_segments(toolpath, tips)
-    assert distance.max() <= 0.1
-    normals = toolpath.layer_normals[nearest]
+    assert nearest_segments(toolpath, tips).max() <= 0.1
+    normals = normals_at_sample_times(toolpath, plan)
     off = np.degrees(np.arccos(np.clip(np.einsum('ij,ij->i', axes, normals), -1.0, 1.0)))
     assert off.max() <= config.axis_tolerance_deg + AXIS_SLACK_DEG
     tilt = np.degrees(np.arccos(np.clip(axes[:, 2], -1.0, 1.0)))

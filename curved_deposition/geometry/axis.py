@@ -20,11 +20,13 @@ from scipy.ndimage import gaussian_filter1d
 from curved_deposition.geometry.meshtools import split_segments
 
 GRID_STEP_MM = 0.05        # the filter runs on the path resampled at this arc-length step
-CONE_MARGIN_DEG = 2.0      # the field keeps this far inside the cone: between its joint knots
-#                            the robot's axis leans up to 1.2 deg further on the 20 mm dome
-#                            (hexapod) and ~3.5 deg on 3-4 mm parts (UR5: icosahedron and queen
-#                            17.1-17.5 deg at a 1 deg margin, 14.6-14.9 at 3.5, but then the
-#                            star's UR5 bead rate falls to 0.76 x print speed)
+CONE_MARGIN_DEG = 2.0      # the field keeps this far inside the cone, and every robot's
+#                            sampled axis stays within timing.axis_tolerance_deg (<= this) of
+#                            the field (robot/joints.py adds knots where it would not): without
+#                            that the UR5's axis leaned up to 4.4 deg past the field between
+#                            knots on the 3-4 mm parts (17.4 deg from the normal). A 1 deg margin
+#                            and tolerance ran the star 2.5 % faster, the small parts 1.5-1.6x
+#                            slower on the UR5
 SMOOTHING_ROUNDS = 3       # filter + projection passes
 MAX_TURN_DEG = 2.0         # moves that turn the axis more than this get points in between
 Z = np.array([0.0, 0.0, 1.0])

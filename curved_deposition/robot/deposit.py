@@ -98,13 +98,16 @@ def axis_figures(toolpath: Toolpath, axes_part: np.ndarray, position: np.ndarray
     position : (k,) fractional path point of each sample; its normal is interpolated between
     the two path points around it
     """
-    normals = toolpath.layer_normals
-    point = np.clip(np.floor(position).astype(int), 0, len(normals) - 2)
-    fraction = (position - point)[:, None]
-    between = (1.0 - fraction) * normals[point] + fraction * normals[point + 1]
-    figures = axis_deviation_summary(axes_part, unit(between))
+    figures = axis_deviation_summary(axes_part, between_points(toolpath.layer_normals, position))
     tilt = np.degrees(np.arccos(np.clip(axes_part[:, 2], -1.0, 1.0)))
     return {**figures, 'max_axis_tilt_deg': float(tilt.max(initial=0.0))}
+
+
+def between_points(vectors: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """Return unit vectors (k, 3) at fractional path points (k,), linear between points' (n, 3)."""
+    point = np.clip(np.floor(position).astype(int), 0, len(vectors) - 2)
+    fraction = (position - point)[:, None]
+    return unit((1.0 - fraction) * vectors[point] + fraction * vectors[point + 1])
 
 
 def binding_limit(positions: np.ndarray, rate: float, limits: Limits, joint_names: tuple,

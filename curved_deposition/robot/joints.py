@@ -7,10 +7,12 @@ Stage 7: the continuous toolpath as a timed joint trajectory of one robot, verif
 IK of every path point (:mod:`curved_deposition.robot.ik`), fails with UnreachableError naming the
 first points out of reach, then joins IK knots with a joint spline: one knot per THIN_STEP_MM of
 path parameter to start, path points (or IK of mid targets) added back wherever the nozzle
-would leave the path by more than half the tolerance, so corners and jitter are smoothed only
-within it. It times the spline (TOPP-RA and a jerk pass, :mod:`curved_deposition.robot.timing`),
-checks every sample (forward kinematics against the path, finite differences against the joint
-limits) and measures what it deposits (:mod:`curved_deposition.robot.deposit`).
+would leave the path, or its axis the planned axis, by more than half the tolerance
+(``timing.path_tolerance_mm``, ``timing.axis_tolerance_deg``), so corners and jitter are
+smoothed only within it. It times the spline (TOPP-RA and a jerk pass,
+:mod:`curved_deposition.robot.timing`), checks every sample (forward kinematics against the
+path and its axes, finite differences against the joint limits) and measures what it deposits
+(:mod:`curved_deposition.robot.deposit`).
 """
 
 from dataclasses import dataclass, replace
@@ -22,13 +24,14 @@ from typing import Callable, List, Optional, Tuple, Union
 import numpy as np
 
 from curved_deposition.errors import PlanError, UnreachableError
+from curved_deposition.geometry.axis import deviation_deg, unit
 from curved_deposition.geometry.frames import m_to_mm, part_axes_in_base, part_points_in_base
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.outputs.poses import check_placement
 from curved_deposition.robot.deposit import (
-    axis_figures, binding_limit, Deposit, deposit, part_axes, path_point_of, point_times,
-    SLOW_SHARE, speed_figures)
+    axis_figures, between_points, binding_limit, Deposit, deposit, part_axes, path_point_of,
+    point_times, SLOW_SHARE, speed_figures)
 from curved_deposition.robot.ik import blend, position_axis_errors, Solver
 from curved_deposition.robot.model import load_robot, Robot
 from curved_deposition.robot.timing import (
@@ -170,8 +173,7 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     timing = time_spline(spline, robot.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
                          c.timing_limit_margin, c.timing_jerk_method)
     notify('timing', 0.7)
-    report, rotations, tips = verify(robot, targets, path_positions, refined, spline, timing,
-                                     ik)
+    report, rotations, tips = verify(robot, knots, refined, spline, timing, ik)
     position = path_point_of(timing.parameter, spline.u, *refined.spans())
     laid = deposit(path, rotations, tips, position, c.timing_sample_rate_hz)
     report.update(deposit_report(robot, path, pose, timing, laid))
@@ -361,38 +363,40 @@ def thin_knots(robot: Robot, knots: Knots) -> Knots:
 
 
 def refine_knots(solver: Solver, knots: Knots, path: Knots) -> Tuple[Knots, JointSpline]:
-    """Spline the knots; where the nozzle leaves the path, add a knot to that segment.
+    """Spline the knots; where the nozzle leaves the path or its axis, add a knot there.
 
     path : the knots of every path point. The knot added is the middle path point the segment
     skipped or, between consecutive path points, the IK of the blended mid target. A new knot
     only changes the spline within REACH knots, so only segments there are measured again.
     Returns the final knots and their spline, whose nozzle stays within REFINE_SHARE of the
-    path tolerance of the stretch of path it follows, at CHECK_FRACTIONS of every segment
-    (after REFINE_ROUNDS, within the tolerance itself).
+    path tolerance of the stretch of path it follows, and its axis within REFINE_SHARE of the
+    axis tolerance of the planned axis, at CHECK_FRACTIONS of every segment (after
+    REFINE_ROUNDS, within the tolerances themselves).
     """
     robot = solver.robot
     c = robot.config
-    limit = REFINE_SHARE * c.timing_path_tolerance_mm
+    tolerance = np.array([c.timing_path_tolerance_mm, c.timing_axis_tolerance_deg])
     spline = joint_spline(knots.q, knots.tool_steps_mm, robot.limits, c.print_speed_mm_s)
-    deviation = segment_deviation(robot, spline, knots, path.positions)
+    deviation = segment_deviation(robot, spline, knots, path)
     for _ in range(REFINE_ROUNDS):
-        bad = np.flatnonzero(deviation > limit)
+        bad = np.flatnonzero((deviation > REFINE_SHARE * tolerance).any(axis=1))
         if not len(bad):
             return knots, spline
         knots = insert_knots(solver, knots, path, bad)
         at = bad + 1 + np.arange(len(bad))               # the new knots' indices
-        deviation = np.insert(deviation, bad + 1, np.nan)   # old values move with their segments
+        deviation = np.insert(deviation, bad + 1, np.nan, axis=0)   # old values move along
         spline = joint_spline(knots.q, knots.tool_steps_mm, robot.limits, c.print_speed_mm_s)
         near = np.unique(np.clip((at[:, None] + np.arange(-REACH, REACH)).ravel(), 0,
                                  len(deviation) - 1))
-        deviation[near] = segment_deviation(robot, spline, knots, path.positions, near)
-    if deviation.max() <= c.timing_path_tolerance_mm:
-        return knots, spline            # within the tolerance, if not within the target share
-    bad = np.flatnonzero(deviation > c.timing_path_tolerance_mm)
-    raise PlanError(f'{robot.name}: the joint path leaves the tool path by '
-                    f'{deviation.max():.4f} mm near knots {bad[:REPORTED_POINTS].tolist()} even '
-                    f'after {REFINE_ROUNDS} refinements (tolerance '
-                    f'{c.timing_path_tolerance_mm} mm)')
+        deviation[near] = segment_deviation(robot, spline, knots, path, near)
+    if np.all(deviation <= tolerance):
+        return knots, spline            # within the tolerances, if not within the target share
+    bad = np.flatnonzero((deviation > tolerance).any(axis=1))
+    worst = deviation.max(axis=0)
+    raise PlanError(f'{robot.name}: the joint path leaves the tool path by {worst[0]:.4f} mm '
+                    f'(tolerance {c.timing_path_tolerance_mm} mm) or its nozzle axis by '
+                    f'{worst[1]:.2f} deg (tolerance {c.timing_axis_tolerance_deg} deg) near knots '
+                    f'{bad[:REPORTED_POINTS].tolist()} even after {REFINE_ROUNDS} refinements')
 
 
 def measured_tool_ratio(robot: Robot, spline: JointSpline, knots: Knots) -> JointSpline:
@@ -411,22 +415,44 @@ def measured_tool_ratio(robot: Robot, spline: JointSpline, knots: Knots) -> Join
     return replace(spline, tool_profile=m_to_mm(steps) * RATIO_SAMPLES / h[:, None])
 
 
-def segment_deviation(robot: Robot, spline: JointSpline, knots: Knots, path: np.ndarray,
+def segment_deviation(robot: Robot, spline: JointSpline, knots: Knots, path: Knots,
                       segments: Optional[np.ndarray] = None) -> np.ndarray:
-    """Largest distance mm from the spline's nozzle to the path on each knot segment.
+    """Largest nozzle deviation (s, 2) on each knot segment: from the path mm, its axis deg.
 
-    path : (n, 3) m, world tips of every path point; each segment is measured against the
-    stretch of path between its knots. segments : which (default all m-1)
+    path : the knots of every path point. Each segment is measured against the stretch of path
+    between its knots: the distance to that polyline, and the angle to the planned nozzle axis
+    at the same fractional path point (:func:`planned_axis_error`). segments : which (s,)
+    (default all m-1)
     """
     segments = np.arange(len(spline.u) - 1) if segments is None else segments
     h = np.diff(spline.u)[segments]
     fractions = np.asarray(CHECK_FRACTIONS)
     u = (spline.u[segments, None] + h[:, None] * fractions).ravel()
     segment = np.repeat(segments, len(fractions))
-    _, tips = robot.forward(spline(u), near=knots.q_ik[segment])
+    rotations, tips = robot.forward(spline(u), near=knots.q_ik[segment])
     first, last = knots.spans()
-    distance = span_distance(tips, path, first[segment], last[segment])
-    return m_to_mm(distance.reshape(len(h), len(fractions)).max(axis=1))
+    distance = m_to_mm(span_distance(tips, path.positions, first[segment], last[segment]))
+    angle = deviation_deg(rotations[:, :, 2], planned_directions(spline, knots, path, u))
+    return np.column_stack([distance.reshape(len(h), -1).max(axis=1),
+                            angle.reshape(len(h), -1).max(axis=1)])
+
+
+def planned_directions(spline: JointSpline, knots: Knots, path: Knots,
+                       u: np.ndarray) -> np.ndarray:
+    """Return the planned nozzle z (k, 3), world, at spline parameters u (k,).
+
+    On a segment that skips path points, the path's directions at the fractional path point
+    (:func:`path_point_of`); on one between neighbouring path points or from a knot inserted
+    between them, where that mapping is off by up to half a move, its two knots' directions
+    interpolated along u.
+    """
+    first, last = knots.spans()
+    segment = spline.segment_of(u)
+    along = between_points(path.directions, path_point_of(u, spline.u, first, last))
+    fraction = np.clip((u - spline.u[segment]) / np.diff(spline.u)[segment], 0.0, 1.0)
+    ends = knots.directions[segment], knots.directions[segment + 1]
+    chord = unit((1.0 - fraction[:, None]) * ends[0] + fraction[:, None] * ends[1])
+    return np.where((last - first >= 2)[segment, None], along, chord)
 
 
 def span_distance(points: np.ndarray, path: np.ndarray, first: np.ndarray,
@@ -470,30 +496,35 @@ def insert_knots(solver: Solver, knots: Knots, path: Knots, segments: np.ndarray
                    for f, values in zip(KNOT_FIELDS, new)))
 
 
-def verify(robot: Robot, targets: Tuple[np.ndarray, np.ndarray], path_positions: np.ndarray,
-           knots: Knots, spline: JointSpline, timing: Timing,
+def verify(robot: Robot, path: Knots, knots: Knots, spline: JointSpline, timing: Timing,
            ik) -> Tuple[dict, np.ndarray, np.ndarray]:
-    """Measure the plan: IK accuracy by forward kinematics, path deviation and limits.
+    """Measure the plan: IK accuracy by forward kinematics, path and axis deviation, limits.
 
-    targets : world tips (n, 3) m and nozzle z directions (n, 3) of the path points; the
+    path : the knots of every path point (world tip and nozzle z targets, joint values); the
         deviation of a sample is its distance to the stretch of path polyline its knot
-        segment follows
+        segment follows, and its axis error the angle to :func:`planned_directions`
     Returns the report and the samples' nozzle rotations (k, 3, 3) and tips (k, 3) m, world.
     Raises PlanError if a sample leaves the path tolerance or breaks a joint limit.
     """
     c = robot.config
-    rotations, tips = robot.forward(path_positions, near=ik.q)
-    position_error, axis_error = position_axis_errors(rotations, tips, *targets)
+    rotations, tips = robot.forward(path.q, near=ik.q)
+    position_error, axis_error = position_axis_errors(rotations, tips, path.positions,
+                                                      path.directions)
     segment = spline.segment_of(timing.parameter)
     sampled_rotations, sampled, bent = robot.checked_forward(timing.positions,
                                                              near=knots.q_ik[segment])
     first, last = knots.spans()
-    deviation = m_to_mm(span_distance(sampled, targets[0], first[segment], last[segment]))
+    deviation = m_to_mm(span_distance(sampled, path.positions, first[segment], last[segment]))
+    turned = deviation_deg(sampled_rotations[:, :, 2],
+                           planned_directions(spline, knots, path, timing.parameter))
     limits = finite_difference_check(timing.times, timing.positions, robot.limits)
-    if deviation.max() > c.timing_path_tolerance_mm or not limits['ok'] or bent:
+    if (deviation.max() > c.timing_path_tolerance_mm or not limits['ok'] or bent
+            or turned.max() > c.timing_axis_tolerance_deg):
         raise PlanError(f'{robot.name}: the timed trajectory fails its check: path deviation '
                         f'{deviation.max():.4f} mm (tolerance {c.timing_path_tolerance_mm}), '
-                        f'limit ratios {limits}, joint limits {bent[:1]}')
+                        f'axis off the plan {turned.max():.2f} deg (tolerance '
+                        f'{c.timing_axis_tolerance_deg}), limit ratios {limits}, joint limits '
+                        f'{bent[:1]}')
     steps = np.abs(np.diff(ik.q, axis=0))
     prismatic = ~np.array([name in robot.config.ik_joints and
                            bool(robot.ik_revolute[robot.config.ik_joints.index(name)])
@@ -504,12 +535,14 @@ def verify(robot: Robot, targets: Tuple[np.ndarray, np.ndarray], path_positions:
         'sample_rate_hz': c.timing_sample_rate_hz,
         'print_speed_mm_s': c.print_speed_mm_s,
         'ik_seconds': ik.seconds,
-        'ik_poses_per_s': len(path_positions) / max(ik.seconds, 1e-9),
+        'ik_poses_per_s': len(path.q) / max(ik.seconds, 1e-9),
         'ik_max_position_error_mm': float(m_to_mm(position_error.max())),
         'ik_max_axis_error_deg': float(np.degrees(axis_error.max())),
         'max_joint_step_rad': float(steps[:, robot.ik_revolute].max(initial=0.0)),
         'max_path_deviation_mm': float(deviation.max()),
         'path_tolerance_mm': c.timing_path_tolerance_mm,
+        'max_planned_axis_error_deg': float(turned.max()),
+        'axis_tolerance_deg': c.timing_axis_tolerance_deg,
         'limits_ok': limits['ok'],
         'limit_usage': {k: limits[k] for k in ('velocity', 'acceleration', 'jerk')},
         'joint_limits': {'position': np.column_stack([robot.limits.lower,
@@ -520,6 +553,6 @@ def verify(robot: Robot, targets: Tuple[np.ndarray, np.ndarray], path_positions:
         'unreachable': [],
     }
     if prismatic.any():
-        report['max_joint_step_m'] = float(np.abs(np.diff(path_positions, axis=0))[:, prismatic]
+        report['max_joint_step_m'] = float(np.abs(np.diff(path.q, axis=0))[:, prismatic]
                                            .max(initial=0.0))
     return report, sampled_rotations, sampled

@@ -79,6 +79,7 @@ class RobotConfig:
     ik_max_joint_step_rad: float
     ik_max_joint_step_m: float
     timing_path_tolerance_mm: float
+    timing_axis_tolerance_deg: float  # sampled nozzle axis within this of the planned axis
     timing_sample_rate_hz: float
     timing_limit_margin: float
     timing_jerk_method: str         # fir | ruckig (robot/timing.py)
