@@ -80,12 +80,13 @@ def write_plan_folder(folder: Path, toolpath: Toolpath, trajectory: bool = False
 
 
 def _write_trajectory(folder: Path, toolpath: Toolpath) -> dict:
-    """Write a smooth 6-joint trajectory.csv and return the summary's `robot` object."""
+    """Write a smooth 6-joint trajectory.csv with bead_mm; return the summary's `robot` object."""
     names = [f'joint_{k}' for k in range(1, 7)]
     t = np.linspace(0.0, toolpath.length_mm / 20.0, 400)
     q = np.column_stack([0.5 * np.sin(t / 10.0 + k) for k in range(6)])
-    np.savetxt(folder / 'trajectory.csv', np.column_stack([t, q]), delimiter=',',
-               header=','.join(['t'] + names), comments='', fmt='%.9f')
+    bead = toolpath.length_mm * (t / t[-1]) ** 2          # speeding up: a rate that changes
+    np.savetxt(folder / 'trajectory.csv', np.column_stack([t, q, bead]), delimiter=',',
+               header=','.join(['t'] + names + ['bead_mm']), comments='', fmt='%.9f')
     return {'name': 'ur5', 'joints': names, 'duration_s': float(t[-1]), 'ik_seconds': 0.2,
             'ik_max_position_error_mm': 1e-3, 'ik_max_axis_error_deg': 0.01,
             'max_joint_step_rad': 0.01, 'max_path_deviation_mm': 0.05, 'limits_ok': True,

@@ -18,7 +18,7 @@ from rosbags.typesys import get_typestore, Stores
 from curved_deposition.errors import PlanError
 from curved_deposition.outputs.plan_folder import read_plan_folder
 from curved_deposition.outputs.recording import (
-    MARKERS_TOPIC, PATH_TOPIC, TRAJECTORY_TOPIC, write_mcap)
+    EXTRUSION_TOPIC, MARKERS_TOPIC, PATH_TOPIC, TRAJECTORY_TOPIC, write_mcap)
 from curved_deposition.ros.conversions import path_arrays, trajectory_arrays
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -50,6 +50,7 @@ def test_bag_holds_the_plan(plan_dir, tmp_path):
     found = _read_bag(tmp_path / 'recording')
     assert {topic: kind for topic, (kind, *_) in found.items()} == {
         PATH_TOPIC: 'nav_msgs/msg/Path', TRAJECTORY_TOPIC: 'trajectory_msgs/msg/JointTrajectory',
+        EXTRUSION_TOPIC: 'trajectory_msgs/msg/JointTrajectory',
         MARKERS_TOPIC: 'visualization_msgs/msg/MarkerArray'}
     plan = read_plan_folder(plan_dir)
     toolpath = plan.toolpath
@@ -65,6 +66,13 @@ def test_bag_holds_the_plan(plan_dir, tmp_path):
     assert np.array_equal(positions, plan.joints.positions)
     assert list(found[TRAJECTORY_TOPIC][1].joint_names) == list(plan.joints.joint_names)
     assert np.abs(velocities - np.gradient(positions, times, axis=0)).max() < 1e-9
+    extrusion = found[EXTRUSION_TOPIC][1]
+    assert list(extrusion.joint_names) == ['extruder'] and extrusion.header.frame_id == 'base'
+    bead_times, bead_m, bead_rate = trajectory_arrays(extrusion)
+    assert np.abs(bead_times - plan.joints.times).max() < 1e-9
+    assert np.abs(bead_m[:, 0] - plan.joints.bead_mm * 1e-3).max() < 1e-12
+    assert np.abs(bead_rate[:, 0] - np.gradient(bead_m[:, 0], bead_times)).max() < 1e-9
+    assert bead_rate[-1, 0] > bead_rate[1, 0] > 0.0
     markers = found[MARKERS_TOPIC][1].markers
     layers = np.unique(toolpath.layer)
     assert len(markers) == len(layers) + 1 and markers[0].action == 3  # DELETEALL first

@@ -10,14 +10,15 @@ as ``'nav_msgs/msg/Path'``: the ROS nodes pass one that builds the generated rcl
 z axis points along the nozzle axis.
 """
 
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence, Tuple
 
 import numpy as np
 
-from curved_deposition.geometry.frames import axis_quaternions, layer_colour
+from curved_deposition.geometry.frames import axis_quaternions, layer_colour, mm_to_m
 
 Make = Callable[..., Any]
 NS_PER_S = 1_000_000_000
+EXTRUDER = 'extruder'     # the one joint of /deposition_extrusion
 # visualization_msgs/Marker constants
 LINE_STRIP, ADD, DELETEALL = 4, 0, 3
 
@@ -68,6 +69,21 @@ def joint_trajectory(make: Make, joint_names: Sequence[str], times: np.ndarray,
                                     np.asarray(accelerations, dtype=float))]
     return make('trajectory_msgs/msg/JointTrajectory', header=head,
                 joint_names=list(joint_names), points=points)
+
+
+def extrusion_profile(times: np.ndarray, bead_mm: np.ndarray) -> Tuple[np.ndarray, ...]:
+    """Bead laid (k,) mm, its rate mm/s and the rate's change mm/s^2 at sample times (k,) s.
+
+    What an extruder follows: its flow is the rate times the bead cross-section.
+    """
+    rate = np.gradient(bead_mm, times)
+    return np.asarray(bead_mm, dtype=float), rate, np.gradient(rate, times)
+
+
+def extrusion_trajectory(make: Make, times: np.ndarray, bead_mm: np.ndarray, head: Any) -> Any:
+    """Build /deposition_extrusion: a JointTrajectory of EXTRUDER, metres of bead laid, m/s."""
+    bead, rate, change = (mm_to_m(v)[:, None] for v in extrusion_profile(times, bead_mm))
+    return joint_trajectory(make, (EXTRUDER,), times, bead, rate, change, head)
 
 
 def layer_markers(make: Make, points_m: np.ndarray, layer: np.ndarray, head: Any,

@@ -4,14 +4,15 @@
 Record a plan as a rosbag2 bag in MCAP storage, with the messages the planner node publishes.
 
 Topics: ``/deposition_path`` (nav_msgs/Path), ``/deposition_trajectory``
-(trajectory_msgs/JointTrajectory, when the plan has joints) and ``/deposition_markers``
-(visualization_msgs/MarkerArray), offered RELIABLE + TRANSIENT_LOCAL like the node's. The
-messages are the node's own layouts (:mod:`curved_deposition.outputs.messages`: metres, robot
-base frame, pose z axis along the nozzle axis, markers coloured by layer) built directly as the
-``rosbags`` Jazzy typestore's classes for CDR serialisation, so neither rclpy nor any ROS message
-package is needed. The bag is a folder
-holding ``metadata.yaml`` and ``<folder name>.mcap``: ``ros2 bag info/play`` open the folder,
-Foxglove opens the ``.mcap`` file.
+(trajectory_msgs/JointTrajectory, when the plan has joints), ``/deposition_extrusion`` (its
+one-joint ``extruder`` JointTrajectory, when the joints carry ``bead_mm``) and
+``/deposition_markers`` (visualization_msgs/MarkerArray), offered RELIABLE + TRANSIENT_LOCAL
+like the node's. The messages are the node's own layouts
+(:mod:`curved_deposition.outputs.messages`: metres, robot base frame, pose z axis along the
+nozzle axis, markers coloured by layer) built directly as the ``rosbags`` Jazzy typestore's
+classes for CDR serialisation, so neither rclpy nor any ROS message package is needed. The bag
+is a folder holding ``metadata.yaml`` and ``<folder name>.mcap``: ``ros2 bag info/play`` open
+the folder, Foxglove opens the ``.mcap`` file.
 """
 
 import logging
@@ -37,6 +38,7 @@ LOG = logging.getLogger(__name__)
 PATH_TOPIC = '/deposition_path'
 TRAJECTORY_TOPIC = '/deposition_trajectory'
 MARKERS_TOPIC = '/deposition_markers'
+EXTRUSION_TOPIC = '/deposition_extrusion'
 DEFAULT_FRAME = 'base_link'
 NEVER = QosTime(sec=0, nsec=0)
 LATCHED = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL,
@@ -64,7 +66,7 @@ def plan_messages(make: messages.Make, toolpath: Toolpath, joints=None,
 
     toolpath : part frame, mm
     joints : JointPlan or plan_folder.JointSamples (joint_names, times, positions and, when
-        known, velocities and accelerations), or None for no trajectory
+        known, velocities, accelerations and bead_mm), or None for no trajectory
     part_pose : (4, 4) float, part frame in the base frame, translation m; None = identity
     """
     pose = np.eye(4) if part_pose is None else np.asarray(part_pose, dtype=float)
@@ -79,6 +81,9 @@ def plan_messages(make: messages.Make, toolpath: Toolpath, joints=None,
     if joints is not None:
         result[TRAJECTORY_TOPIC] = messages.joint_trajectory(make, joints.joint_names,
                                                              *_joint_arrays(joints), head)
+        if getattr(joints, 'bead_mm', None) is not None:
+            result[EXTRUSION_TOPIC] = messages.extrusion_trajectory(make, joints.times,
+                                                                    joints.bead_mm, head)
     return result
 
 

@@ -86,14 +86,6 @@ class JointPlan:
                 'base_frame': self.base_frame, 'part_pose': self.part_pose.tolist(),
                 **self.report}
 
-    def extrusion(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Bead laid (k,) mm, its rate mm/s and the rate's change mm/s^2, per sample.
-
-        What an extruder follows: its flow is the rate times the bead cross-section.
-        """
-        rate = np.gradient(self.bead_mm, self.times)
-        return self.bead_mm, rate, np.gradient(rate, self.times)
-
     def write_csv(self, path: Union[str, Path]) -> Path:
         """Write trajectory.csv: ``t``, the joint names, ``bead_mm``; s, rad or m, mm."""
         table = np.column_stack([self.times, self.positions, self.bead_mm])

@@ -40,6 +40,7 @@ def ros_make(type_name: str, **fields: Any) -> Any:
 
 path_message = partial(messages.path_message, ros_make)
 joint_trajectory = partial(messages.joint_trajectory, ros_make)
+extrusion_trajectory = partial(messages.extrusion_trajectory, ros_make)
 layer_markers = partial(messages.layer_markers, ros_make)
 seconds_to_duration = partial(messages.duration, ros_make)
 

@@ -198,9 +198,7 @@ class PlannerNode(Node):
         self._path_pub.publish(path)
         self._trajectory_pub.publish(trajectory)
         self._marker_pub.publish(markers)
-        bead, rate, change = (mm_to_m(v)[:, None] for v in joints.extrusion())
-        self._extrusion_pub.publish(cv.joint_trajectory(('extruder',), joints.times, bead, rate,
-                                                        change, header))
+        self._extrusion_pub.publish(cv.extrusion_trajectory(joints.times, joints.bead_mm, header))
         return path, trajectory
 
 
