@@ -413,8 +413,7 @@ def segment_deviation(robot: Robot, spline: JointSpline, knots: Knots, path: Kno
 
     path : the knots of every path point. Each segment is measured against the stretch of path
     between its knots: the distance to that polyline, and the angle to the planned nozzle axis
-    at the same fractional path point (:func:`planned_axis_error`). segments : which (s,)
-    (default all m-1)
+    there (:func:`planned_directions`). segments : which (s,) (default all m-1)
     """
     segments = np.arange(len(spline.u) - 1) if segments is None else segments
     h = np.diff(spline.u)[segments]
