@@ -102,8 +102,9 @@ def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig,
     where the legs meet before the nozzle moves to the next, instead of once per layer.
     """
     layers, stats = build_layers(mesh, config, progress)
-    flats = [(layer.height_mm, list(layer.polygons)) for layer in layers if layer.kind == 'flat']
-    volumes = _stacks(flats)
+    flat = [layer for layer in layers if layer.kind == 'flat']
+    flats = [(layer.height_mm, list(layer.polygons)) for layer in flat]
+    volumes = _stacks(flats, flat[0].thickness_mm if flat else None)
     curved = [layer for layer in layers if layer.kind == 'curved']
     if curved:
         top = max((z for z, _ in flats), default=None)
@@ -223,8 +224,11 @@ def _sections(mesh: trimesh.Trimesh, heights: np.ndarray) -> List[Tuple[Polygon,
     return [section_polygons(cut) for cut in cuts]
 
 
-def _stacks(sections: List[Tuple[float, List[Polygon]]]) -> List[SubVolume]:
+def _stacks(sections: List[Tuple[float, List[Polygon]]],
+            thickness: Optional[float] = None) -> List[SubVolume]:
     """Group flat sections (z, polygons), bottom up, into stacks that neither split nor merge.
+
+    ``thickness`` is the slab each section fills (None: the layer height).
 
     A piece continues the stack of the one piece under it that it overlaps when that piece has
     no other piece over it; otherwise it starts a new stack resting on those under it.
@@ -243,7 +247,8 @@ def _stacks(sections: List[Tuple[float, List[Polygon]]]) -> List[SubVolume]:
                 stack = SubVolume(len(stacks), 'flat',
                                   rests_on=sorted({previous[j][1] for j in supports}))
                 stacks.append(stack)
-            stack.layers.append(Layer(index=0, kind='flat', height_mm=z, polygons=(q,)))
+            stack.layers.append(Layer(index=0, kind='flat', height_mm=z, polygons=(q,),
+                                      thickness_mm=thickness))
             current.append((q, stack.index))
         previous = current
     return stacks

@@ -3,9 +3,10 @@
 """Stage 2: mixed curved/flat layers that fill the solid, in printable bottom-to-top order.
 
 The part's upper surface U (faces whose normal points up) is propagated into the part in steps
-of the layer height.  Curved layer k is the surface at depth (k + 1/2)·h below U, clipped to the
-solid and to the half-space above the flat/curved split height z_f; below z_f, where the upper
-surface has no curvature to follow, layers are flat sections.  Two ways to build the curved
+of about the layer height.  Curved layer k is the surface at depth (k + 1/2)·t below U (t: the
+deepest depth split evenly into slabs near h, ``stack_levels``), clipped to the solid and to
+the half-space above the flat/curved split height z_f; below z_f, where the upper surface has
+no curvature to follow, layers are flat sections.  Two ways to build the curved
 surfaces:
 
 * ``propagation`` -- the paper's Eq. 1: every vertex of U moves along d = pinv(N)·1 (N stacks the
@@ -42,6 +43,7 @@ LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 RAY_SHIFT = 1e-3 * np.sqrt([2.0, 3.0])  # parity rays beside the nodes (× step), off round values
 VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating the deepest point
+RING_STRETCH = 4.0 / 3.0  # rings widen at most this much (the thinnest slab of 2+ is 0.75 h)
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,10 @@ class Layer:
         pointing away from the material deposited before, at ``depth_mm`` below the upper
         surface).
     method : how a curved layer was built ('propagation' or 'level_set'); '' for flat layers.
+    thickness_mm : the slab it fills, mm; None for the configured layer height.  A stack whose
+        height is not a whole number of layer heights is split evenly instead of leaving a
+        partial slab on top (``stack_levels``), and its rings widen to keep the bead's
+        cross-section (``ring_spacing``).
     """
 
     index: int
@@ -64,6 +70,16 @@ class Layer:
     faces: Optional[np.ndarray] = None
     normals: Optional[np.ndarray] = None
     method: str = ''
+    thickness_mm: Optional[float] = None
+
+    def ring_spacing(self, spacing: float, height: float) -> float:
+        """Ring spacing that lays the spacing × height bead over this layer's slab, mm.
+
+        A thinner slab gets wider rings (the bead spreads), a thicker one narrower; at most
+        RING_STRETCH × spacing, where a slab thinner than that leaves some over-fill.
+        """
+        thickness = height if self.thickness_mm is None else self.thickness_mm
+        return spacing * min(height / thickness, RING_STRETCH)
 
     @property
     def area_mm2(self) -> float:
@@ -107,7 +123,9 @@ def split_height(mesh: trimesh.Trimesh, up: np.ndarray, config: PlannerConfig) -
 
     The top cap is the connected patch of the upper surface that holds the part's highest
     point; below its lowest curved face the part has nothing for curved layers to follow
-    (ledges lower down print flat).  Rounded down to whole layers above the bed.
+    (ledges lower down print flat).  Rounded up to whole layers above the bed: rounded down,
+    the curved layers curled round the cap's rim into the band below it and left wedges
+    unfilled along the side under it (the icosahedron's lower faces: 98.9 % coverage).
     """
     z0, z1 = mesh.bounds[:, 2]
     curved = up & (mesh.face_normals[:, 2] < config.horizontal_normal_z)
@@ -118,8 +136,8 @@ def split_height(mesh: trimesh.Trimesh, up: np.ndarray, config: PlannerConfig) -
     if not cap_curved.any():
         return float(z1)
     z_low = mesh.vertices[mesh.faces[cap_curved]][:, :, 2].min()
-    return float(z0 + math.floor((z_low - z0) / config.layer_height_mm + 1e-6)
-                 * config.layer_height_mm)
+    return float(min(z0 + math.ceil((z_low - z0) / config.layer_height_mm - 1e-6)
+                     * config.layer_height_mm, z1))
 
 
 def top_cap(mesh: trimesh.Trimesh, up: np.ndarray) -> np.ndarray:
@@ -132,10 +150,13 @@ def top_cap(mesh: trimesh.Trimesh, up: np.ndarray) -> np.ndarray:
 
 
 def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> List[Layer]:
-    """Planar sections at (k + 1/2)·h above the bed, up to ``z_top``, all cut in one pass."""
+    """Planar sections mid-slab above the bed up to ``z_top``, all cut in one pass.
+
+    The slabs split the height evenly (``stack_levels``): a box 3 mm tall gets eight of
+    0.375 mm, not seven of 0.4 mm and a bare top 0.2 mm.
+    """
     z0 = mesh.bounds[0, 2]
-    h = config.layer_height_mm
-    heights = (np.arange(int(round((z_top - z0) / h))) + 0.5) * h
+    heights, thickness = stack_levels(z_top - z0, config.layer_height_mm)
     if len(heights) == 0:
         return []
     sections = mesh.section_multiplane(plane_origin=[0.0, 0.0, z0], plane_normal=[0.0, 0.0, 1.0],
@@ -145,8 +166,22 @@ def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> L
         polygons = section_polygons(section)
         if polygons:
             layers.append(Layer(index=len(layers), kind='flat', height_mm=float(z0 + height),
-                                polygons=polygons))
+                                polygons=polygons, thickness_mm=thickness))
     return layers
+
+
+def stack_levels(total: float, h: float) -> Tuple[np.ndarray, float]:
+    """Mid-slab levels of a stack ``total`` mm thick split into whole slabs near ``h``.
+
+    The slab count is total / h rounded (at least one), so the stack's top is filled, not
+    left as a partial slab, and a stack of two slabs or more has them within h / 4 of ``h``.
+    Returns the levels (k,) mm from the stack's base and the slab thickness, mm.
+    """
+    if total <= 1e-9:
+        return np.zeros(0), h
+    count = max(int(round(total / h)), 1)
+    thickness = total / count
+    return (np.arange(count) + 0.5) * thickness, thickness
 
 
 def section_polygons(section: Optional[trimesh.path.Path2D]) -> Tuple[Polygon, ...]:
@@ -330,15 +365,6 @@ def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray
     return field
 
 
-def curved_levels(phi_max: float, h: float) -> np.ndarray:
-    """Depths of the curved layers: mid-slab (k + 1/2)·h, the last one mid of what remains."""
-    count = max(int(math.ceil(phi_max / h - 1e-6)), 0)
-    levels = (np.arange(count) + 0.5) * h
-    if count:
-        levels[-1] = (count - 1) * h + 0.5 * (phi_max - (count - 1) * h)
-    return levels
-
-
 def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
              column: Optional[Column] = None) -> float:
     """Largest depth below the upper surface inside the solid (and column) above z_f, mm.
@@ -459,11 +485,16 @@ def _box(mesh: trimesh.Trimesh, z_f: float, column: Optional[Column]) -> np.ndar
 
 def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi_max: float,
                   config: PlannerConfig, column: Optional[Column] = None) -> DistanceGrid:
-    """Sample the distance to the upper surface over the region above z_f, bounded in size."""
+    """Sample the distance to the upper surface over the region above z_f, bounded in size.
+
+    The step is at most one slab (``stack_levels``): the distance is unsigned, so an iso-level
+    nearer the upper surface than half a step tears where the field's V is under-sampled.
+    """
     lo, hi = _box(mesh, z_f, column)
     extent = hi - lo
+    levels, slab = stack_levels(phi_max, config.layer_height_mm)
     step = float(np.clip((float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0),
-                         config.layer_height_mm / 4.0, config.layer_height_mm))
+                         slab / 4.0, slab))
     lo = lo - 2 * step
     shape = np.ceil((extent + 4 * step) / step).astype(int) + 1
     axes = [lo[i] + step * np.arange(shape[i]) for i in range(3)]
@@ -474,7 +505,7 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     cap = phi_max + 2 * step
     values = np.full(shape, cap)
     values[tuple(read.T)] = np.minimum(_distance_to(upper, lo + step * read, upper_bound=cap), cap)
-    values = _nudge_off_levels(values, curved_levels(phi_max, config.layer_height_mm), step)
+    values = _nudge_off_levels(values, levels, step)
     return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells)
 
 
@@ -556,7 +587,7 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
     phi_max = _phi_max(mesh, upper, z_f, column)
-    depths = curved_levels(phi_max, config.layer_height_mm)
+    depths, thickness = stack_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)
     grid = None
@@ -580,13 +611,14 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
         if len(faces) == 0:
             continue
         if i == 0 and grid is not None and _thin_remainder(grid, z_f, depths, verts, faces,
-                                                           config.layer_height_mm):
+                                                           thickness):
             LOG.info('deepest curved layer at %.3f mm dropped: too little material below it',
                      depth)
             continue
         faces, normals = orient_layer(verts, faces, grid if method == 'level_set' else None)
         layers.append(Layer(index=first_index + len(layers), kind='curved', depth_mm=float(depth),
-                            vertices=verts, faces=faces, normals=normals, method=method))
+                            vertices=verts, faces=faces, normals=normals, method=method,
+                            thickness_mm=thickness))
     return layers, {'curved_method': config.layer_method, 'folded_layers': folded_layers,
                     'max_depth_mm': phi_max,
                     'grid_step_mm': None if grid is None else grid.step}

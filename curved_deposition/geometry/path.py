@@ -206,12 +206,18 @@ def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
 
 def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: PlannerConfig,
                 clock: StageClock, notify: Callable[[str, float], None]) -> List[LayerPath]:
-    """Fill the layers in print order, each starting at its seam point (``seams``)."""
+    """Fill the layers in print order, each starting at its seam point (``seams``).
+
+    Each layer's rings are spaced to lay the bead over its slab (``Layer.ring_spacing``); they
+    are joined with bridges of at most BRIDGE nozzle spacings all the same, so a depositing
+    move never spans more, and the walk ends within that of the next layer's start.
+    """
     spacing = config.path_spacing_mm
     rings = []
-    for i, layer_pieces in enumerate(pieces):
+    for i, (layer, layer_pieces) in enumerate(zip(layers, pieces)):
         notify('fill', 0.5 * i / len(layers))
-        rings.append([clock.run('fill', Rings, p.rings(spacing), spacing,
+        apart = layer.ring_spacing(spacing, config.layer_height_mm)
+        rings.append([clock.run('fill', Rings, p.rings(apart), spacing,
                                 lambda uv, p=p: p.lift(uv)[0]) for p in layer_pieces])
     candidates = [np.concatenate([r.points for r in layer] or [np.zeros((0, 3))])
                   for layer in rings]
@@ -235,14 +241,15 @@ def seams(candidates: List[np.ndarray], reach: float) -> List[Optional[np.ndarra
     over the layers picks one point per layer minimising the hops longer than ``reach`` (each
     a travel move), then the total hop length.  Returns the points (None for empty layers).
     """
-    picks = _seam_candidates(candidates)
-    used = [i for i, c in enumerate(picks) if len(c)]
+    used = [i for i, c in enumerate(candidates) if len(c)]
     if not used:
         return [None] * len(candidates)
-    cost = np.zeros(len(picks[used[0]]))
+    picks = [_seam_candidates(candidates[used[0]], np.zeros((0, 3)))]
+    cost = np.zeros(len(picks[0]))
     choices = []
-    for before, after in zip(used, used[1:]):
-        hop = np.linalg.norm(picks[before][:, None] - picks[after][None], axis=2)
+    for after in used[1:]:
+        picks.append(_seam_candidates(candidates[after], picks[-1][np.argsort(cost)[:MAX_SEAMS]]))
+        hop = np.linalg.norm(picks[-2][:, None] - picks[-1][None], axis=2)
         total = cost[:, None] + (hop > reach) + 1e-3 * hop / reach
         choices.append(np.argmin(total, axis=0))
         cost = total.min(axis=0)
@@ -250,26 +257,21 @@ def seams(candidates: List[np.ndarray], reach: float) -> List[Optional[np.ndarra
     for choice in choices[::-1]:
         chosen.append(int(choice[chosen[-1]]))
     result: List[Optional[np.ndarray]] = [None] * len(candidates)
-    for layer, pick in zip(used, chosen[::-1]):
-        result[layer] = picks[layer][pick]
+    for layer, layer_picks, pick in zip(used, picks, chosen[::-1]):
+        result[layer] = layer_picks[pick]
     return result
 
 
-def _seam_candidates(candidates: List[np.ndarray]) -> List[np.ndarray]:
-    """Per layer, a spread of its points plus the points nearest the previous layer's picks.
+def _seam_candidates(points: np.ndarray, best: np.ndarray) -> np.ndarray:
+    """Return seam candidates on a layer: a spread of its points and those nearest ``best``.
 
-    The nearest points carry every candidate up the stack, so a short hop is found even where
-    the spread alone is sparser than a bead.
+    ``best`` (m, 3) are the previous layer's cheapest candidates so far, so every chain of
+    short hops up the stack is carried on, even where the spread alone is sparser than a bead;
+    taken by cost, not evenly, such chains no longer thin out layer by layer (the 3 mm
+    hemispherical shell's eight curved layers lost them all and needed a travel move).
     """
-    picks: List[np.ndarray] = []
-    previous = np.zeros((0, 3))
-    for points in candidates:
-        spread = points[np.linspace(0, len(points) - 1, min(len(points), MAX_SEAMS)).astype(int)]
-        if len(points) and len(previous):
-            nearest = np.unique(points[cKDTree(points).query(previous)[1]], axis=0)
-            nearest = nearest[np.linspace(0, len(nearest) - 1,
-                                          min(len(nearest), MAX_SEAMS)).astype(int)]
-            spread = np.unique(np.concatenate([spread, nearest]), axis=0)
-        picks.append(spread)
-        previous = spread if len(spread) else previous
-    return picks
+    spread = points[np.linspace(0, len(points) - 1, min(len(points), MAX_SEAMS)).astype(int)]
+    if not len(best):
+        return spread
+    nearest = points[cKDTree(points).query(best)[1]]
+    return np.unique(np.concatenate([spread, nearest]), axis=0)
