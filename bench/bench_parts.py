@@ -24,6 +24,8 @@ PARTS = {
     'queen': parts.queen,
     'flat_top_dome_20': parts.flat_top_dome,
     'dome_shell_50': parts.dome_shell,
+    'hemisphere_shell_50x3': lambda: parts.dome_shell(50.0, 3.0),
+    'box_8x6x3': parts.box,
 }
 
 

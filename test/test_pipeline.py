@@ -14,7 +14,7 @@ from curved_deposition.errors import PlanCancelled, PlanError
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.connect import join_rings
 from curved_deposition.geometry.fill import iso_loops, offset_rings
-from curved_deposition.geometry.layers import build_layers, eq1_directions
+from curved_deposition.geometry.layers import build_layers, eq1_directions, stack_levels
 from curved_deposition.geometry.mapping import FlatMap
 from curved_deposition.geometry.quality import coverage, layer_spacing, max_outside
 from curved_deposition.pipeline import plan_mesh
@@ -54,6 +54,14 @@ def test_one_continuous_path_that_fills_the_part(name):
     assert tilt.max() <= config.max_tilt_deg + 1e-6
     assert (np.diff(path.layer) >= 0).all()  # layers bottom to top, each once
     assert summary['layers'] == summary['curved_layers'] + summary['flat_layers']
+
+
+@pytest.mark.parametrize('name', sorted(PARTS))
+def test_every_analog_deposits_its_volume_within_3_percent_and_fills_99_percent(name):
+    # issue 13's goal; the icosahedron was at 98.8 % (its lower faces), the queen at 1.029
+    mesh, plan = planned(name)
+    assert abs(plan.summary['volume_ratio'] - 1.0) <= 0.03, plan.summary['volume_ratio']
+    assert coverage(mesh, plan.toolpath, radius=0.3) >= 0.99
 
 
 @pytest.mark.parametrize('name', ['sphere', 'domed_star', 'flat_top_dome', 'dome_shell'])
@@ -167,3 +175,38 @@ def test_a_part_thinner_than_a_bead_is_refused():
     sliver.apply_translation([0, 0, 0.05])
     with pytest.raises(PlanError):
         plan_mesh(sliver, PlannerConfig.load())
+
+
+def test_a_stack_not_whole_layers_high_is_split_evenly_to_its_top():
+    levels, slab = stack_levels(3.0, 0.4)   # 7.5 layers: eight slabs, none left bare on top
+    assert slab == pytest.approx(0.375)
+    assert levels[0] == pytest.approx(0.5 * slab) and levels[-1] == pytest.approx(3.0 - 0.5 * slab)
+    assert stack_levels(2.0, 0.4)[1] == pytest.approx(0.4)   # whole layers stay as they are
+    assert len(stack_levels(0.1, 0.4)[0]) == 1
+
+
+def assert_fills(mesh, plan, volume=0.03, covered=0.99):
+    """Assert one continuous path within ``volume`` of the part's volume, ``covered`` filled."""
+    assert plan.summary['travel_moves'] == 0
+    assert abs(plan.summary['volume_ratio'] - 1.0) <= volume, plan.summary['volume_ratio']
+    assert coverage(mesh, plan.toolpath, radius=0.3) >= covered
+    assert max_outside(mesh, plan.toolpath) <= 0.05
+
+
+def test_a_box_whose_height_is_not_whole_layers_deposits_its_volume():
+    # 3 mm is 7.5 layers of 0.4 mm: seven of them left the top 0.2 mm bare (0.953 x, 95.9 %)
+    mesh = parts.box(8.0, 6.0, 3.0)
+    plan = plan_mesh(mesh, PlannerConfig.load())
+    assert_fills(mesh, plan)
+    assert {layer.kind for layer in plan.layers} == {'flat'}
+    assert plan.layers[-1].height_mm == pytest.approx(3.0 - 0.375 / 2.0)
+
+
+def test_a_full_hemispherical_shell_with_vertical_walls_at_its_base_deposits_its_volume():
+    # a 3 mm wall is 7.5 layers: the innermost 0.2 mm was left bare (0.959 x, 97.4 % here;
+    # 0.946 x, 96.9 % at 50 mm, which bench_parts.py plans in about 30 s: too slow for here)
+    mesh = parts.dome_shell(20.0, 3.0, edge_mm=0.6)
+    plan = plan_mesh(mesh, PlannerConfig.load())
+    assert_fills(mesh, plan)
+    curved = [layer for layer in plan.layers if layer.kind == 'curved']
+    assert len(curved) == 8

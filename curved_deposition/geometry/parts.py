@@ -124,6 +124,12 @@ def dome_shell(diameter: float = 50.0, thickness: float = 2.0,
     return revolve(segments, edge_mm)
 
 
+def box(width: float = 8.0, depth: float = 6.0, height: float = 3.0) -> trimesh.Trimesh:
+    """Return a plain box resting on z = 0: flat layers only, its height not whole layers."""
+    mesh = trimesh.creation.box([width, depth, height])
+    return finish(mesh.vertices, mesh.faces)
+
+
 def flat_top_dome(diameter: float = 20.0, wall_height: float = 4.0, cap_height: float = 3.0,
                   edge_mm: float = 0.6) -> trimesh.Trimesh:
     """Return a cylinder with a spherical-cap top: flat base, vertical wall, curved top."""
