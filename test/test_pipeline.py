@@ -200,6 +200,7 @@ def test_a_box_whose_height_is_not_whole_layers_deposits_its_volume():
     assert_fills(mesh, plan)
     assert {layer.kind for layer in plan.layers} == {'flat'}
     assert plan.layers[-1].height_mm == pytest.approx(3.0 - 0.375 / 2.0)
+    assert [s['thickness_mm'] for s in plan.summary['layer_stats']] == [pytest.approx(0.375)] * 8
 
 
 def test_a_full_hemispherical_shell_with_vertical_walls_at_its_base_deposits_its_volume():

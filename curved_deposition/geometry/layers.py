@@ -73,10 +73,10 @@ class Layer:
     thickness_mm: Optional[float] = None
 
     def ring_spacing(self, spacing: float, height: float) -> float:
-        """Ring spacing that lays the spacing × height bead over this layer's slab, mm.
+        """Return the ring spacing that lays the spacing × height bead over the slab, mm.
 
         A thinner slab gets wider rings (the bead spreads), a thicker one narrower; at most
-        RING_STRETCH × spacing, where a slab thinner than that leaves some over-fill.
+        RING_STRETCH × spacing, so a slab thinner than height / RING_STRETCH is over-filled.
         """
         thickness = height if self.thickness_mm is None else self.thickness_mm
         return spacing * min(height / thickness, RING_STRETCH)

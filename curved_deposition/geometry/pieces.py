@@ -91,7 +91,7 @@ def layer_pieces(layer: Layer, config: PlannerConfig,
                  clock: StageClock) -> Tuple[List[LayerPiece], dict]:
     """Split a layer into pieces to fill: on the layer itself (geodesic), else flattened."""
     info = {'index': layer.index, 'kind': layer.kind, 'area_mm2': layer.area_mm2,
-            'method': layer.method}
+            'method': layer.method, 'thickness_mm': layer.thickness_mm}
     info.update({'height_mm': layer.height_mm} if layer.kind == 'flat' else
                 {'depth_mm': layer.depth_mm})
     if layer.kind == 'flat':
