@@ -32,11 +32,13 @@ from curved_deposition.errors import PlanError
 from curved_deposition.geometry.layers import (build_layers, Column, curved_layers, Layer,
                                                section_polygons, upper_surface)
 from curved_deposition.geometry.meshtools import face_components, triangle_areas
+from curved_deposition.geometry.pieces import components
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 MIN_REGION_BEADS = 25.0   # an upward region smaller than this many bead squares prints flat
 GROW = 2.0                # a column's footprint reaches this many beads past its region
+GROW_STEPS = 4            # ... in this many steps, so that neighbours share the band between
 SLIVER = 1.0              # flat pieces narrower than this many beads are left out
 SPECK_BEADS = 4.0         # column layer pieces under this many bead squares are left out
 SUPPORTED = 0.5           # a column rests on the part when this share of its footprint does
@@ -75,15 +77,16 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig,
     columns = _columns(mesh, config) if config.layer_method != 'flat' else []
     if len(columns) < 2:
         return _mixed(mesh, config, progress)
-    volumes = _stacks(_flat_sections(mesh, columns, config))
+    volumes = _stacks([[(_flat(z, p), p) for p in polygons]
+                       for z, polygons in _flat_sections(mesh, columns, config)],
+                      config.path_spacing_mm)
     for column, z_f in columns:
         layers, _ = curved_layers(mesh, z_f, config, progress, column=column)
         layers = [kept for kept in (_without_specks(layer, config) for layer in layers)
                   if kept is not None]
-        if layers:
-            rests = [v.index for v in volumes
-                     if v.kind == 'flat' and _under(v, column, z_f, config.layer_height_mm)]
-            volumes.append(SubVolume(len(volumes), 'curved', layers, rests))
+        rests = [v.index for v in volumes
+                 if v.kind == 'flat' and _under(v, column, z_f, config.layer_height_mm)]
+        volumes.extend(_column_stacks(layers, rests, len(volumes), config.path_spacing_mm))
     order, conflicts = _print_order(volumes, config)
     layers, rows = _in_order(order)
     if not layers:
@@ -103,12 +106,13 @@ def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig,
     """
     layers, stats = build_layers(mesh, config, progress)
     flats = [(layer.height_mm, list(layer.polygons)) for layer in layers if layer.kind == 'flat']
-    volumes = _stacks(flats)
+    volumes = _stacks([[(_flat(z, p), p) for p in polygons] for z, polygons in flats],
+                      config.path_spacing_mm)
     curved = [layer for layer in layers if layer.kind == 'curved']
     if curved:
         top = max((z for z, _ in flats), default=None)
         rests = [v.index for v in volumes if top is not None and v.layers[-1].height_mm == top]
-        volumes.append(SubVolume(len(volumes), 'curved', curved, rests))
+        volumes.extend(_column_stacks(curved, rests, len(volumes), config.path_spacing_mm))
     order, conflicts = _print_order(volumes, config) if len(volumes) > 1 else (volumes, 0)
     return _in_order(order) + (dict(stats, clearance_conflicts=conflicts),)
 
@@ -154,16 +158,26 @@ def _columns(mesh: trimesh.Trimesh, config: PlannerConfig) -> List[Tuple[Column,
 
 
 def _grown(columns: List[Tuple[Column, float]], by: float) -> List[Tuple[Column, float]]:
-    """Widen each footprint by ``by`` over the steep rim band, where no other one widens."""
-    wide = [c.footprint.buffer(by) for c, _ in columns]
-    grown = []
-    for i, (column, z_f) in enumerate(columns):
-        others = shapely.union_all([w for j, w in enumerate(wide) if j != i])
-        footprint = column.footprint.union(wide[i].difference(others)).buffer(0)
-        if footprint.geom_type != 'Polygon':
-            footprint = max(footprint.geoms, key=lambda g: g.area)
-        grown.append((Column(faces=column.faces, footprint=footprint), z_f))
-    return grown
+    """Widen each footprint by ``by`` over the steep rim band, sharing a contested band.
+
+    The footprints grow in GROW_STEPS equal steps, each into what no other holds yet, so where
+    two columns' bands meet they split the gap between them about midway instead of leaving a
+    sliver of flat layers (one more sub-volume and travel move) between the two.
+    """
+    footprints = [c.footprint for c, _ in columns]
+    for _ in range(GROW_STEPS):
+        footprints = [_largest(footprint.buffer(by / GROW_STEPS).difference(shapely.union_all(
+            [f for j, f in enumerate(footprints) if j != i])).union(footprint).buffer(0))
+            for i, footprint in enumerate(footprints)]
+    return [(Column(faces=column.faces, footprint=footprint), z_f)
+            for (column, z_f), footprint in zip(columns, footprints)]
+
+
+def _largest(shape) -> Polygon:
+    """Return a polygon itself, or the largest polygon of a collection."""
+    if shape.geom_type == 'Polygon':
+        return shape
+    return max((g for g in shape.geoms if g.geom_type == 'Polygon'), key=lambda g: g.area)
 
 
 def _column(mesh: trimesh.Trimesh, faces: np.ndarray,
@@ -173,8 +187,7 @@ def _column(mesh: trimesh.Trimesh, faces: np.ndarray,
     footprint = shapely.union_all(triangles[shapely.area(triangles) > 0]).buffer(0)
     if footprint.is_empty:
         return None, 0.0
-    if footprint.geom_type != 'Polygon':
-        footprint = max(footprint.geoms, key=lambda g: g.area)
+    footprint = _largest(footprint)
     mask = np.zeros(len(mesh.faces), dtype=bool)
     mask[faces] = True
     z0, h = mesh.bounds[0, 2], config.layer_height_mm
@@ -223,30 +236,93 @@ def _sections(mesh: trimesh.Trimesh, heights: np.ndarray) -> List[Tuple[Polygon,
     return [section_polygons(cut) for cut in cuts]
 
 
-def _stacks(sections: List[Tuple[float, List[Polygon]]]) -> List[SubVolume]:
-    """Group flat sections (z, polygons), bottom up, into stacks that neither split nor merge.
+def _stacks(levels: List[List[Tuple[Layer, Polygon]]], spacing: float, kind: str = 'flat',
+            first: int = 0) -> List[SubVolume]:
+    """Group layer pieces, bottom up, into stacks that neither split nor merge.
 
-    A piece continues the stack of the one piece under it that it overlaps when that piece has
-    no other piece over it; otherwise it starts a new stack resting on those under it.
+    levels : per layer, its pieces as (layer, XY outline); numbering starts at ``first``.
+    A piece continues the stack of the one piece under it that it rests on (``_supports``)
+    when that piece has no other piece over it; otherwise it starts a new stack resting on
+    those under it.
     """
     stacks: List[SubVolume] = []
     previous: List[Tuple[Polygon, int]] = []
-    for z, polygons in sections:
-        below = [[j for j, (p, _) in enumerate(previous) if p.intersects(q)] for q in polygons]
+    for pieces in levels:
+        below = [_supports(q, [p for p, _ in previous], spacing) for _, q in pieces]
         above = [sum(1 for b in below if j in b) for j in range(len(previous))]
         current = []
-        for q, supports in zip(polygons, below):
+        for (layer, q), supports in zip(pieces, below):
             owner = previous[supports[0]][1] if len(supports) == 1 else None
             if owner is not None and above[supports[0]] == 1:
-                stack = stacks[owner]
+                stack = stacks[owner - first]
             else:
-                stack = SubVolume(len(stacks), 'flat',
+                stack = SubVolume(first + len(stacks), kind,
                                   rests_on=sorted({previous[j][1] for j in supports}))
                 stacks.append(stack)
-            stack.layers.append(Layer(index=0, kind='flat', height_mm=z, polygons=(q,)))
+            stack.layers.append(layer)
             current.append((q, stack.index))
         previous = current
     return stacks
+
+
+def _supports(piece: Polygon, under: List[Polygon], spacing: float) -> List[int]:
+    """Indices of the outlines under a piece that it rests on.
+
+    Those it overlaps at least half a bead wide (twice the area over the perimeter of the
+    overlap), and the one it overlaps most: a contact narrower than that carries no bead, but
+    would otherwise merge stacks that touch along a steep rim into one-layer sub-volumes.
+    """
+    touching = [j for j, p in enumerate(under) if p.intersects(piece)]
+    if not touching:
+        return []
+    common = [under[j].intersection(piece) for j in touching]
+    area = np.array([c.area for c in common])
+    width = 2.0 * area / np.maximum([c.length for c in common], 1e-12)
+    keep = (width >= 0.5 * spacing) | (area == area.max())
+    return [j for j, kept in zip(touching, keep) if kept]
+
+
+def _flat(z: float, polygon: Polygon) -> Layer:
+    """Return a flat layer of one polygon at height z."""
+    return Layer(index=0, kind='flat', height_mm=z, polygons=(polygon,))
+
+
+def _column_stacks(layers: List[Layer], rests: List[int], first: int,
+                   spacing: float) -> List[SubVolume]:
+    """Split a column's curved layers into stacks of their connected pieces (see ``_stacks``).
+
+    Where a column's layers fall apart (bumps rising above its split height, branches at its
+    top) each branch is printed up to where they meet before the nozzle moves to the next,
+    instead of travelling between the branches on every layer; stacks that start on nothing
+    of the column rest on the flat stacks under it (``rests``).
+    """
+    pieces = [_pieces(layer) for layer in layers]
+    split = [len(p) > 1 for p in pieces]
+    near = [any(split[max(i - 1, 0):i + 2]) for i in range(len(split))]
+    stacks = _stacks([[(p, _footprint(p) if n else shapely.box(*_xy_bounds(p))) for p in ps]
+                      for ps, n in zip(pieces, near)], spacing, 'curved', first)
+    for stack in stacks:
+        stack.rests_on = stack.rests_on or list(rests)
+    return stacks
+
+
+def _pieces(layer: Layer) -> List[Layer]:
+    """Return the connected pieces of a curved layer, each a layer with its own vertices."""
+    pieces = list(components(layer.vertices, layer.faces, layer.normals))
+    if len(pieces) == 1:
+        return [layer]
+    return [replace(layer, vertices=v, faces=f, normals=n) for v, f, n in pieces]
+
+
+def _xy_bounds(layer: Layer) -> Tuple[float, float, float, float]:
+    """XY bounding box of a curved layer piece (outline enough where no neighbour splits)."""
+    return (*layer.vertices[:, :2].min(axis=0), *layer.vertices[:, :2].max(axis=0))
+
+
+def _footprint(layer: Layer) -> Polygon:
+    """XY shadow of a curved layer piece: the union of its projected triangles."""
+    triangles = shapely.polygons(layer.vertices[layer.faces][:, :, :2])
+    return shapely.union_all(triangles[shapely.area(triangles) > 0]).buffer(0)
 
 
 def _flat_section(polygons: Tuple[Polygon, ...], z: float,

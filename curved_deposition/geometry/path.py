@@ -220,12 +220,26 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
     for i, layer in enumerate(layers):
         notify('fill', 0.5 + 0.5 * i / len(layers))
         end = paths[-1].points[-1] if paths else None
+        if _off_seam(starts[i], end, BRIDGE * spacing):
+            near = candidates[i][np.linalg.norm(candidates[i] - end, axis=1) <= BRIDGE * spacing]
+            if len(near):
+                starts[i:] = clock.run('fill', seams, [near] + candidates[i + 1:],
+                                       BRIDGE * spacing)
         following = next((p for p in starts[i + 1:] if p is not None), None)
         path = fill_layer(pieces[i], rings[i], layer.index, config, starts[i], clock, end,
                           following)
         if path is not None:
             paths.append(path)
     return paths
+
+
+def _off_seam(seam: Optional[np.ndarray], end: Optional[np.ndarray], reach: float) -> bool:
+    """Tell whether the last layer ended out of reach of this layer's seam.
+
+    A layer whose rings took more than one walk ends away from its own seam; the seams from
+    there up are then chosen again, starting within reach of where it ended.
+    """
+    return seam is not None and end is not None and np.linalg.norm(seam - end) > reach
 
 
 def seams(candidates: List[np.ndarray], reach: float) -> List[Optional[np.ndarray]]:
