@@ -23,12 +23,14 @@ from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 from scipy.ndimage import grey_dilation
+from scipy.spatial import cKDTree
 import shapely
 from shapely.geometry import Polygon
 import trimesh
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.layers import (build_layers, Column, curved_layers, Layer,
                                                section_polygons, upper_surface)
 from curved_deposition.geometry.meshtools import face_components, triangle_areas
@@ -238,12 +240,12 @@ def _sections(mesh: trimesh.Trimesh, heights: np.ndarray) -> List[Tuple[Polygon,
 
 def _stacks(levels: List[List[Tuple[Layer, Polygon]]], spacing: float, kind: str = 'flat',
             first: int = 0) -> List[SubVolume]:
-    """Group layer pieces, bottom up, into stacks that neither split nor merge.
+    """Group layer pieces, bottom up, into stacks that split or merge only at their ends.
 
     levels : per layer, its pieces as (layer, XY outline); numbering starts at ``first``.
-    A piece continues the stack of the one piece under it that it rests on (``_supports``)
-    when that piece has no other piece over it; otherwise it starts a new stack resting on
-    those under it.
+    A piece that rests on one piece only (``_supports``) continues that piece's stack when,
+    of the pieces resting on it alone, it overlaps it most; any other piece starts a new stack
+    resting on those under it.  So where a stack forks, its largest branch goes on in it.
     """
     stacks: List[SubVolume] = []
     previous: List[Tuple[Polygon, int]] = []
@@ -252,9 +254,8 @@ def _stacks(levels: List[List[Tuple[Layer, Polygon]]], spacing: float, kind: str
         above = [sum(1 for b in below if j in b) for j in range(len(previous))]
         current = []
         for (layer, q), supports in zip(pieces, below):
-            owner = previous[supports[0]][1] if len(supports) == 1 else None
-            if owner is not None and above[supports[0]] == 1:
-                stack = stacks[owner - first]
+            if len(supports) == 1 and above[supports[0]] == 1:
+                stack = stacks[previous[supports[0]][1] - first]
             else:
                 stack = SubVolume(first + len(stacks), kind,
                                   rests_on=sorted({previous[j][1] for j in supports}))
@@ -365,7 +366,9 @@ def _print_order(volumes: List[SubVolume], config: PlannerConfig) -> Tuple[List[
     """Depth-first print order under the nozzle clearance check; also count forced conflicts.
 
     Of the sub-volumes whose supports are printed, those resting on the last one come first,
-    lowest first; the first that the nozzle can print without hitting printed material, and
+    then those whose first layer the last one's top layer comes within a bridge of (the move
+    between them can deposit), lowest first; the first that the nozzle can print without
+    hitting printed material, and
     after which the next few candidates still can, is taken.  When none can, the first is
     taken anyway and counted as a clearance conflict.
     """
@@ -376,8 +379,11 @@ def _print_order(volumes: List[SubVolume], config: PlannerConfig) -> Tuple[List[
     while todo:
         printed = {d.index for d in done}
         ready = [v for v in todo if all(r in printed for r in v.rests_on)] or todo
-        last = done[-1].index if done else None
-        ready.sort(key=lambda v: (last not in v.rests_on, v.bottom))
+        last = done[-1] if done else None
+        reach = BRIDGE * config.path_spacing_mm
+        ready.sort(key=lambda v: (last is None or last.index not in v.rests_on,
+                                  last is None or _gap(last.layers[-1], v.layers[0]) > reach,
+                                  v.bottom))
         clear = [v for v in ready if clearance.allows(v)]
         if not clear:
             conflicts += 1
@@ -388,6 +394,16 @@ def _print_order(volumes: List[SubVolume], config: PlannerConfig) -> Tuple[List[
         done.append(chosen)
         clearance.add(chosen)
     return done, conflicts
+
+
+def _gap(below: Layer, above: Layer) -> float:
+    """Shortest distance from one layer to another, mm (polygon interiors count for flat ones)."""
+    if below.kind == 'curved' and above.kind == 'curved':
+        return float(cKDTree(below.vertices).query(above.vertices)[0].min())
+    flat, other = (below, above) if below.kind == 'flat' else (above, below)
+    points = _layer_points(other)
+    across = shapely.distance(shapely.union_all(flat.polygons), shapely.points(points[:, :2]))
+    return float(np.hypot(across, points[:, 2] - flat.height_mm).min())
 
 
 class Clearance:

@@ -273,17 +273,28 @@ def _seam_candidates(candidates: List[np.ndarray]) -> List[np.ndarray]:
     """Per layer, a spread of its points plus the points nearest the previous layer's picks.
 
     The nearest points carry every candidate up the stack, so a short hop is found even where
-    the spread alone is sparser than a bead.
+    the spread alone is sparser than a bead; the points nearest the next layer's spread are
+    added too, so that a wide layer under a small one (a stack's top under a column's first
+    layer) offers a seam next to it.
     """
+    spreads = [_spread(points) for points in candidates]
     picks: List[np.ndarray] = []
     previous = np.zeros((0, 3))
-    for points in candidates:
-        spread = points[np.linspace(0, len(points) - 1, min(len(points), MAX_SEAMS)).astype(int)]
-        if len(points) and len(previous):
-            nearest = np.unique(points[cKDTree(points).query(previous)[1]], axis=0)
-            nearest = nearest[np.linspace(0, len(nearest) - 1,
-                                          min(len(nearest), MAX_SEAMS)).astype(int)]
-            spread = np.unique(np.concatenate([spread, nearest]), axis=0)
+    for points, spread, after in zip(candidates, spreads, spreads[1:] + [np.zeros((0, 3))]):
+        spread = np.unique(np.concatenate([spread, _nearest_to(points, previous),
+                                           _nearest_to(points, after)]), axis=0)
         picks.append(spread)
         previous = spread if len(spread) else previous
     return picks
+
+
+def _spread(points: np.ndarray) -> np.ndarray:
+    """Return up to MAX_SEAMS points (k, 3) spread evenly over a layer's points."""
+    return points[np.linspace(0, len(points) - 1, min(len(points), MAX_SEAMS)).astype(int)]
+
+
+def _nearest_to(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Return up to MAX_SEAMS of ``points`` (k, 3) nearest each of ``targets`` (m, 3)."""
+    if not len(points) or not len(targets):
+        return np.zeros((0, 3))
+    return _spread(np.unique(points[cKDTree(points).query(targets)[1]], axis=0))
