@@ -33,11 +33,12 @@ from curved_deposition.errors import PlanError
 from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.layers import (build_layers, Column, curved_layers, Layer,
                                                section_polygons, upper_surface)
-from curved_deposition.geometry.meshtools import face_components, triangle_areas
+from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 from curved_deposition.geometry.pieces import components
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
+Supports = Callable[[Layer, List[Layer]], List[Tuple[int, float]]]
 MIN_REGION_BEADS = 25.0   # an upward region smaller than this many bead squares prints flat
 GROW = 2.0                # a column's footprint reaches this many beads past its region
 GROW_STEPS = 4            # ... in this many steps, so that neighbours share the band between
@@ -47,6 +48,7 @@ SUPPORTED = 0.5           # a column rests on the part when this share of its fo
 SAMPLES = 1500            # points per sub-volume for the nozzle clearance check
 GRID_CELLS = 120          # cells along the longer side of the clearance height map (>= 1 mm)
 LOOKAHEAD = 4             # candidates tried for not blocking the next ones
+CONTACT = 0.1             # a curved piece rests on one under it holding this share of it
 
 
 @dataclass
@@ -79,16 +81,16 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig,
     columns = _columns(mesh, config) if config.layer_method != 'flat' else []
     if len(columns) < 2:
         return _mixed(mesh, config, progress)
-    volumes = _stacks([[(_flat(z, p), p) for p in polygons]
+    volumes = _stacks([[_flat(z, p) for p in polygons]
                        for z, polygons in _flat_sections(mesh, columns, config)],
-                      config.path_spacing_mm)
+                      _overlaps(config.path_spacing_mm))
     for column, z_f in columns:
         layers, _ = curved_layers(mesh, z_f, config, progress, column=column)
         layers = [kept for kept in (_without_specks(layer, config) for layer in layers)
                   if kept is not None]
         rests = [v.index for v in volumes
                  if v.kind == 'flat' and _under(v, column, z_f, config.layer_height_mm)]
-        volumes.extend(_column_stacks(layers, rests, len(volumes), config.path_spacing_mm))
+        volumes.extend(_column_stacks(layers, rests, len(volumes), config.layer_height_mm))
     order, conflicts = _print_order(volumes, config)
     layers, rows = _in_order(order)
     if not layers:
@@ -108,13 +110,13 @@ def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig,
     """
     layers, stats = build_layers(mesh, config, progress)
     flats = [(layer.height_mm, list(layer.polygons)) for layer in layers if layer.kind == 'flat']
-    volumes = _stacks([[(_flat(z, p), p) for p in polygons] for z, polygons in flats],
-                      config.path_spacing_mm)
+    volumes = _stacks([[_flat(z, p) for p in polygons] for z, polygons in flats],
+                      _overlaps(config.path_spacing_mm))
     curved = [layer for layer in layers if layer.kind == 'curved']
     if curved:
         top = max((z for z, _ in flats), default=None)
         rests = [v.index for v in volumes if top is not None and v.layers[-1].height_mm == top]
-        volumes.extend(_column_stacks(curved, rests, len(volumes), config.path_spacing_mm))
+        volumes.extend(_column_stacks(curved, rests, len(volumes), config.layer_height_mm))
     order, conflicts = _print_order(volumes, config) if len(volumes) > 1 else (volumes, 0)
     return _in_order(order) + (dict(stats, clearance_conflicts=conflicts),)
 
@@ -238,49 +240,82 @@ def _sections(mesh: trimesh.Trimesh, heights: np.ndarray) -> List[Tuple[Polygon,
     return [section_polygons(cut) for cut in cuts]
 
 
-def _stacks(levels: List[List[Tuple[Layer, Polygon]]], spacing: float, kind: str = 'flat',
-            first: int = 0) -> List[SubVolume]:
+def _stacks(levels: List[List[Layer]], supports: Supports, kind: str = 'flat', first: int = 0,
+            forks_continue: bool = False) -> List[SubVolume]:
     """Group layer pieces, bottom up, into stacks that split or merge only at their ends.
 
-    levels : per layer, its pieces as (layer, XY outline); numbering starts at ``first``.
-    A piece that rests on one piece only (``_supports``) continues that piece's stack when,
-    of the pieces resting on it alone, it overlaps it most; any other piece starts a new stack
-    resting on those under it.  So where a stack forks, its largest branch goes on in it.
+    levels : per layer, its pieces (one-piece layers); numbering starts at ``first``.
+    ``supports`` gives the pieces under a piece that it rests on, with how much.  A piece that
+    rests on one piece only continues that piece's stack when nothing else rests on it, or,
+    with ``forks_continue``, when of the pieces resting on it alone it rests on it most (a
+    column's main layer goes on past the rim sliver that forks off it); any other piece starts
+    a new stack resting on those under it.
     """
     stacks: List[SubVolume] = []
-    previous: List[Tuple[Polygon, int]] = []
+    previous: List[Tuple[Layer, int]] = []
     for pieces in levels:
-        below = [_supports(q, [p for p, _ in previous], spacing) for _, q in pieces]
-        above = [sum(1 for b in below if j in b) for j in range(len(previous))]
+        below = [supports(q, [p for p, _ in previous]) for q in pieces]
+        heirs = _heirs(below, len(previous), forks_continue)
         current = []
-        for (layer, q), supports in zip(pieces, below):
-            if len(supports) == 1 and above[supports[0]] == 1:
-                stack = stacks[previous[supports[0]][1] - first]
+        for i, (layer, under) in enumerate(zip(pieces, below)):
+            if i in heirs:
+                stack = stacks[previous[heirs[i]][1] - first]
             else:
                 stack = SubVolume(first + len(stacks), kind,
-                                  rests_on=sorted({previous[j][1] for j in supports}))
+                                  rests_on=sorted({previous[j][1] for j, _ in under}))
                 stacks.append(stack)
             stack.layers.append(layer)
-            current.append((q, stack.index))
+            current.append((layer, stack.index))
         previous = current
     return stacks
 
 
-def _supports(piece: Polygon, under: List[Polygon], spacing: float) -> List[int]:
-    """Indices of the outlines under a piece that it rests on.
+def _heirs(below: List[List[Tuple[int, float]]], count: int, forks_continue: bool) -> dict:
+    """Map each piece that continues a stack to the piece under it (see ``_stacks``)."""
+    resting = np.zeros(count, dtype=int)
+    alone: dict = {}
+    for i, under in enumerate(below):
+        for j, _ in under:
+            resting[j] += 1
+        if len(under) == 1:
+            alone.setdefault(under[0][0], []).append((under[0][1], i))
+    return {max(pieces)[1]: j for j, pieces in alone.items()
+            if resting[j] == 1 or forks_continue}
 
-    Those it overlaps at least half a bead wide (twice the area over the perimeter of the
-    overlap), and the one it overlaps most: a contact narrower than that carries no bead, but
-    would otherwise merge stacks that touch along a steep rim into one-layer sub-volumes.
+
+def _overlaps(spacing: float) -> Supports:
+    """Supports of a flat piece: the pieces under it that it overlaps half a bead wide.
+
+    The width of an overlap is twice its area over its perimeter; the piece overlapped most
+    counts too.  A contact narrower than that carries no bead, but would otherwise merge
+    stacks that touch along a rim into one-layer sub-volumes.
     """
-    touching = [j for j, p in enumerate(under) if p.intersects(piece)]
-    if not touching:
-        return []
-    common = [under[j].intersection(piece) for j in touching]
-    area = np.array([c.area for c in common])
-    width = 2.0 * area / np.maximum([c.length for c in common], 1e-12)
-    keep = (width >= 0.5 * spacing) | (area == area.max())
-    return [j for j, kept in zip(touching, keep) if kept]
+    def supports(piece: Layer, under: List[Layer]) -> List[Tuple[int, float]]:
+        q = piece.polygons[0]
+        touching = [j for j, p in enumerate(under) if p.polygons[0].intersects(q)]
+        common = [under[j].polygons[0].intersection(q) for j in touching]
+        area = np.array([c.area for c in common])
+        width = 2.0 * area / np.maximum([c.length for c in common], 1e-12)
+        keep = (width >= 0.5 * spacing) | (area == area.max(initial=0.0))
+        return [(j, float(a)) for j, a, kept in zip(touching, area, keep) if kept]
+    return supports
+
+
+def _contacts(height: float) -> Supports:
+    """Supports of a curved piece: the pieces under it that hold CONTACT of its vertices.
+
+    A vertex is held when a vertex of the piece under it lies within 1.5 layer heights (the
+    next level set is one layer height away along its normal); the piece holding most counts
+    too.  Measured in 3D, as a steep rim sliver beside a column's main layer has next to no
+    XY shadow to overlap.
+    """
+    def supports(piece: Layer, under: List[Layer]) -> List[Tuple[int, float]]:
+        reach = 1.5 * height
+        share = np.array([float((cKDTree(p.vertices).query(
+            piece.vertices, distance_upper_bound=reach)[0] <= reach).mean()) for p in under])
+        keep = (share >= CONTACT) | ((share == share.max(initial=0.0)) & (share > 0))
+        return [(j, float(share[j])) for j in np.flatnonzero(keep)]
+    return supports
 
 
 def _flat(z: float, polygon: Polygon) -> Layer:
@@ -289,19 +324,16 @@ def _flat(z: float, polygon: Polygon) -> Layer:
 
 
 def _column_stacks(layers: List[Layer], rests: List[int], first: int,
-                   spacing: float) -> List[SubVolume]:
+                   height: float) -> List[SubVolume]:
     """Split a column's curved layers into stacks of their connected pieces (see ``_stacks``).
 
-    Where a column's layers fall apart (bumps rising above its split height, branches at its
-    top) each branch is printed up to where they meet before the nozzle moves to the next,
-    instead of travelling between the branches on every layer; stacks that start on nothing
-    of the column rest on the flat stacks under it (``rests``).
+    Where a column's layers fall apart (bumps rising above its split height, slivers on its
+    steep rim) each part is printed up to where they meet before the nozzle moves to the
+    next, instead of travelling between the parts on every layer; stacks that start on
+    nothing of the column rest on the flat stacks under it (``rests``).
     """
-    pieces = [_pieces(layer) for layer in layers]
-    split = [len(p) > 1 for p in pieces]
-    near = [any(split[max(i - 1, 0):i + 2]) for i in range(len(split))]
-    stacks = _stacks([[(p, _footprint(p) if n else shapely.box(*_xy_bounds(p))) for p in ps]
-                      for ps, n in zip(pieces, near)], spacing, 'curved', first)
+    stacks = _stacks([_pieces(layer) for layer in layers], _contacts(height), 'curved', first,
+                     forks_continue=True)
     for stack in stacks:
         stack.rests_on = stack.rests_on or list(rests)
     return stacks
@@ -313,17 +345,6 @@ def _pieces(layer: Layer) -> List[Layer]:
     if len(pieces) == 1:
         return [layer]
     return [replace(layer, vertices=v, faces=f, normals=n) for v, f, n in pieces]
-
-
-def _xy_bounds(layer: Layer) -> Tuple[float, float, float, float]:
-    """XY bounding box of a curved layer piece (outline enough where no neighbour splits)."""
-    return (*layer.vertices[:, :2].min(axis=0), *layer.vertices[:, :2].max(axis=0))
-
-
-def _footprint(layer: Layer) -> Polygon:
-    """XY shadow of a curved layer piece: the union of its projected triangles."""
-    triangles = shapely.polygons(layer.vertices[layer.faces][:, :, :2])
-    return shapely.union_all(triangles[shapely.area(triangles) > 0]).buffer(0)
 
 
 def _flat_section(polygons: Tuple[Polygon, ...], z: float,
@@ -339,16 +360,25 @@ def _flat_section(polygons: Tuple[Polygon, ...], z: float,
 
 
 def _without_specks(layer: Layer, config: PlannerConfig) -> Optional[Layer]:
-    """Drop the pieces of a column's curved layer smaller than a few beads (rim specks).
+    """Drop the pieces of a column's curved layer smaller than a few beads or thinner than one.
 
-    Where a level set meets the column's footprint or split height it can leave specks that
-    no ring fits in but that would each cost a travel move; None when nothing is left.
+    Where a level set meets the column's footprint or split height it can leave specks, and
+    along a steep rim ribbons, that no ring fits in (a ribbon's width, twice its area over its
+    rim's length, under a sliver; a disk that passes this is still under the speck area) but
+    that would each cost a sub-volume and a travel move; None when nothing is left.
     """
     labels = trimesh.graph.connected_component_labels(
         trimesh.Trimesh(layer.vertices, layer.faces, process=False).face_adjacency,
         node_count=len(layer.faces))
     area = np.bincount(labels, weights=triangle_areas(layer.vertices, layer.faces))
-    keep = area[labels] >= SPECK_BEADS * config.path_spacing_mm ** 2
+    rim = boundary_edges(layer.faces)
+    owner = np.zeros(len(layer.vertices), dtype=int)
+    owner[layer.faces.ravel()] = np.repeat(labels, 3)
+    length = np.bincount(owner[rim[:, 0]], minlength=len(area), weights=np.linalg.norm(
+        layer.vertices[rim[:, 0]] - layer.vertices[rim[:, 1]], axis=1))
+    spacing = config.path_spacing_mm
+    wide = 2.0 * area >= SLIVER * spacing * length
+    keep = (area >= SPECK_BEADS * spacing ** 2)[labels] & wide[labels]
     if keep.all():
         return layer
     if not keep.any():
