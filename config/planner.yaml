@@ -34,6 +34,8 @@ planner:
     nozzle_cone_deg: 40.0       # half-angle of the nozzle cone from its tip, degrees
     nozzle_length_mm: 8.0       # height of the cone above the tip; the holder starts there
     holder_radius_mm: 12.0      # radius of the holder (heater block, carriage), a cylinder
+    travel_lift_mm: 1.0         # a travel move between layers that would pass through printed
+    #                             material rises this far above it (0 = straight travel)
     # --- mode ---
     mode: solid                 # solid (curved layers filling a closed part) | shell (one wall climbing an open surface)
     # --- shell mode (the surface is the wall's mid-surface; see geometry/shell.py) ---

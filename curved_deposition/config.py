@@ -108,6 +108,7 @@ class PlannerConfig:
     nozzle_cone_deg: float
     nozzle_length_mm: float
     holder_radius_mm: float
+    travel_lift_mm: float
     mode: str
     walls: int
     min_layer_height_mm: float

@@ -76,6 +76,23 @@ def test_a_layer_hop_longer_than_a_bridge_is_one_travel_move_with_its_length():
     assert (~joined.extrude[1:]).sum() > 1
 
 
+def test_a_travel_that_would_cut_through_printed_material_rises_over_it():
+    column = [layer([[0.4 * i, 0, z] for i in range(6)][::2 * (k % 2) - 1], k)
+              for k, z in enumerate(np.arange(0.2, 5.01, 0.4))]   # ends at x = 0, z = 5
+    paths = column + [layer([[6.0, 0, 0.2], [6.4, 0, 0.2]], len(column))]
+    for lift in (0.0, CONFIG.travel_lift_mm):
+        joined, _ = join_layers(paths, CONFIG.with_overrides(travel_lift_mm=lift))
+        travel = np.flatnonzero(~joined.extrude)
+        over = travel[joined.points[travel, 0] <= 2.0]
+        assert joined.travel_moves == 1 and len(over)
+        lowest = joined.points[over, 2].min()
+        if lift:
+            assert lowest > 5.0   # up from the column's top and over it, not through it
+            assert joined.points[travel, 2].max() == pytest.approx(5.0 + lift)
+        else:
+            assert lowest < 5.0   # the straight line would run through the column
+
+
 def planned(name):
     """Plan each generated part once per session."""
     if name not in PLANS:

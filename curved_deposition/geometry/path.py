@@ -123,11 +123,57 @@ def limit_tilt(axes: np.ndarray, max_tilt_deg: float) -> np.ndarray:
 
 
 def _hop(start: np.ndarray, end: np.ndarray, axis_start: np.ndarray, axis_end: np.ndarray,
-         max_step: float) -> Tuple[np.ndarray, np.ndarray]:
-    """Intermediate points and axes of a straight hop, excluding both ends."""
-    t = split_segments([np.ceil(np.linalg.norm(end - start) / (0.98 * max_step))])[1][1:, None]
+         max_step: float, height: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray]:
+    """Intermediate points and axes of a hop, excluding both ends.
+
+    Straight, or with a ``height`` up to it over the start, across, and down onto the end.
+    """
+    corners = [start, end] if height is None else [
+        start, np.append(start[:2], height), np.append(end[:2], height), end]
+    legs = [(a, b) for a, b in zip(corners, corners[1:]) if np.linalg.norm(b - a) > 0]
+    points = [corners[0][None]]
+    for a, b in legs:
+        t = split_segments([np.ceil(np.linalg.norm(b - a) / (0.98 * max_step))])[1][1:, None]
+        points.append(a + t * (b - a))
+    points = np.concatenate(points)[1:-1]
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(
+        np.vstack([start, points, end]), axis=0), axis=1))])
+    t = (along[1:-1] / along[-1])[:, None]
     axes = (1 - t) * axis_start + t * axis_end
-    return start + t * (end - start), axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    return points, axes / np.linalg.norm(axes, axis=1, keepdims=True)
+
+
+class _Printed:
+    """The layer paths' points in print order, to find printed material under a travel move."""
+
+    def __init__(self, paths: List['LayerPath'], spacing: float) -> None:
+        """Index the XY of every layer point (hop points are not material, so left out)."""
+        self.points = np.concatenate([p.points for p in paths]) if paths else np.zeros((0, 3))
+        self.order = np.cumsum([0] + [len(p.points) for p in paths])
+        self.tree = None
+        self.spacing = spacing
+
+    def lift(self, start: np.ndarray, end: np.ndarray, before: int, lift: float
+             ) -> Optional[float]:
+        """Height a travel from start to end must rise to, or None when its line is clear.
+
+        The line is clear when no point of the ``before`` layer paths printed before it lies
+        within a spacing of it in XY and above it; otherwise the move rises ``lift`` over
+        the highest such point and both ends.
+        """
+        if lift <= 0.0:
+            return None
+        if self.tree is None:
+            self.tree = cKDTree(self.points[:, :2])
+        steps = max(int(np.ceil(np.linalg.norm(end[:2] - start[:2]) / self.spacing)), 1)
+        line = start + np.linspace(0.0, 1.0, steps + 1)[:, None] * (end - start)
+        near = self.tree.query_ball_point(line[:, :2], self.spacing)
+        rows = self.order[before]
+        top = np.array([max((self.points[i, 2] for i in found if i < rows), default=-np.inf)
+                        for found in near])
+        if not (top > line[:, 2] + 1e-6).any():
+            return None
+        return float(max(top.max(), start[2], end[2]) + lift)
 
 
 def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
@@ -136,18 +182,22 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     Consecutive points end up at most one spacing apart; a layer hop longer than BRIDGE ×
     spacing is marked as travel rather than deposited. The nozzle axes are the layer normals
     smoothed along the path within their cone (:mod:`.axis`), with points added where they
-    would turn by more than MAX_TURN_DEG in one move. Also returns the length of each hop
-    between layers, mm.
+    would turn by more than MAX_TURN_DEG in one move. A travel hop whose straight line would
+    pass through printed material rises ``travel_lift_mm`` over it instead (``_Printed``).
+    Also returns the straight length of each hop between layers, mm.
     """
     spacing = config.path_spacing_mm
     far = BRIDGE * spacing
     points, axes, layer, travel, hops = [], [], [], [], []
-    for path in paths:
+    printed = _Printed(paths, spacing)
+    for k, path in enumerate(paths):
         if points:
             start, end = points[-1][-1], path.points[0]
             hops.append(float(np.linalg.norm(end - start)))
-            hop_points, hop_axes = _hop(start, end, axes[-1][-1], path.axes[0], spacing)
             is_travel = bool(np.linalg.norm(end - start) > far)
+            hop_points, hop_axes = _hop(start, end, axes[-1][-1], path.axes[0], spacing,
+                                        printed.lift(start, end, k, config.travel_lift_mm)
+                                        if is_travel else None)
             points.append(hop_points)
             axes.append(hop_axes)
             layer.append(np.full(len(hop_points), path.layer))
