@@ -168,12 +168,16 @@ class _Printed:
         steps = max(int(np.ceil(np.linalg.norm(end[:2] - start[:2]) / self.spacing)), 1)
         line = start + np.linspace(0.0, 1.0, steps + 1)[:, None] * (end - start)
         near = self.tree.query_ball_point(line[:, :2], self.spacing)
-        rows = self.order[before]
-        top = np.array([max((self.points[i, 2] for i in found if i < rows), default=-np.inf)
+        top = np.array([self._highest(np.asarray(found, dtype=int), self.order[before])
                         for found in near])
         if not (top > line[:, 2] + 1e-6).any():
             return None
         return float(max(top.max(), start[2], end[2]) + lift)
+
+    def _highest(self, found: np.ndarray, rows: int) -> float:
+        """Highest z of the points ``found`` among the first ``rows`` (-inf when none)."""
+        found = found[found < rows]
+        return float(self.points[found, 2].max()) if len(found) else -np.inf
 
 
 def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
