@@ -23,26 +23,32 @@ from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 from scipy.ndimage import grey_dilation
+from scipy.spatial import cKDTree
 import shapely
 from shapely.geometry import Polygon
 import trimesh
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.layers import (build_layers, Column, curved_layers, Layer,
                                                section_polygons, upper_surface)
-from curved_deposition.geometry.meshtools import face_components, triangle_areas
+from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
+from curved_deposition.geometry.pieces import components
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
+Supports = Callable[[Layer, List[Layer]], List[Tuple[int, float]]]
 MIN_REGION_BEADS = 25.0   # an upward region smaller than this many bead squares prints flat
 GROW = 2.0                # a column's footprint reaches this many beads past its region
+GROW_STEPS = 4            # ... in this many steps, so that neighbours share the band between
 SLIVER = 1.0              # flat pieces narrower than this many beads are left out
 SPECK_BEADS = 4.0         # column layer pieces under this many bead squares are left out
 SUPPORTED = 0.5           # a column rests on the part when this share of its footprint does
 SAMPLES = 1500            # points per sub-volume for the nozzle clearance check
 GRID_CELLS = 120          # cells along the longer side of the clearance height map (>= 1 mm)
 LOOKAHEAD = 4             # candidates tried for not blocking the next ones
+CONTACT = 0.1             # a curved piece rests on one under it holding this share of it
 
 
 @dataclass
@@ -75,15 +81,16 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig,
     columns = _columns(mesh, config) if config.layer_method != 'flat' else []
     if len(columns) < 2:
         return _mixed(mesh, config, progress)
-    volumes = _stacks(_flat_sections(mesh, columns, config))
+    volumes = _stacks([[_flat(z, p) for p in polygons]
+                       for z, polygons in _flat_sections(mesh, columns, config)],
+                      _overlaps(config.path_spacing_mm))
     for column, z_f in columns:
         layers, _ = curved_layers(mesh, z_f, config, progress, column=column)
         layers = [kept for kept in (_without_specks(layer, config) for layer in layers)
                   if kept is not None]
-        if layers:
-            rests = [v.index for v in volumes
-                     if v.kind == 'flat' and _under(v, column, z_f, config.layer_height_mm)]
-            volumes.append(SubVolume(len(volumes), 'curved', layers, rests))
+        rests = [v.index for v in volumes
+                 if v.kind == 'flat' and _under(v, column, z_f, config.layer_height_mm)]
+        volumes.extend(_column_stacks(layers, rests, len(volumes), config.layer_height_mm))
     order, conflicts = _print_order(volumes, config)
     layers, rows = _in_order(order)
     if not layers:
@@ -104,12 +111,14 @@ def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig,
     layers, stats = build_layers(mesh, config, progress)
     flat = [layer for layer in layers if layer.kind == 'flat']
     flats = [(layer.height_mm, list(layer.polygons)) for layer in flat]
-    volumes = _stacks(flats, flat[0].thickness_mm if flat else None)
+    thickness = flat[0].thickness_mm if flat else None
+    volumes = _stacks([[_flat(z, p, thickness) for p in polygons] for z, polygons in flats],
+                      _overlaps(config.path_spacing_mm))
     curved = [layer for layer in layers if layer.kind == 'curved']
     if curved:
         top = max((z for z, _ in flats), default=None)
         rests = [v.index for v in volumes if top is not None and v.layers[-1].height_mm == top]
-        volumes.append(SubVolume(len(volumes), 'curved', curved, rests))
+        volumes.extend(_column_stacks(curved, rests, len(volumes), config.layer_height_mm))
     order, conflicts = _print_order(volumes, config) if len(volumes) > 1 else (volumes, 0)
     return _in_order(order) + (dict(stats, clearance_conflicts=conflicts),)
 
@@ -155,16 +164,26 @@ def _columns(mesh: trimesh.Trimesh, config: PlannerConfig) -> List[Tuple[Column,
 
 
 def _grown(columns: List[Tuple[Column, float]], by: float) -> List[Tuple[Column, float]]:
-    """Widen each footprint by ``by`` over the steep rim band, where no other one widens."""
-    wide = [c.footprint.buffer(by) for c, _ in columns]
-    grown = []
-    for i, (column, z_f) in enumerate(columns):
-        others = shapely.union_all([w for j, w in enumerate(wide) if j != i])
-        footprint = column.footprint.union(wide[i].difference(others)).buffer(0)
-        if footprint.geom_type != 'Polygon':
-            footprint = max(footprint.geoms, key=lambda g: g.area)
-        grown.append((Column(faces=column.faces, footprint=footprint), z_f))
-    return grown
+    """Widen each footprint by ``by`` over the steep rim band, sharing a contested band.
+
+    The footprints grow in GROW_STEPS equal steps, each into what no other holds yet, so where
+    two columns' bands meet they split the gap between them about midway instead of leaving a
+    sliver of flat layers (one more sub-volume and travel move) between the two.
+    """
+    footprints = [c.footprint for c, _ in columns]
+    for _ in range(GROW_STEPS):
+        footprints = [_largest(footprint.buffer(by / GROW_STEPS).difference(shapely.union_all(
+            [f for j, f in enumerate(footprints) if j != i])).union(footprint).buffer(0))
+            for i, footprint in enumerate(footprints)]
+    return [(Column(faces=column.faces, footprint=footprint), z_f)
+            for (column, z_f), footprint in zip(columns, footprints)]
+
+
+def _largest(shape) -> Polygon:
+    """Return a polygon itself, or the largest polygon of a collection."""
+    if shape.geom_type == 'Polygon':
+        return shape
+    return max((g for g in shape.geoms if g.geom_type == 'Polygon'), key=lambda g: g.area)
 
 
 def _column(mesh: trimesh.Trimesh, faces: np.ndarray,
@@ -174,8 +193,7 @@ def _column(mesh: trimesh.Trimesh, faces: np.ndarray,
     footprint = shapely.union_all(triangles[shapely.area(triangles) > 0]).buffer(0)
     if footprint.is_empty:
         return None, 0.0
-    if footprint.geom_type != 'Polygon':
-        footprint = max(footprint.geoms, key=lambda g: g.area)
+    footprint = _largest(footprint)
     mask = np.zeros(len(mesh.faces), dtype=bool)
     mask[faces] = True
     z0, h = mesh.bounds[0, 2], config.layer_height_mm
@@ -224,34 +242,111 @@ def _sections(mesh: trimesh.Trimesh, heights: np.ndarray) -> List[Tuple[Polygon,
     return [section_polygons(cut) for cut in cuts]
 
 
-def _stacks(sections: List[Tuple[float, List[Polygon]]],
-            thickness: Optional[float] = None) -> List[SubVolume]:
-    """Group flat sections (z, polygons), bottom up, into stacks that neither split nor merge.
+def _stacks(levels: List[List[Layer]], supports: Supports, kind: str = 'flat', first: int = 0,
+            forks_continue: bool = False) -> List[SubVolume]:
+    """Group layer pieces, bottom up, into stacks that split or merge only at their ends.
 
-    ``thickness`` is the slab each section fills (None: the layer height).
-
-    A piece continues the stack of the one piece under it that it overlaps when that piece has
-    no other piece over it; otherwise it starts a new stack resting on those under it.
+    levels : per layer, its pieces (one-piece layers); numbering starts at ``first``.
+    ``supports`` gives the pieces under a piece that it rests on, with how much.  A piece that
+    rests on one piece only continues that piece's stack when nothing else rests on it, or,
+    with ``forks_continue``, when of the pieces resting on it alone it rests on it most (a
+    column's main layer goes on past the rim sliver that forks off it); any other piece starts
+    a new stack resting on those under it.
     """
     stacks: List[SubVolume] = []
-    previous: List[Tuple[Polygon, int]] = []
-    for z, polygons in sections:
-        below = [[j for j, (p, _) in enumerate(previous) if p.intersects(q)] for q in polygons]
-        above = [sum(1 for b in below if j in b) for j in range(len(previous))]
+    previous: List[Tuple[Layer, int]] = []
+    for pieces in levels:
+        below = [supports(q, [p for p, _ in previous]) for q in pieces]
+        heirs = _heirs(below, len(previous), forks_continue)
         current = []
-        for q, supports in zip(polygons, below):
-            owner = previous[supports[0]][1] if len(supports) == 1 else None
-            if owner is not None and above[supports[0]] == 1:
-                stack = stacks[owner]
+        for i, (layer, under) in enumerate(zip(pieces, below)):
+            if i in heirs:
+                stack = stacks[previous[heirs[i]][1] - first]
             else:
-                stack = SubVolume(len(stacks), 'flat',
-                                  rests_on=sorted({previous[j][1] for j in supports}))
+                stack = SubVolume(first + len(stacks), kind,
+                                  rests_on=sorted({previous[j][1] for j, _ in under}))
                 stacks.append(stack)
-            stack.layers.append(Layer(index=0, kind='flat', height_mm=z, polygons=(q,),
-                                      thickness_mm=thickness))
-            current.append((q, stack.index))
+            stack.layers.append(layer)
+            current.append((layer, stack.index))
         previous = current
     return stacks
+
+
+def _heirs(below: List[List[Tuple[int, float]]], count: int, forks_continue: bool) -> dict:
+    """Map each piece that continues a stack to the piece under it (see ``_stacks``)."""
+    resting = np.zeros(count, dtype=int)
+    alone: dict = {}
+    for i, under in enumerate(below):
+        for j, _ in under:
+            resting[j] += 1
+        if len(under) == 1:
+            alone.setdefault(under[0][0], []).append((under[0][1], i))
+    return {max(pieces)[1]: j for j, pieces in alone.items()
+            if resting[j] == 1 or forks_continue}
+
+
+def _overlaps(spacing: float) -> Supports:
+    """Supports of a flat piece: the pieces under it that it overlaps half a bead wide.
+
+    The width of an overlap is twice its area over its perimeter; the piece overlapped most
+    counts too.  A contact narrower than that carries no bead, but would otherwise merge
+    stacks that touch along a rim into one-layer sub-volumes.
+    """
+    def supports(piece: Layer, under: List[Layer]) -> List[Tuple[int, float]]:
+        q = piece.polygons[0]
+        touching = [j for j, p in enumerate(under) if p.polygons[0].intersects(q)]
+        common = [under[j].polygons[0].intersection(q) for j in touching]
+        area = np.array([c.area for c in common])
+        width = 2.0 * area / np.maximum([c.length for c in common], 1e-12)
+        keep = (width >= 0.5 * spacing) | (area == area.max(initial=0.0))
+        return [(j, float(a)) for j, a, kept in zip(touching, area, keep) if kept]
+    return supports
+
+
+def _contacts(height: float) -> Supports:
+    """Supports of a curved piece: the pieces under it that hold CONTACT of its vertices.
+
+    A vertex is held when a vertex of the piece under it lies within 1.5 layer heights (the
+    next level set is one layer height away along its normal); the piece holding most counts
+    too.  Measured in 3D, as a steep rim sliver beside a column's main layer has next to no
+    XY shadow to overlap.
+    """
+    def supports(piece: Layer, under: List[Layer]) -> List[Tuple[int, float]]:
+        reach = 1.5 * height
+        share = np.array([float((cKDTree(p.vertices).query(
+            piece.vertices, distance_upper_bound=reach)[0] <= reach).mean()) for p in under])
+        keep = (share >= CONTACT) | ((share == share.max(initial=0.0)) & (share > 0))
+        return [(j, float(share[j])) for j in np.flatnonzero(keep)]
+    return supports
+
+
+def _flat(z: float, polygon: Polygon, thickness: Optional[float] = None) -> Layer:
+    """Return a flat layer of one polygon at height z, filling a slab ``thickness`` thick."""
+    return Layer(index=0, kind='flat', height_mm=z, polygons=(polygon,), thickness_mm=thickness)
+
+
+def _column_stacks(layers: List[Layer], rests: List[int], first: int,
+                   height: float) -> List[SubVolume]:
+    """Split a column's curved layers into stacks of their connected pieces (see ``_stacks``).
+
+    Where a column's layers fall apart (bumps rising above its split height, slivers on its
+    steep rim) each part is printed up to where they meet before the nozzle moves to the
+    next, instead of travelling between the parts on every layer; stacks that start on
+    nothing of the column rest on the flat stacks under it (``rests``).
+    """
+    stacks = _stacks([_pieces(layer) for layer in layers], _contacts(height), 'curved', first,
+                     forks_continue=True)
+    for stack in stacks:
+        stack.rests_on = stack.rests_on or list(rests)
+    return stacks
+
+
+def _pieces(layer: Layer) -> List[Layer]:
+    """Return the connected pieces of a curved layer, each a layer with its own vertices."""
+    pieces = list(components(layer.vertices, layer.faces, layer.normals))
+    if len(pieces) == 1:
+        return [layer]
+    return [replace(layer, vertices=v, faces=f, normals=n) for v, f, n in pieces]
 
 
 def _flat_section(polygons: Tuple[Polygon, ...], z: float,
@@ -267,16 +362,25 @@ def _flat_section(polygons: Tuple[Polygon, ...], z: float,
 
 
 def _without_specks(layer: Layer, config: PlannerConfig) -> Optional[Layer]:
-    """Drop the pieces of a column's curved layer smaller than a few beads (rim specks).
+    """Drop the pieces of a column's curved layer smaller than a few beads or thinner than one.
 
-    Where a level set meets the column's footprint or split height it can leave specks that
-    no ring fits in but that would each cost a travel move; None when nothing is left.
+    Where a level set meets the column's footprint or split height it can leave specks, and
+    along a steep rim ribbons, that no ring fits in (a ribbon's width, twice its area over its
+    rim's length, under a sliver; a disk that passes this is still under the speck area) but
+    that would each cost a sub-volume and a travel move; None when nothing is left.
     """
     labels = trimesh.graph.connected_component_labels(
         trimesh.Trimesh(layer.vertices, layer.faces, process=False).face_adjacency,
         node_count=len(layer.faces))
     area = np.bincount(labels, weights=triangle_areas(layer.vertices, layer.faces))
-    keep = area[labels] >= SPECK_BEADS * config.path_spacing_mm ** 2
+    rim = boundary_edges(layer.faces)
+    owner = np.zeros(len(layer.vertices), dtype=int)
+    owner[layer.faces.ravel()] = np.repeat(labels, 3)
+    length = np.bincount(owner[rim[:, 0]], minlength=len(area), weights=np.linalg.norm(
+        layer.vertices[rim[:, 0]] - layer.vertices[rim[:, 1]], axis=1))
+    spacing = config.path_spacing_mm
+    wide = 2.0 * area >= SLIVER * spacing * length
+    keep = (area >= SPECK_BEADS * spacing ** 2)[labels] & wide[labels]
     if keep.all():
         return layer
     if not keep.any():
@@ -294,7 +398,9 @@ def _print_order(volumes: List[SubVolume], config: PlannerConfig) -> Tuple[List[
     """Depth-first print order under the nozzle clearance check; also count forced conflicts.
 
     Of the sub-volumes whose supports are printed, those resting on the last one come first,
-    lowest first; the first that the nozzle can print without hitting printed material, and
+    then those whose first layer the last one's top layer comes within a bridge of (the move
+    between them can deposit), lowest first; the first that the nozzle can print without
+    hitting printed material, and
     after which the next few candidates still can, is taken.  When none can, the first is
     taken anyway and counted as a clearance conflict.
     """
@@ -305,8 +411,11 @@ def _print_order(volumes: List[SubVolume], config: PlannerConfig) -> Tuple[List[
     while todo:
         printed = {d.index for d in done}
         ready = [v for v in todo if all(r in printed for r in v.rests_on)] or todo
-        last = done[-1].index if done else None
-        ready.sort(key=lambda v: (last not in v.rests_on, v.bottom))
+        last = done[-1] if done else None
+        reach = BRIDGE * config.path_spacing_mm
+        ready.sort(key=lambda v: (last is None or last.index not in v.rests_on,
+                                  last is None or _gap(last.layers[-1], v.layers[0]) > reach,
+                                  v.bottom))
         clear = [v for v in ready if clearance.allows(v)]
         if not clear:
             conflicts += 1
@@ -317,6 +426,16 @@ def _print_order(volumes: List[SubVolume], config: PlannerConfig) -> Tuple[List[
         done.append(chosen)
         clearance.add(chosen)
     return done, conflicts
+
+
+def _gap(below: Layer, above: Layer) -> float:
+    """Shortest distance from one layer to another, mm (polygon interiors count for flat ones)."""
+    if below.kind == 'curved' and above.kind == 'curved':
+        return float(cKDTree(below.vertices).query(above.vertices)[0].min())
+    flat, other = (below, above) if below.kind == 'flat' else (above, below)
+    points = _layer_points(other)
+    across = shapely.distance(shapely.union_all(flat.polygons), shapely.points(points[:, :2]))
+    return float(np.hypot(across, points[:, 2] - flat.height_mm).min())
 
 
 class Clearance:

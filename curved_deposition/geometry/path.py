@@ -123,11 +123,60 @@ def limit_tilt(axes: np.ndarray, max_tilt_deg: float) -> np.ndarray:
 
 
 def _hop(start: np.ndarray, end: np.ndarray, axis_start: np.ndarray, axis_end: np.ndarray,
-         max_step: float) -> Tuple[np.ndarray, np.ndarray]:
-    """Intermediate points and axes of a straight hop, excluding both ends."""
-    t = split_segments([np.ceil(np.linalg.norm(end - start) / (0.98 * max_step))])[1][1:, None]
+         max_step: float, height: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray]:
+    """Intermediate points and axes of a hop, excluding both ends.
+
+    Straight, or with a ``height`` up to it over the start, across, and down onto the end.
+    """
+    corners = [start, end] if height is None else [
+        start, np.append(start[:2], height), np.append(end[:2], height), end]
+    legs = [(a, b) for a, b in zip(corners, corners[1:]) if np.linalg.norm(b - a) > 0]
+    if not legs:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    points = np.concatenate([a + split_segments([np.ceil(np.linalg.norm(b - a) / (
+        0.98 * max_step))])[1][:, None] * (b - a) for a, b in legs])[1:]   # each leg's start
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(
+        np.vstack([start, points, end]), axis=0), axis=1))])
+    t = (along[1:-1] / along[-1])[:, None]
     axes = (1 - t) * axis_start + t * axis_end
-    return start + t * (end - start), axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    return points, axes / np.linalg.norm(axes, axis=1, keepdims=True)
+
+
+class _Printed:
+    """The layer paths' points in print order, to find printed material under a travel move."""
+
+    def __init__(self, paths: List['LayerPath'], spacing: float) -> None:
+        """Index the XY of every layer point (hop points are not material, so left out)."""
+        self.points = np.concatenate([p.points for p in paths]) if paths else np.zeros((0, 3))
+        self.order = np.cumsum([0] + [len(p.points) for p in paths])
+        self.tree = None
+        self.spacing = spacing
+
+    def lift(self, start: np.ndarray, end: np.ndarray, before: int, lift: float
+             ) -> Optional[float]:
+        """Height a travel from start to end must rise to, or None when its line is clear.
+
+        The line is clear when no point of the ``before`` layer paths printed before it lies
+        within a spacing of it in XY and above it; otherwise the move rises ``lift`` over
+        the highest such point and both ends.
+        """
+        if lift <= 0.0:
+            return None
+        if self.tree is None:
+            self.tree = cKDTree(self.points[:, :2])
+        steps = max(int(np.ceil(np.linalg.norm(end[:2] - start[:2]) / self.spacing)), 1)
+        line = start + np.linspace(0.0, 1.0, steps + 1)[:, None] * (end - start)
+        near = self.tree.query_ball_point(line[:, :2], self.spacing)
+        top = np.array([self._highest(np.asarray(found, dtype=int), self.order[before])
+                        for found in near])
+        if not (top > line[:, 2] + 1e-6).any():
+            return None
+        return float(max(top.max(), start[2], end[2]) + lift)
+
+    def _highest(self, found: np.ndarray, rows: int) -> float:
+        """Highest z of the points ``found`` among the first ``rows`` (-inf when none)."""
+        found = found[found < rows]
+        return float(self.points[found, 2].max()) if len(found) else -np.inf
 
 
 def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
@@ -136,18 +185,22 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     Consecutive points end up at most one spacing apart; a layer hop longer than BRIDGE ×
     spacing is marked as travel rather than deposited. The nozzle axes are the layer normals
     smoothed along the path within their cone (:mod:`.axis`), with points added where they
-    would turn by more than MAX_TURN_DEG in one move. Also returns the length of each hop
-    between layers, mm.
+    would turn by more than MAX_TURN_DEG in one move. A travel hop whose straight line would
+    pass through printed material rises ``travel_lift_mm`` over it instead (``_Printed``).
+    Also returns the straight length of each hop between layers, mm.
     """
     spacing = config.path_spacing_mm
     far = BRIDGE * spacing
     points, axes, layer, travel, hops = [], [], [], [], []
-    for path in paths:
+    printed = _Printed(paths, spacing)
+    for k, path in enumerate(paths):
         if points:
             start, end = points[-1][-1], path.points[0]
             hops.append(float(np.linalg.norm(end - start)))
-            hop_points, hop_axes = _hop(start, end, axes[-1][-1], path.axes[0], spacing)
             is_travel = bool(np.linalg.norm(end - start) > far)
+            hop_points, hop_axes = _hop(start, end, axes[-1][-1], path.axes[0], spacing,
+                                        printed.lift(start, end, k, config.travel_lift_mm)
+                                        if is_travel else None)
             points.append(hop_points)
             axes.append(hop_axes)
             layer.append(np.full(len(hop_points), path.layer))
@@ -226,12 +279,26 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
     for i, layer in enumerate(layers):
         notify('fill', 0.5 + 0.5 * i / len(layers))
         end = paths[-1].points[-1] if paths else None
+        if _off_seam(starts[i], end, BRIDGE * spacing):
+            near = candidates[i][np.linalg.norm(candidates[i] - end, axis=1) <= BRIDGE * spacing]
+            if len(near):
+                starts[i:] = clock.run('fill', seams, [near] + candidates[i + 1:],
+                                       BRIDGE * spacing)
         following = next((p for p in starts[i + 1:] if p is not None), None)
         path = fill_layer(pieces[i], rings[i], layer.index, config, starts[i], clock, end,
                           following)
         if path is not None:
             paths.append(path)
     return paths
+
+
+def _off_seam(seam: Optional[np.ndarray], end: Optional[np.ndarray], reach: float) -> bool:
+    """Tell whether the last layer ended out of reach of this layer's seam.
+
+    A layer whose rings took more than one walk ends away from its own seam; the seams from
+    there up are then chosen again, starting within reach of where it ended.
+    """
+    return seam is not None and end is not None and np.linalg.norm(seam - end) > reach
 
 
 def seams(candidates: List[np.ndarray], reach: float) -> List[Optional[np.ndarray]]:
@@ -244,11 +311,13 @@ def seams(candidates: List[np.ndarray], reach: float) -> List[Optional[np.ndarra
     used = [i for i, c in enumerate(candidates) if len(c)]
     if not used:
         return [None] * len(candidates)
-    picks = [_seam_candidates(candidates[used[0]], np.zeros((0, 3)))]
+    spreads = [_spread(candidates[i]) for i in used] + [np.zeros((0, 3))]
+    picks = [_seam_candidates(candidates[used[0]], np.zeros((0, 3)), spreads[1])]
     cost = np.zeros(len(picks[0]))
     choices = []
-    for after in used[1:]:
-        picks.append(_seam_candidates(candidates[after], picks[-1][np.argsort(cost)[:MAX_SEAMS]]))
+    for k, after in enumerate(used[1:], start=1):
+        best = picks[-1][np.argsort(cost)[:MAX_SEAMS]]
+        picks.append(_seam_candidates(candidates[after], best, spreads[k + 1]))
         hop = np.linalg.norm(picks[-2][:, None] - picks[-1][None], axis=2)
         total = cost[:, None] + (hop > reach) + 1e-3 * hop / reach
         choices.append(np.argmin(total, axis=0))
@@ -262,16 +331,27 @@ def seams(candidates: List[np.ndarray], reach: float) -> List[Optional[np.ndarra
     return result
 
 
-def _seam_candidates(points: np.ndarray, best: np.ndarray) -> np.ndarray:
-    """Return seam candidates on a layer: a spread of its points and those nearest ``best``.
+def _seam_candidates(points: np.ndarray, best: np.ndarray, above: np.ndarray) -> np.ndarray:
+    """Return seam candidates on a layer: a spread of it and its points nearest best and above.
 
     ``best`` (m, 3) are the previous layer's cheapest candidates so far, so every chain of
     short hops up the stack is carried on, even where the spread alone is sparser than a bead;
     taken by cost, not evenly, such chains no longer thin out layer by layer (the 3 mm
     hemispherical shell's eight curved layers lost them all and needed a travel move).
+    ``above`` is the next layer's spread, so that a wide layer under a small one (a stack's top
+    under a column's first layer) offers a seam next to it.
     """
-    spread = points[np.linspace(0, len(points) - 1, min(len(points), MAX_SEAMS)).astype(int)]
-    if not len(best):
-        return spread
-    nearest = points[cKDTree(points).query(best)[1]]
-    return np.unique(np.concatenate([spread, nearest]), axis=0)
+    return np.unique(np.concatenate([_spread(points), _nearest_to(points, best),
+                                     _nearest_to(points, above)]), axis=0)
+
+
+def _spread(points: np.ndarray) -> np.ndarray:
+    """Return up to MAX_SEAMS points (k, 3) spread evenly over a layer's points."""
+    return points[np.linspace(0, len(points) - 1, min(len(points), MAX_SEAMS)).astype(int)]
+
+
+def _nearest_to(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Return up to MAX_SEAMS of ``points`` (k, 3) nearest each of ``targets`` (m, 3)."""
+    if not len(points) or not len(targets):
+        return np.zeros((0, 3))
+    return _spread(np.unique(points[cKDTree(points).query(targets)[1]], axis=0))
