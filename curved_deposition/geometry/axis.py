@@ -15,7 +15,7 @@ the field where the cone binds, and the next filter pass smooths that bend).
 from typing import Tuple
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
+from scipy.signal import oaconvolve
 
 from curved_deposition.geometry.meshtools import split_segments
 
@@ -47,11 +47,25 @@ def smooth_axes(points: np.ndarray, normals: np.ndarray, sigma_mm: float, cone_d
     axes = normals.copy()
     for _ in range(SMOOTHING_ROUNDS):
         sampled = np.column_stack([np.interp(grid, arc, axes[:, k]) for k in range(3)])
-        sampled = gaussian_filter1d(sampled, sigma_mm / GRID_STEP_MM, axis=0, mode='nearest')
+        sampled = gaussian_along(sampled, sigma_mm / GRID_STEP_MM)
         axes = np.column_stack([np.interp(arc, grid, sampled[:, k]) for k in range(3)])
         axes = within_cone(unit(axes), normals, cone)
         axes = within_cone(axes, np.broadcast_to(Z, axes.shape), tilt)
     return axes
+
+
+def gaussian_along(values: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian filter (sigma in samples) of values (n, d) along axis 0, edges held.
+
+    The same kernel as ``scipy.ndimage.gaussian_filter1d(mode='nearest')`` (radius 4 sigma),
+    convolved by FFT: the direct filter costs 8 sigma multiplications per sample, seconds on
+    million-point paths at sigma = 100 samples.
+    """
+    radius = int(4.0 * sigma + 0.5)
+    kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
+    padded = np.pad(values, ((radius, radius), (0, 0)), mode='edge')
+    return np.column_stack([oaconvolve(column, kernel / kernel.sum(), mode='valid')
+                            for column in padded.T])
 
 
 def unit(vectors: np.ndarray) -> np.ndarray:
