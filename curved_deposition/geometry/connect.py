@@ -286,23 +286,23 @@ def _splices(loop: _Loop, child: _Loop, start: float, direction: int, offsets: n
     entry = loop.at(start + direction * offsets)
     enter_at = child.arc[tree.query(entry)[1]]
     reach = np.linalg.norm(child.at(enter_at) - entry, axis=1)
-    best = (np.full(len(offsets), np.inf),) + (np.zeros(len(offsets)),) * 4
-    for skip in spacing * np.linspace(0.25, SKIP, 6):
-        leave = loop.at(start + direction * (offsets + skip))
-        forward = np.mod(child.arc[tree.query(leave)[1]] - enter_at, child.length)
-        e = np.where(forward >= 0.5 * child.length, 1, -1)
-        span = np.where(e > 0, forward, child.length - forward)
-        whole = (forward < 1e-9) | (child.length - forward < 1e-9)
-        span = np.where(whole, child.span(CLOSE * spacing), span)
-        e = np.where(whole, 1, e)
-        back = np.linalg.norm(child.at(enter_at + e * span) - leave, axis=1)
-        child_skip = child.length - span
-        cost = np.maximum(reach, back) + 2.0 * np.abs(child_skip + skip - reach - back)
-        cost[(np.maximum(reach, back) > BRIDGE * spacing) | (child_skip > SKIP * spacing)] = np.inf
-        better = cost < best[0]
-        best = tuple(np.where(better, new, old) for new, old in
-                     zip((cost, np.full(len(offsets), skip), enter_at, e, span), best))
-    return best
+    skips = spacing * np.linspace(0.25, SKIP, 6)[:, None]          # all skips at once: (6, k)
+    leave = loop.at((start + direction * (offsets + skips)).ravel())
+    forward = np.mod(child.arc[tree.query(leave)[1]].reshape(len(skips), -1) - enter_at,
+                     child.length)
+    e = np.where(forward >= 0.5 * child.length, 1, -1)
+    span = np.where(e > 0, forward, child.length - forward)
+    whole = (forward < 1e-9) | (child.length - forward < 1e-9)
+    span = np.where(whole, child.span(CLOSE * spacing), span)
+    e = np.where(whole, 1, e)
+    back = np.linalg.norm(child.at((enter_at + e * span).ravel()) - leave,
+                          axis=1).reshape(e.shape)
+    child_skip = child.length - span
+    bridge = np.maximum(reach, back)
+    cost = bridge + 2.0 * np.abs(child_skip + skips - reach - back)
+    cost[(bridge > BRIDGE * spacing) | (child_skip > SKIP * spacing)] = np.inf
+    pick, column = np.argmin(cost, axis=0), np.arange(len(offsets))  # the shortest skip on ties
+    return (cost[pick, column], skips[pick, 0], enter_at, e[pick, column], span[pick, column])
 
 
 def _assemble(pieces: List[Tuple[np.ndarray, ...]], spacing: float) -> JoinedPath:
