@@ -42,6 +42,7 @@ LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 RAY_SHIFT = 1e-3 * np.sqrt([2.0, 3.0])  # parity rays beside the nodes (× step), off round values
 VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating the deepest point
+SEED_SAMPLES = 300     # points per round refining the deepest point from a distance grid's
 
 
 @dataclass(frozen=True)
@@ -340,18 +341,26 @@ def curved_levels(phi_max: float, h: float) -> np.ndarray:
 
 
 def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
-             column: Optional[Column] = None) -> float:
+             column: Optional[Column] = None,
+             seed: Optional[Tuple[np.ndarray, float]] = None) -> float:
     """Largest depth below the upper surface inside the solid (and column) above z_f, mm.
 
-    Random samples locate the deepest region; three rounds of resampling around the best point
-    refine it to a small fraction of the part size.
+    Without a ``seed``, random samples of the region locate the deepest point; a seed (the
+    deepest node of a distance grid and the grid step) starts the search there instead.  Rounds
+    of resampling in ever smaller boxes around the best point refine it to a small fraction of
+    the part size (of the grid step with a seed).
     """
     rng = np.random.default_rng(0)
-    lo, hi = _box(mesh, z_f, column)
-    best, radius = None, float(np.linalg.norm(hi - lo))
-    above = mesh.vertices[mesh.vertices[:, 2] >= z_f]
-    candidates = np.concatenate([rng.uniform(lo, hi, size=(8000, 3)),
-                                 above[rng.permutation(len(above))[:VERTEX_SAMPLES]]])
+    if seed is None:
+        lo, hi = _box(mesh, z_f, column)
+        above = mesh.vertices[mesh.vertices[:, 2] >= z_f]
+        candidates = np.concatenate([rng.uniform(lo, hi, size=(8000, 3)),
+                                     above[rng.permutation(len(above))[:VERTEX_SAMPLES]]])
+        radius, shrink, count = float(np.linalg.norm(hi - lo)), 0.1, 2000
+        best = None
+    else:
+        best, radius, shrink, count = seed[0], seed[1], 0.25, SEED_SAMPLES
+        candidates = best + rng.uniform(-radius, radius, size=(count, 3))
     for _ in range(4):
         keep = (candidates[:, 2] >= z_f) & _inside(mesh, candidates)
         if column is not None:
@@ -363,8 +372,8 @@ def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
             return 0.0
         depth = _distance_to(upper, pts)
         best = pts[np.argmax(depth)]
-        radius *= 0.1
-        candidates = best + rng.uniform(-radius, radius, size=(2000, 3))
+        radius *= shrink
+        candidates = best + rng.uniform(-radius, radius, size=(count, 3))
     return float(depth.max())
 
 
@@ -457,9 +466,13 @@ def _box(mesh: trimesh.Trimesh, z_f: float, column: Optional[Column]) -> np.ndar
     return box
 
 
-def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi_max: float,
-                  config: PlannerConfig, column: Optional[Column] = None) -> DistanceGrid:
-    """Sample the distance to the upper surface over the region above z_f, bounded in size."""
+def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
+                  config: PlannerConfig, column: Optional[Column] = None
+                  ) -> Tuple[DistanceGrid, float]:
+    """Sample the distance to the upper surface over the region above z_f, bounded in size.
+
+    Also returns the largest depth in the region, refined from the deepest inside node.
+    """
     lo, hi = _box(mesh, z_f, column)
     extent = hi - lo
     step = float(np.clip((float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0),
@@ -471,11 +484,27 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     cube = np.ones((3, 3, 3), dtype=bool)
     cells = binary_dilation(inside, cube)
     read = np.argwhere(binary_dilation(cells, cube))
-    cap = phi_max + 2 * step
-    values = np.full(shape, cap)
-    values[tuple(read.T)] = np.minimum(_distance_to(upper, lo + step * read, upper_bound=cap), cap)
+    distance = _distance_to(upper, lo + step * read)
+    values = np.full(shape, distance.max(initial=0.0) + 2 * step)
+    values[tuple(read.T)] = distance
+    phi_max = _phi_max(mesh, upper, z_f, column, _deepest_node(values, inside, lo, step, z_f,
+                                                               column))
     values = _nudge_off_levels(values, curved_levels(phi_max, config.layer_height_mm), step)
-    return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells)
+    return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells), phi_max
+
+
+def _deepest_node(values: np.ndarray, inside: np.ndarray, origin: np.ndarray, step: float,
+                  z_f: float, column: Optional[Column]) -> Optional[Tuple[np.ndarray, float]]:
+    """Seed for ``_phi_max``: the deepest inside node above z_f (in the column) and the step."""
+    nodes = np.argwhere(inside)
+    points = origin + step * nodes
+    keep = points[:, 2] >= z_f
+    if column is not None:
+        keep &= column.field(points) >= 0
+    if not keep.any():
+        return None
+    depth = values[tuple(nodes[keep].T)]
+    return points[keep][int(np.argmax(depth))], step
 
 
 def inside_nodes(mesh: trimesh.Trimesh, axes: List[np.ndarray]) -> np.ndarray:
@@ -555,11 +584,13 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     upper.remove_unreferenced_vertices()
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
-    phi_max = _phi_max(mesh, upper, z_f, column)
-    depths = curved_levels(phi_max, config.layer_height_mm)
-    directions = (eq1_directions(upper.vertices, upper.faces)
-                  if config.layer_method == 'propagation' else None)
     grid = None
+    if config.layer_method == 'propagation':
+        directions = eq1_directions(upper.vertices, upper.faces)
+        phi_max = _phi_max(mesh, upper, z_f, column)
+    else:
+        grid, phi_max = distance_grid(mesh, upper, z_f, config, column)
+    depths = curved_levels(phi_max, config.layer_height_mm)
     layers, folded_layers = [], 0
     for i, depth in enumerate(depths[::-1]):
         if progress:
@@ -573,8 +604,6 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
                 folded_layers += 1
         else:
             method = 'level_set'
-            if grid is None:
-                grid = distance_grid(mesh, upper, z_f, phi_max, config, column)
             verts, faces = level_set_surface(upper, grid, depth)
             verts, faces = _clip_to_region(mesh, verts, faces, z_f, config, grid, column)
         if len(faces) == 0:
