@@ -111,12 +111,28 @@ def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spac
     if top - count * spacing > CORE_BAND * spacing:
         values.append(0.5 * (count * spacing + top))
     levels = []
-    for value in values:
-        loops = _drop_satellites([loop for loop in iso_loops(uv, faces, distance, value, vertices)
+    for value, band in zip(values, _level_bands(faces, distance, values)):
+        loops = _drop_satellites([loop for loop in iso_loops(uv, band, distance, value, vertices)
                                   if len(loop) >= 3], spacing)
         if loops:
             levels.append(loops)
     return levels
+
+
+def _level_bands(faces: np.ndarray, field: np.ndarray, values: List[float]) -> List[np.ndarray]:
+    """Per iso-value (ascending), the faces (in mesh order) whose field range holds it.
+
+    Bucketing the faces once keeps each level's tracing to the faces it can cross, instead of
+    a pass over the whole layer per ring.
+    """
+    corner = field[faces]
+    first = np.searchsorted(values, corner.min(axis=1) - 1e-9, side='left')
+    last = np.searchsorted(values, corner.max(axis=1) + 1e-9, side='right')
+    count = np.maximum(last - first, 0)
+    face = np.repeat(np.arange(len(faces)), count)
+    level = np.arange(len(face)) - np.repeat(np.cumsum(count) - count, count) + first[face]
+    order = np.argsort(level, kind='stable')
+    return np.split(faces[face[order]], np.searchsorted(level[order], np.arange(1, len(values))))
 
 
 def _drop_satellites(loops: List[np.ndarray], spacing: float) -> List[np.ndarray]:
