@@ -211,8 +211,8 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
     rings = []
     for i, layer_pieces in enumerate(pieces):
         notify('fill', 0.5 * i / len(layers))
-        rings.append([clock.run('fill', Rings, p.rings(spacing), spacing,
-                                lambda uv, p=p: p.lift(uv)[0]) for p in layer_pieces])
+        rings.append([clock.run('fill', Rings, p.rings(spacing), spacing, p.place)
+                      for p in layer_pieces])
     candidates = [np.concatenate([r.points for r in layer] or [np.zeros((0, 3))])
                   for layer in rings]
     starts = clock.run('fill', seams, candidates, BRIDGE * spacing)

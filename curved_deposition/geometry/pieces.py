@@ -80,6 +80,12 @@ class LayerPiece:
             lift = SurfaceNormals(self.vertices, self.normals, tree).to_3d
             object.__setattr__(self, 'lift', lift)
 
+    def place(self, points: np.ndarray) -> np.ndarray:
+        """Layer points (k, 3) of ring points: those traced on the layer itself already are."""
+        if self.uv is None and self.vertices is not None:
+            return np.asarray(points, dtype=float)
+        return self.lift(points)[0]
+
     def distance(self, point: Optional[np.ndarray]) -> float:
         """Distance from a 3D point to the piece (0 for flat layers, which are one piece)."""
         if point is None or self.vertices is None:
