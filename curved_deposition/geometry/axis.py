@@ -15,7 +15,7 @@ the field where the cone binds, and the next filter pass smooths that bend).
 from typing import Tuple
 
 import numpy as np
-from scipy.signal import oaconvolve
+from scipy.fft import irfft, next_fast_len, rfft
 
 from curved_deposition.geometry.meshtools import split_segments
 
@@ -64,8 +64,9 @@ def gaussian_along(values: np.ndarray, sigma: float) -> np.ndarray:
     radius = int(4.0 * sigma + 0.5)
     kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
     padded = np.pad(values, ((radius, radius), (0, 0)), mode='edge')
-    return np.column_stack([oaconvolve(column, kernel / kernel.sum(), mode='valid')
-                            for column in padded.T])
+    size = next_fast_len(len(padded) + 2 * radius, real=True)
+    spectrum = rfft(padded, size, axis=0) * rfft(kernel / kernel.sum(), size)[:, None]
+    return irfft(spectrum, size, axis=0)[2 * radius:len(padded)]
 
 
 def unit(vectors: np.ndarray) -> np.ndarray:
