@@ -32,7 +32,6 @@ import scipy.sparse
 import scipy.sparse.csgraph
 import scipy.sparse.linalg
 from shapely.geometry import Polygon
-from sklearn.manifold import smacof as sklearn_smacof
 
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.meshtools import triangle_areas
@@ -288,6 +287,7 @@ def smacof(vertices: np.ndarray, faces: np.ndarray, landmarks: int,
            max_vertices: int) -> np.ndarray:
     """Metric SMACOF from the Isomap start: full matrix up to max_vertices, else sparse stress."""
     if len(vertices) <= max_vertices:
+        from sklearn.manifold import smacof as sklearn_smacof   # ~1 s to import: only here
         dist = all_pairs_geodesics(vertices, faces)
         start = classical_mds(dist)[0]
         return sklearn_smacof(dist, metric=True, init=start, n_init=1,
