@@ -342,15 +342,18 @@ def curved_levels(phi_max: float, h: float) -> np.ndarray:
 
 def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
              column: Optional[Column] = None,
-             seed: Optional[Tuple[np.ndarray, float]] = None) -> float:
+             seed: Optional[Tuple[np.ndarray, float]] = None,
+             inside: Optional[Callable[[np.ndarray], np.ndarray]] = None) -> float:
     """Largest depth below the upper surface inside the solid (and column) above z_f, mm.
 
     Without a ``seed``, random samples of the region locate the deepest point; a seed (the
     deepest node of a distance grid and the grid step) starts the search there instead.  Rounds
     of resampling in ever smaller boxes around the best point refine it to a small fraction of
-    the part size (of the grid step with a seed).
+    the part size (of the grid step with a seed).  ``inside`` tests points (k, 3) -> (k,) bool,
+    by default the winding number.
     """
     rng = np.random.default_rng(0)
+    inside = inside or (lambda points: _inside(mesh, points))
     if seed is None:
         lo, hi = _box(mesh, z_f, column)
         above = mesh.vertices[mesh.vertices[:, 2] >= z_f]
@@ -362,7 +365,7 @@ def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
         best, radius, shrink, count = seed[0], seed[1], 0.25, SEED_SAMPLES
         candidates = best + rng.uniform(-radius, radius, size=(count, 3))
     for _ in range(4):
-        keep = (candidates[:, 2] >= z_f) & _inside(mesh, candidates)
+        keep = (candidates[:, 2] >= z_f) & inside(candidates)
         if column is not None:
             keep &= column.field(candidates) >= 0
         pts = candidates[keep]
@@ -487,10 +490,12 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
     distance = _distance_to(upper, lo + step * read)
     values = np.full(shape, distance.max(initial=0.0) + 2 * step)
     values[tuple(read.T)] = distance
-    phi_max = _phi_max(mesh, upper, z_f, column, _deepest_node(values, inside, lo, step, z_f,
-                                                               column))
-    values = _nudge_off_levels(values, curved_levels(phi_max, config.layer_height_mm), step)
-    return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells), phi_max
+    grid = DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells)
+    phi_max = _phi_max(mesh, upper, z_f, column,
+                       _deepest_node(values, inside, lo, step, z_f, column),
+                       lambda points: grid.contains(mesh, points))
+    _nudge_off_levels(values, curved_levels(phi_max, config.layer_height_mm), step)
+    return grid, phi_max
 
 
 def _deepest_node(values: np.ndarray, inside: np.ndarray, origin: np.ndarray, step: float,
@@ -549,7 +554,7 @@ def inside_nodes(mesh: trimesh.Trimesh, axes: List[np.ndarray]) -> np.ndarray:
 
 
 def _nudge_off_levels(values: np.ndarray, levels: np.ndarray, step: float) -> np.ndarray:
-    """Move samples that sit almost on an iso-level off it, so marching cubes makes no slivers."""
+    """Move samples that sit almost on an iso-level off it, in place: no marching-cubes slivers."""
     eps = 0.02 * step
     for level in levels:
         near = np.abs(values - level) < eps
