@@ -42,7 +42,7 @@ LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 RAY_SHIFT = 1e-3 * np.sqrt([2.0, 3.0])  # parity rays beside the nodes (× step), off round values
 VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating the deepest point
-SEED_SAMPLES = 300     # points per round refining the deepest point from a distance grid's
+SEED_SAMPLES = 150     # points per round refining the deepest point from a distance grid
 
 
 @dataclass(frozen=True)
