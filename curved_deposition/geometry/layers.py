@@ -407,14 +407,16 @@ def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
 
 
 def _grid_phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
-                  config: PlannerConfig, column: Optional[Column] = None) -> float:
+                  config: PlannerConfig) -> float:
     """``_phi_max`` started from the deepest node of a coarse distance grid.
 
     Deep points are the slowest distance queries (milliseconds each near the centre of a
     sphere's cap), so the grid, COARSE times the finest level-set step, replaces the random
-    search's 12,000 samples; its own inside test replaces four winding-number trees.
+    search's 12,000 samples; its own inside test replaces four winding-number trees.  For the
+    whole part only: a column's deepest point can lie on its footprint's edge, where this missed
+    it by 0.075 mm on the 200 mm bar (a layer fewer), so columns keep the random search.
     """
-    box = _box(mesh, z_f, column)
+    box = _box(mesh, z_f, None)
     step = COARSE * float(np.clip((float(np.prod(box[1] - box[0] + 1e-9))
                                    / config.grid_cells_max) ** (1.0 / 3.0),
                                   config.layer_height_mm / 4.0, config.layer_height_mm))
@@ -422,12 +424,10 @@ def _grid_phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
     nodes = np.argwhere(grid.inside)
     points = grid.origin + step * nodes
     keep = points[:, 2] >= z_f
-    if column is not None:
-        keep &= column.field(points) >= 0
     if not keep.any():
-        return _phi_max(mesh, upper, z_f, column)
+        return _phi_max(mesh, upper, z_f)
     deepest = points[keep][int(np.argmax(grid.values[tuple(nodes[keep].T)]))]
-    return _phi_max(mesh, upper, z_f, column, (deepest, step),
+    return _phi_max(mesh, upper, z_f, None, (deepest, step),
                     lambda candidates: grid.contains(mesh, candidates))
 
 
@@ -636,8 +636,9 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     upper.remove_unreferenced_vertices()
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
-    phi_max = (_phi_max(mesh, upper, z_f, column) if config.layer_method == 'propagation'
-               else _grid_phi_max(mesh, upper, z_f, config, column))
+    phi_max = (_grid_phi_max(mesh, upper, z_f, config)
+               if config.layer_method == 'level_set' and column is None
+               else _phi_max(mesh, upper, z_f, column))
     depths, thickness = stack_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)
