@@ -413,8 +413,8 @@ def _grid_phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
     Deep points are the slowest distance queries (milliseconds each near the centre of a
     sphere's cap), so the grid, COARSE times the finest level-set step, replaces the random
     search's 12,000 samples; its own inside test replaces four winding-number trees.  For the
-    whole part only: a column's deepest point can lie on its footprint's edge, where this missed
-    it by 0.075 mm on the 200 mm bar (a layer fewer), so columns keep the random search.
+    whole part only: a column's deepest point can lie on its footprint's edge, where this found
+    0.026 mm less than the random search on the 200 mm bar, so columns keep that search.
     """
     box = _box(mesh, z_f, None)
     step = COARSE * float(np.clip((float(np.prod(box[1] - box[0] + 1e-9))
