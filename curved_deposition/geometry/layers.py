@@ -43,6 +43,8 @@ LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 RAY_SHIFT = 1e-3 * np.sqrt([2.0, 3.0])  # parity rays beside the nodes (× step), off round values
 VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating the deepest point
+SEED_SAMPLES = 150     # points per round refining the deepest point from a coarse grid's
+COARSE = 4             # that coarse grid's step, in steps of the finest level-set grid
 RING_STRETCH = 4.0 / 3.0  # rings widen at most this much (the thinnest slab of 2+ is 0.75 h)
 
 
@@ -366,20 +368,30 @@ def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray
 
 
 def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
-             column: Optional[Column] = None) -> float:
+             column: Optional[Column] = None,
+             seed: Optional[Tuple[np.ndarray, float]] = None,
+             inside: Optional[Callable[[np.ndarray], np.ndarray]] = None) -> float:
     """Largest depth below the upper surface inside the solid (and column) above z_f, mm.
 
-    Random samples locate the deepest region; three rounds of resampling around the best point
-    refine it to a small fraction of the part size.
+    Without a ``seed``, random samples of the region locate the deepest point; a seed (a point
+    and a box half-size, from ``_grid_phi_max``) starts the search there instead.  Rounds of
+    resampling in ever smaller boxes around the best point refine it.  ``inside`` tests points
+    (k, 3) -> (k,) bool, by default the winding number.
     """
     rng = np.random.default_rng(0)
-    lo, hi = _box(mesh, z_f, column)
-    best, radius = None, float(np.linalg.norm(hi - lo))
-    above = mesh.vertices[mesh.vertices[:, 2] >= z_f]
-    candidates = np.concatenate([rng.uniform(lo, hi, size=(8000, 3)),
-                                 above[rng.permutation(len(above))[:VERTEX_SAMPLES]]])
+    inside = inside or (lambda points: _inside(mesh, points))
+    if seed is None:
+        lo, hi = _box(mesh, z_f, column)
+        above = mesh.vertices[mesh.vertices[:, 2] >= z_f]
+        candidates = np.concatenate([rng.uniform(lo, hi, size=(8000, 3)),
+                                     above[rng.permutation(len(above))[:VERTEX_SAMPLES]]])
+        radius, shrink, count = float(np.linalg.norm(hi - lo)), 0.1, 2000
+        best = None
+    else:
+        best, radius, shrink, count = seed[0], seed[1], 0.25, SEED_SAMPLES
+        candidates = best + rng.uniform(-radius, radius, size=(count, 3))
     for _ in range(4):
-        keep = (candidates[:, 2] >= z_f) & _inside(mesh, candidates)
+        keep = (candidates[:, 2] >= z_f) & inside(candidates)
         if column is not None:
             keep &= column.field(candidates) >= 0
         pts = candidates[keep]
@@ -389,9 +401,34 @@ def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
             return 0.0
         depth = _distance_to(upper, pts)
         best = pts[np.argmax(depth)]
-        radius *= 0.1
-        candidates = best + rng.uniform(-radius, radius, size=(2000, 3))
+        radius *= shrink
+        candidates = best + rng.uniform(-radius, radius, size=(count, 3))
     return float(depth.max())
+
+
+def _grid_phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
+                  config: PlannerConfig) -> float:
+    """``_phi_max`` started from the deepest node of a coarse distance grid.
+
+    Deep points are the slowest distance queries (milliseconds each near the centre of a
+    sphere's cap), so the grid, COARSE times the finest level-set step, replaces the random
+    search's 12,000 samples; its own inside test replaces four winding-number trees.  For the
+    whole part only: a column's deepest point can lie on its footprint's edge, where this found
+    0.026 mm less than the random search on the 200 mm bar, so columns keep that search.
+    """
+    box = _box(mesh, z_f, None)
+    step = COARSE * float(np.clip((float(np.prod(box[1] - box[0] + 1e-9))
+                                   / config.grid_cells_max) ** (1.0 / 3.0),
+                                  config.layer_height_mm / 4.0, config.layer_height_mm))
+    grid = _sampled_grid(mesh, upper, box, step)
+    nodes = np.argwhere(grid.inside)
+    points = grid.origin + step * nodes
+    keep = points[:, 2] >= z_f
+    if not keep.any():
+        return _phi_max(mesh, upper, z_f)
+    deepest = points[keep][int(np.argmax(grid.values[tuple(nodes[keep].T)]))]
+    return _phi_max(mesh, upper, z_f, None, (deepest, step),
+                    lambda candidates: grid.contains(mesh, candidates))
 
 
 def propagated_surface(upper: trimesh.Trimesh, directions: np.ndarray,
@@ -495,6 +532,20 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     levels, slab = stack_levels(phi_max, config.layer_height_mm)
     step = float(np.clip((float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0),
                          slab / 4.0, slab))
+    grid = _sampled_grid(mesh, upper, (lo, hi), step, cap=phi_max + 2 * step)
+    _nudge_off_levels(grid.values, levels, step)
+    return grid
+
+
+def _sampled_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, box: Tuple[np.ndarray, ...],
+                  step: float, cap: float = math.inf) -> DistanceGrid:
+    """Sample the distance to the upper surface, capped at ``cap``, every ``step`` over box.
+
+    Only the solid's nodes and two rings of nodes around them are queried; the rest hold the
+    largest value plus two steps.
+    """
+    lo, hi = box
+    extent = hi - lo
     lo = lo - 2 * step
     shape = np.ceil((extent + 4 * step) / step).astype(int) + 1
     axes = [lo[i] + step * np.arange(shape[i]) for i in range(3)]
@@ -502,10 +553,9 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     cube = np.ones((3, 3, 3), dtype=bool)
     cells = binary_dilation(inside, cube)
     read = np.argwhere(binary_dilation(cells, cube))
-    cap = phi_max + 2 * step
-    values = np.full(shape, cap)
-    values[tuple(read.T)] = np.minimum(_distance_to(upper, lo + step * read, upper_bound=cap), cap)
-    values = _nudge_off_levels(values, levels, step)
+    distance = np.minimum(_distance_to(upper, lo + step * read, upper_bound=cap), cap)
+    values = np.full(shape, cap if math.isfinite(cap) else distance.max(initial=0.0) + 2 * step)
+    values[tuple(read.T)] = distance
     return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells)
 
 
@@ -551,7 +601,7 @@ def inside_nodes(mesh: trimesh.Trimesh, axes: List[np.ndarray]) -> np.ndarray:
 
 
 def _nudge_off_levels(values: np.ndarray, levels: np.ndarray, step: float) -> np.ndarray:
-    """Move samples that sit almost on an iso-level off it, so marching cubes makes no slivers."""
+    """Move samples that sit almost on an iso-level off it, in place: no marching-cubes slivers."""
     eps = 0.02 * step
     for level in levels:
         near = np.abs(values - level) < eps
@@ -586,7 +636,9 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     upper.remove_unreferenced_vertices()
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
-    phi_max = _phi_max(mesh, upper, z_f, column)
+    phi_max = (_grid_phi_max(mesh, upper, z_f, config)
+               if config.layer_method == 'level_set' and column is None
+               else _phi_max(mesh, upper, z_f, column))
     depths, thickness = stack_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)

@@ -270,8 +270,8 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
     for i, (layer, layer_pieces) in enumerate(zip(layers, pieces)):
         notify('fill', 0.5 * i / len(layers))
         apart = layer.ring_spacing(spacing, config.layer_height_mm)
-        rings.append([clock.run('fill', Rings, p.rings(apart), spacing,
-                                lambda uv, p=p: p.lift(uv)[0]) for p in layer_pieces])
+        rings.append([clock.run('fill', Rings, p.rings(apart), spacing, p.place)
+                      for p in layer_pieces])
     candidates = [np.concatenate([r.points for r in layer] or [np.zeros((0, 3))])
                   for layer in rings]
     starts = clock.run('fill', seams, candidates, BRIDGE * spacing)
