@@ -20,7 +20,8 @@ from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 from scipy.sparse import coo_matrix, diags
-from scipy.sparse.csgraph import breadth_first_order, minimum_spanning_tree
+from scipy.sparse.csgraph import breadth_first_order, connected_components
+from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial import cKDTree
 
 from curved_deposition.geometry.meshtools import sample_segments
@@ -135,6 +136,21 @@ class Rings:
         self.loops = [_loop(np.asarray(p, dtype=float), depth, SAMPLE * spacing, lift)
                       for depth, level in enumerate(levels) for p in level if len(p) >= 3]
         self.forest = _ring_graph(self.loops, BRIDGE * spacing) if self.loops else None
+
+    @property
+    def length_mm(self) -> float:
+        """Total length of the rings on the layer, mm."""
+        return float(sum(loop.length for loop in self.loops))
+
+    @property
+    def widest_level(self) -> int:
+        """Count the most loops on one level (ring depth)."""
+        return int(np.bincount([loop.depth for loop in self.loops]).max()) if self.loops else 0
+
+    @property
+    def walks(self) -> int:
+        """Count the walks the rings need: groups that no bridge joins (each more is travel)."""
+        return connected_components(self.forest)[0] if self.loops else 0
 
     @property
     def points(self) -> np.ndarray:

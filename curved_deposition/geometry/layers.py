@@ -44,6 +44,7 @@ Progress = Callable[[str, float], None]
 RAY_SHIFT = 1e-3 * np.sqrt([2.0, 3.0])  # parity rays beside the nodes (× step), off round values
 VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating the deepest point
 RING_STRETCH = 4.0 / 3.0  # rings widen at most this much (the thinnest slab of 2+ is 0.75 h)
+RING_SQUEEZE = 0.9  # and narrow at most this much, to fit a narrow piece's rings to its slab
 
 
 @dataclass(frozen=True)

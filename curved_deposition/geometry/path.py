@@ -13,7 +13,7 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry.axis import (
     MAX_TURN_DEG, smooth_axes, split_rows, turn_splits, unit)
 from curved_deposition.geometry.connect import BRIDGE, Rings
-from curved_deposition.geometry.layers import Layer
+from curved_deposition.geometry.layers import Layer, RING_SQUEEZE, RING_STRETCH
 from curved_deposition.geometry.mapping import densify
 from curved_deposition.geometry.meshtools import split_segments
 from curved_deposition.geometry.pieces import LayerPiece
@@ -72,6 +72,7 @@ class Toolpath:
 
 
 MAX_SEAMS = 256  # candidate start points per layer for the seam search
+SPACING_TRIES = 5  # ring spacings tried across the bead's spread when fitting a piece's rings
 
 
 @dataclass(frozen=True)
@@ -261,7 +262,7 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
                 clock: StageClock, notify: Callable[[str, float], None]) -> List[LayerPath]:
     """Fill the layers in print order, each starting at its seam point (``seams``).
 
-    Each layer's rings are spaced to lay the bead over its slab (``Layer.ring_spacing``); they
+    Each piece's rings are spaced to lay the bead over its slab (``fitted_rings``); they
     are joined with bridges of at most BRIDGE nozzle spacings all the same, so a depositing
     move never spans more, and the walk ends within that of the next layer's start.
     """
@@ -269,9 +270,7 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
     rings = []
     for i, (layer, layer_pieces) in enumerate(zip(layers, pieces)):
         notify('fill', 0.5 * i / len(layers))
-        apart = layer.ring_spacing(spacing, config.layer_height_mm)
-        rings.append([clock.run('fill', Rings, p.rings(apart), spacing,
-                                lambda uv, p=p: p.lift(uv)[0]) for p in layer_pieces])
+        rings.append([clock.run('fill', fitted_rings, p, layer, config) for p in layer_pieces])
     candidates = [np.concatenate([r.points for r in layer] or [np.zeros((0, 3))])
                   for layer in rings]
     starts = clock.run('fill', seams, candidates, BRIDGE * spacing)
@@ -290,6 +289,29 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
         if path is not None:
             paths.append(path)
     return paths
+
+
+def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Rings:
+    """Return the piece's rings at the spacing whose rings lay its slab's volume best.
+
+    A narrow piece holds a whole number of rings, so the layer's spacing alone
+    (``Layer.ring_spacing``) can drop a ring (a 0.8 mm wall at 0.45 mm: 0.76 x its volume) or
+    keep one too many (a 0.58 mm band: two rings, 1.4 x).  Spacings across the bead's spread,
+    RING_SQUEEZE to RING_STRETCH x the nozzle's, are tried after the layer's own, and the rings
+    whose length x spacing x height is nearest the piece's area x slab thickness are kept,
+    among those that need no more walks (travel) than the layer's spacing and split no level
+    into more loops (a ring near the piece's ridge frays: a 0.58 mm band's at 0.27 mm is 73
+    fragments, whose joins become travel).
+    """
+    spacing, height = config.path_spacing_mm, config.layer_height_mm
+    thickness = height if layer.thickness_mm is None else layer.thickness_mm
+    target = piece.area_mm2 * thickness / (spacing * height)
+    tries = [layer.ring_spacing(spacing, height)] + list(
+        spacing * np.linspace(RING_SQUEEZE, RING_STRETCH, SPACING_TRIES))
+    found = [Rings(piece.rings(apart), spacing, lambda uv: piece.lift(uv)[0]) for apart in tries]
+    return min((r for r in found if r.walks <= found[0].walks
+                and r.widest_level <= found[0].widest_level),
+               key=lambda r: abs(r.length_mm - target))
 
 
 def _off_seam(seam: Optional[np.ndarray], end: Optional[np.ndarray], reach: float) -> bool:

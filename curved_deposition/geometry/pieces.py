@@ -29,7 +29,7 @@ from curved_deposition.geometry.flatten import flatten, is_injective, perimeter_
 from curved_deposition.geometry.flatten import signed_areas
 from curved_deposition.geometry.layers import clip_mesh, Layer, split_pinched_vertices
 from curved_deposition.geometry.mapping import FlatMap, PlaneLift, SurfaceNormals
-from curved_deposition.geometry.meshtools import boundary_edges
+from curved_deposition.geometry.meshtools import boundary_edges, triangle_areas
 
 LOG = logging.getLogger(__name__)
 FALLBACK_FLATTENING = 'lscm'  # used when the configured flattening overlaps itself
@@ -66,6 +66,13 @@ class LayerPiece:
                 self._rings[spacing] = geodesic_rings(where, self.faces, self.boundary_distance,
                                                       spacing, self.vertices)
         return self._rings[spacing]
+
+    @property
+    def area_mm2(self) -> float:
+        """Area of the piece on its layer, mm²."""
+        if self.vertices is not None and self.faces is not None:
+            return float(triangle_areas(self.vertices, self.faces).sum())
+        return float(sum(p.area for p in self.polygons))
 
     def __post_init__(self) -> None:
         """Build the k-d tree of a curved piece's vertices once (hints and distances use it).
