@@ -73,6 +73,7 @@ class Toolpath:
 
 MAX_SEAMS = 256  # candidate start points per layer for the seam search
 SPACING_TRIES = 5  # ring spacings tried across the bead's spread when fitting a piece's rings
+FIT_TOLERANCE = 0.03  # a piece whose rings miss its slab volume by more has its spacing fitted
 
 
 @dataclass(frozen=True)
@@ -297,7 +298,8 @@ def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Ring
     A narrow piece holds a whole number of rings, so the layer's spacing alone
     (``Layer.ring_spacing``) can drop a ring (a 0.8 mm wall at 0.45 mm: 0.76 x its volume) or
     keep one too many (a 0.58 mm band: two rings, 1.4 x).  Spacings across the bead's spread,
-    RING_SQUEEZE to RING_STRETCH x the nozzle's, are tried after the layer's own, and the rings
+    RING_SQUEEZE to RING_STRETCH x the nozzle's, are tried when the layer's own misses by more
+    than FIT_TOLERANCE (wide pieces keep it: their rings round off little), and the rings
     whose length x spacing x height is nearest the piece's area x slab thickness are kept,
     among those that need no more walks (travel) than the layer's spacing and split no level
     into more loops (a ring near the piece's ridge frays: a 0.58 mm band's at 0.27 mm is 73
@@ -306,11 +308,14 @@ def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Ring
     spacing, height = config.path_spacing_mm, config.layer_height_mm
     thickness = height if layer.thickness_mm is None else layer.thickness_mm
     target = piece.area_mm2 * thickness / (spacing * height)
-    tries = [layer.ring_spacing(spacing, height)] + list(
-        spacing * np.linspace(RING_SQUEEZE, RING_STRETCH, SPACING_TRIES))
-    found = [Rings(piece.rings(apart), spacing, lambda uv: piece.lift(uv)[0]) for apart in tries]
-    return min((r for r in found if r.walks <= found[0].walks
-                and r.widest_level <= found[0].widest_level),
+    own = Rings(piece.rings(layer.ring_spacing(spacing, height)), spacing,
+                lambda uv: piece.lift(uv)[0])
+    if abs(own.length_mm - target) <= FIT_TOLERANCE * target:
+        return own
+    found = [own] + [Rings(piece.rings(apart), spacing, lambda uv: piece.lift(uv)[0])
+                     for apart in spacing * np.linspace(RING_SQUEEZE, RING_STRETCH,
+                                                        SPACING_TRIES)]
+    return min((r for r in found if r.walks <= own.walks and r.widest_level <= own.widest_level),
                key=lambda r: abs(r.length_mm - target))
 
 
