@@ -46,6 +46,7 @@ VERTEX_SAMPLES = 4000  # part vertices tried, with random points, when locating 
 SEED_SAMPLES = 150     # points per round refining the deepest point from a coarse grid's
 COARSE = 4             # that coarse grid's step, in steps of the finest level-set grid
 RING_STRETCH = 4.0 / 3.0  # rings widen at most this much (the thinnest slab of 2+ is 0.75 h)
+RING_SQUEEZE = 0.9  # and narrow at most this much, to fit a narrow piece's rings to its slab
 
 
 @dataclass(frozen=True)
