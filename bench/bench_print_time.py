@@ -55,6 +55,9 @@ def main() -> None:
     parser.add_argument('--no-cura', action='store_true', help='skip CuraEngine')
     parser.add_argument('--jerk-methods', default='', help='e.g. fir,ruckig (default: YAML)')
     args = parser.parse_args()
+    unknown = sorted(set(args.parts.split(',')) - set(PARTS))
+    if unknown:
+        parser.error(f'unknown part {", ".join(unknown)}; choose from {", ".join(PARTS)}')
     config = PlannerConfig.load()
     methods = args.jerk_methods.split(',') if args.jerk_methods else [None]
     robots = {(name, method): load_robot(name, timing_jerk_method=method)
