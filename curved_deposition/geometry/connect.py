@@ -16,6 +16,7 @@ are travel.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Callable, List, Optional, Tuple
 
 import numpy as np
@@ -137,17 +138,17 @@ class Rings:
                       for depth, level in enumerate(levels) for p in level if len(p) >= 3]
         self.forest = _ring_graph(self.loops, BRIDGE * spacing) if self.loops else None
 
-    @property
+    @cached_property
     def length_mm(self) -> float:
         """Total length of the rings on the layer, mm."""
         return float(sum(loop.length for loop in self.loops))
 
-    @property
+    @cached_property
     def widest_level(self) -> int:
         """Count the most loops on one level (ring depth)."""
         return int(np.bincount([loop.depth for loop in self.loops]).max()) if self.loops else 0
 
-    @property
+    @cached_property
     def walks(self) -> int:
         """Count the walks the rings need: groups that no bridge joins (each more is travel)."""
         return connected_components(self.forest)[0] if self.loops else 0

@@ -413,9 +413,9 @@ def _print_order(volumes: List[SubVolume], config: PlannerConfig) -> Tuple[List[
         ready = [v for v in todo if all(r in printed for r in v.rests_on)] or todo
         last = done[-1] if done else None
         reach = BRIDGE * config.path_spacing_mm
+        gap = _gaps_from(last.layers[-1]) if last else None
         ready.sort(key=lambda v: (last is None or last.index not in v.rests_on,
-                                  last is None or _gap(last.layers[-1], v.layers[0]) > reach,
-                                  v.bottom))
+                                  gap is None or gap(v.layers[0]) > reach, v.bottom))
         clear = [v for v in ready if clearance.allows(v)]
         if not clear:
             conflicts += 1
@@ -428,14 +428,27 @@ def _print_order(volumes: List[SubVolume], config: PlannerConfig) -> Tuple[List[
     return done, conflicts
 
 
-def _gap(below: Layer, above: Layer) -> float:
-    """Shortest distance from one layer to another, mm (polygon interiors count for flat ones)."""
-    if below.kind == 'curved' and above.kind == 'curved':
-        return float(cKDTree(below.vertices).query(above.vertices)[0].min())
-    flat, other = (below, above) if below.kind == 'flat' else (above, below)
-    points = _layer_points(other)
-    across = shapely.distance(shapely.union_all(flat.polygons), shapely.points(points[:, :2]))
-    return float(np.hypot(across, points[:, 2] - flat.height_mm).min())
+def _gaps_from(below: Layer) -> Callable[[Layer], float]:
+    """Shortest distance from a layer to others, mm (polygon interiors count for flat ones).
+
+    What it needs of ``below``, its outline or its k-d tree, is built once for all the others.
+    """
+    if below.kind == 'flat':
+        outline = shapely.union_all(below.polygons)
+        return lambda above: _flat_gap(outline, below.height_mm, _layer_points(above))
+    tree = cKDTree(below.vertices)
+
+    def gap(above: Layer) -> float:
+        if above.kind == 'curved':
+            return float(tree.query(above.vertices)[0].min())
+        return _flat_gap(shapely.union_all(above.polygons), above.height_mm, below.vertices)
+    return gap
+
+
+def _flat_gap(outline, height: float, points: np.ndarray) -> float:
+    """Shortest distance, mm, from points (k, 3) to a flat layer's outline at ``height``."""
+    across = shapely.distance(outline, shapely.points(points[:, :2]))
+    return float(np.hypot(across, points[:, 2] - height).min())
 
 
 class Clearance:

@@ -75,14 +75,17 @@ class Layer:
     method: str = ''
     thickness_mm: Optional[float] = None
 
+    def slab_mm(self, height: float) -> float:
+        """Return the slab the layer fills, mm: its own thickness, else the layer height."""
+        return height if self.thickness_mm is None else self.thickness_mm
+
     def ring_spacing(self, spacing: float, height: float) -> float:
         """Return the ring spacing that lays the spacing × height bead over the slab, mm.
 
         A thinner slab gets wider rings (the bead spreads), a thicker one narrower; at most
         RING_STRETCH × spacing, so a slab thinner than height / RING_STRETCH is over-filled.
         """
-        thickness = height if self.thickness_mm is None else self.thickness_mm
-        return spacing * min(height / thickness, RING_STRETCH)
+        return spacing * min(height / self.slab_mm(height), RING_STRETCH)
 
     @property
     def area_mm2(self) -> float:
@@ -418,9 +421,7 @@ def _grid_phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
     0.026 mm less than the random search on the 200 mm bar, so columns keep that search.
     """
     box = _box(mesh, z_f, None)
-    step = COARSE * float(np.clip((float(np.prod(box[1] - box[0] + 1e-9))
-                                   / config.grid_cells_max) ** (1.0 / 3.0),
-                                  config.layer_height_mm / 4.0, config.layer_height_mm))
+    step = COARSE * _grid_step(box[1] - box[0], config.grid_cells_max, config.layer_height_mm)
     grid = _sampled_grid(mesh, upper, box, step)
     nodes = np.argwhere(grid.inside)
     points = grid.origin + step * nodes
@@ -531,11 +532,16 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     lo, hi = _box(mesh, z_f, column)
     extent = hi - lo
     levels, slab = stack_levels(phi_max, config.layer_height_mm)
-    step = float(np.clip((float(np.prod(extent + 1e-9)) / config.grid_cells_max) ** (1.0 / 3.0),
-                         slab / 4.0, slab))
+    step = _grid_step(extent, config.grid_cells_max, slab)
     grid = _sampled_grid(mesh, upper, (lo, hi), step, cap=phi_max + 2 * step)
     _nudge_off_levels(grid.values, levels, step)
     return grid
+
+
+def _grid_step(extent: np.ndarray, cells_max: int, slab: float) -> float:
+    """Grid step, mm, for about ``cells_max`` cells over a box ``extent`` (3,), in slab/4..slab."""
+    return float(np.clip((float(np.prod(extent + 1e-9)) / cells_max) ** (1.0 / 3.0),
+                         slab / 4.0, slab))
 
 
 def _sampled_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, box: Tuple[np.ndarray, ...],

@@ -306,10 +306,8 @@ def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Ring
     fragments, whose joins become travel).
     """
     spacing, height = config.path_spacing_mm, config.layer_height_mm
-    thickness = height if layer.thickness_mm is None else layer.thickness_mm
-    target = piece.area_mm2 * thickness / (spacing * height)
-    own = Rings(piece.rings(layer.ring_spacing(spacing, height)), spacing,
-                piece.place)
+    target = piece.area_mm2 * layer.slab_mm(height) / (spacing * height)
+    own = Rings(piece.rings(layer.ring_spacing(spacing, height)), spacing, piece.place)
     if abs(own.length_mm - target) <= FIT_TOLERANCE * target:
         return own
     found = [own] + [Rings(piece.rings(apart), spacing, piece.place)
