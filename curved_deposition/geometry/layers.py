@@ -310,18 +310,6 @@ def _fans(around: np.ndarray, v: int) -> List[np.ndarray]:
     return [np.flatnonzero(label == k) for k in range(count)]
 
 
-def _signed_inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
-    """Signed distance that is positive inside the solid, mm."""
-    if len(points) == 0:
-        return np.zeros(0)
-    sign_type = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
-    sdf = igl.signed_distance(np.ascontiguousarray(points, dtype=float),
-                              np.ascontiguousarray(mesh.vertices, dtype=float),
-                              np.ascontiguousarray(mesh.faces, dtype=np.int64),
-                              sign_type=sign_type)[0]
-    return -sdf
-
-
 def _inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """Inside test by the fast generalised winding number (robust to small defects)."""
     return igl.fast_winding_number(np.ascontiguousarray(mesh.vertices, dtype=float),
@@ -329,19 +317,31 @@ def _inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
                                    np.ascontiguousarray(points, dtype=float)) > 0.5
 
 
-def _distance_to(surface: trimesh.Trimesh, points: np.ndarray,
-                 upper_bound: float = math.inf) -> np.ndarray:
-    """Unsigned Euclidean distance from points to a triangle surface, mm."""
-    sq = igl.signed_distance(np.ascontiguousarray(points, dtype=float),
-                             np.ascontiguousarray(surface.vertices, dtype=float),
-                             np.ascontiguousarray(surface.faces, dtype=np.int64),
-                             sign_type=igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_UNSIGNED,
-                             upper_bound=upper_bound)[0]
-    return np.abs(sq)
+class SurfaceDistance:
+    """Unsigned Euclidean distance from points to a triangle surface, mm.
+
+    Its AABB tree is built once for all queries: the upper surface is asked six times per part
+    and the part's surface once per layer (``igl.signed_distance`` built a tree per call).
+    """
+
+    def __init__(self, surface: trimesh.Trimesh) -> None:
+        """Build the tree over the surface's triangles."""
+        self.vertices = np.ascontiguousarray(surface.vertices, dtype=float)
+        self.faces = np.ascontiguousarray(surface.faces, dtype=np.int64)
+        self.tree = igl.AABB()
+        self.tree.init(self.vertices, self.faces)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """Distances (k,) of points (k, 3) to the surface, mm."""
+        if len(points) == 0:
+            return np.zeros(0)
+        squared = self.tree.squared_distance(self.vertices, self.faces,
+                                             np.ascontiguousarray(points, dtype=float))[0]
+        return np.sqrt(squared)
 
 
-def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
-                    z_f: float, config: PlannerConfig,
+def _clip_to_region(mesh: trimesh.Trimesh, to_part: SurfaceDistance, vertices: np.ndarray,
+                    faces: np.ndarray, z_f: float, config: PlannerConfig,
                     grid: Optional['DistanceGrid'] = None,
                     column: Optional[Column] = None) -> Tuple[np.ndarray, np.ndarray]:
     """Clip a layer surface to the solid, to z > z_f and to the column; drop tiny faces."""
@@ -350,28 +350,30 @@ def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarr
         vertices, faces = clip_mesh(vertices, faces, column.field(vertices))
     if len(faces) == 0:
         return vertices, faces
-    vertices, faces = clip_mesh(vertices, faces, _inside_field(mesh, vertices, faces, grid))
+    vertices, faces = clip_mesh(vertices, faces,
+                                _inside_field(mesh, to_part, vertices, faces, grid))
     if len(faces) == 0:
         return vertices, faces
     return vertices, faces[triangle_areas(vertices, faces) > config.area_tolerance_mm2]
 
 
-def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
-                  grid: Optional['DistanceGrid'] = None) -> np.ndarray:
+def _inside_field(mesh: trimesh.Trimesh, to_part: SurfaceDistance, vertices: np.ndarray,
+                  faces: np.ndarray, grid: Optional['DistanceGrid'] = None) -> np.ndarray:
     """Return a field that is positive inside the solid.
 
-    It is the exact signed distance on faces that cross the boundary (where the clip interpolates
-    it), the winding-number sign elsewhere (read off the grid where one is given).
+    It is the winding-number sign (read off the grid where one is given) times the exact
+    distance to the part's surface on faces that cross the boundary (where the clip
+    interpolates it), the sign alone elsewhere.
     """
     inside = _inside(mesh, vertices) if grid is None else grid.contains(mesh, vertices)
     field = np.where(inside, 1.0, -1.0)
     crossing = inside[faces].any(axis=1) & ~inside[faces].all(axis=1)
     near = np.unique(faces[crossing])
-    field[near] = _signed_inside(mesh, vertices[near])
+    field[near] *= to_part(vertices[near])
     return field
 
 
-def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
+def _phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
              column: Optional[Column] = None,
              seed: Optional[Tuple[np.ndarray, float]] = None,
              inside: Optional[Callable[[np.ndarray], np.ndarray]] = None) -> float:
@@ -403,14 +405,14 @@ def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
             pts = np.concatenate([pts, best[None]])
         if len(pts) == 0:
             return 0.0
-        depth = _distance_to(upper, pts)
+        depth = to_upper(pts)
         best = pts[np.argmax(depth)]
         radius *= shrink
         candidates = best + rng.uniform(-radius, radius, size=(count, 3))
     return float(depth.max())
 
 
-def _grid_phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
+def _grid_phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
                   config: PlannerConfig) -> float:
     """``_phi_max`` started from the deepest node of a coarse distance grid.
 
@@ -422,14 +424,14 @@ def _grid_phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
     """
     box = _box(mesh, z_f, None)
     step = COARSE * _grid_step(box[1] - box[0], config.grid_cells_max, config.layer_height_mm)
-    grid = _sampled_grid(mesh, upper, box, step)
+    grid = _sampled_grid(mesh, to_upper, box, step, rings=0)
     nodes = np.argwhere(grid.inside)
     points = grid.origin + step * nodes
     keep = points[:, 2] >= z_f
     if not keep.any():
-        return _phi_max(mesh, upper, z_f)
+        return _phi_max(mesh, to_upper, z_f)
     deepest = points[keep][int(np.argmax(grid.values[tuple(nodes[keep].T)]))]
-    return _phi_max(mesh, upper, z_f, None, (deepest, step),
+    return _phi_max(mesh, to_upper, z_f, None, (deepest, step),
                     lambda candidates: grid.contains(mesh, candidates))
 
 
@@ -462,9 +464,10 @@ def level_set_surface(upper: trimesh.Trimesh, grid: 'DistanceGrid',
 class DistanceGrid:
     """Distance to the upper surface sampled on a regular grid (values[i, j, k], mm).
 
-    inside : bool grid, nodes inside the solid; cells : bool grid, the cells (by their first
-    corner) that marching cubes visits: the solid's nodes dilated by one.  Values are exact on
-    the nodes of those cells and capped elsewhere, where they are never read.
+    inside : bool grid, nodes inside the solid; cells : bool grid, the cells (by their last
+    corner, as marching cubes reads its mask) that it visits: the solid's nodes dilated by
+    one.  Values are exact on the nodes of those cells and capped elsewhere, where they are
+    never read.
     """
 
     origin: np.ndarray
@@ -522,7 +525,7 @@ def _box(mesh: trimesh.Trimesh, z_f: float, column: Optional[Column]) -> np.ndar
     return box
 
 
-def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi_max: float,
+def distance_grid(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float, phi_max: float,
                   config: PlannerConfig, column: Optional[Column] = None) -> DistanceGrid:
     """Sample the distance to the upper surface over the region above z_f, bounded in size.
 
@@ -533,7 +536,7 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     extent = hi - lo
     levels, slab = stack_levels(phi_max, config.layer_height_mm)
     step = _grid_step(extent, config.grid_cells_max, slab)
-    grid = _sampled_grid(mesh, upper, (lo, hi), step, cap=phi_max + 2 * step)
+    grid = _sampled_grid(mesh, to_upper, (lo, hi), step, cap=phi_max + 2 * step)
     _nudge_off_levels(grid.values, levels, step)
     return grid
 
@@ -544,12 +547,16 @@ def _grid_step(extent: np.ndarray, cells_max: int, slab: float) -> float:
                          slab / 4.0, slab))
 
 
-def _sampled_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, box: Tuple[np.ndarray, ...],
-                  step: float, cap: float = math.inf) -> DistanceGrid:
+def _sampled_grid(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, box: Tuple[np.ndarray, ...],
+                  step: float, cap: float = math.inf, rings: int = 2) -> DistanceGrid:
     """Sample the distance to the upper surface, capped at ``cap``, every ``step`` over box.
 
-    Only the solid's nodes and two rings of nodes around them are queried; the rest hold the
-    largest value plus two steps.
+    The grid starts two steps under the box's floor (z_f).  With ``rings`` = 2 the nodes of
+    the cells marching cubes visits and one ring around them are queried, but not the bottom
+    plane: the cells between it and the next hold surface wholly under z_f, which the clip
+    removes, and those nodes are among the deepest, slowest queries (a tenth of the sphere's
+    query time).  With ``rings`` = 0 only the solid's nodes from the floor up are.  The rest
+    hold the largest value plus two steps.
     """
     lo, hi = box
     extent = hi - lo
@@ -559,8 +566,9 @@ def _sampled_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, box: Tuple[np.n
     inside = inside_nodes(mesh, axes)
     cube = np.ones((3, 3, 3), dtype=bool)
     cells = binary_dilation(inside, cube)
-    read = np.argwhere(binary_dilation(cells, cube))
-    distance = np.minimum(_distance_to(upper, lo + step * read, upper_bound=cap), cap)
+    cells[:, :, :2] = False  # marching cubes reads a cell's mask at its last corner
+    read = np.argwhere(binary_dilation(cells, cube) if rings else inside & cells)
+    distance = np.minimum(to_upper(lo + step * read), cap)
     values = np.full(shape, cap if math.isfinite(cap) else distance.max(initial=0.0) + 2 * step)
     values[tuple(read.T)] = distance
     return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells)
@@ -643,9 +651,10 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     upper.remove_unreferenced_vertices()
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
-    phi_max = (_grid_phi_max(mesh, upper, z_f, config)
+    to_upper, to_part = SurfaceDistance(upper), SurfaceDistance(mesh)
+    phi_max = (_grid_phi_max(mesh, to_upper, z_f, config)
                if config.layer_method == 'level_set' and column is None
-               else _phi_max(mesh, upper, z_f, column))
+               else _phi_max(mesh, to_upper, z_f, column))
     depths, thickness = stack_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)
@@ -657,16 +666,17 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
         method = config.layer_method
         if method == 'propagation':
             verts, faces, folded = propagated_surface(upper, directions, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces[~folded], z_f, config,
+            verts, faces = _clip_to_region(mesh, to_part, verts, faces[~folded], z_f, config,
                                            column=column)
             if folded.any():
                 folded_layers += 1
         else:
             method = 'level_set'
             if grid is None:
-                grid = distance_grid(mesh, upper, z_f, phi_max, config, column)
+                grid = distance_grid(mesh, to_upper, z_f, phi_max, config, column)
             verts, faces = level_set_surface(upper, grid, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config, grid, column)
+            verts, faces = _clip_to_region(mesh, to_part, verts, faces, z_f, config, grid,
+                                           column)
         if len(faces) == 0:
             continue
         if i == 0 and grid is not None and _thin_remainder(grid, z_f, depths, verts, faces,
