@@ -246,33 +246,56 @@ def clip_mesh(vertices: np.ndarray, faces: np.ndarray,
     face_in = inside[faces]
     keep = faces[face_in.all(axis=1)]
     cut = faces[face_in.any(axis=1) & ~face_in.all(axis=1)]
-    new_vertices = [np.asarray(vertices, dtype=float)]
-    edge_point = {}
-    next_index = len(vertices)
-    new_faces = [keep]
-    for tri in cut:
-        poly = []
-        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
-            if inside[a]:
-                poly.append(a)
-            if (field[a] > 0 > field[b]) or (field[b] > 0 > field[a]):
-                key = (min(a, b), max(a, b))
-                if key not in edge_point:
-                    t = field[a] / (field[a] - field[b])
-                    new_vertices.append((vertices[a] + t * (vertices[b] - vertices[a]))[None])
-                    edge_point[key] = next_index
-                    next_index += 1
-                poly.append(edge_point[key])
-        for i in range(1, len(poly) - 1):
-            new_faces.append(np.array([[poly[0], poly[i], poly[i + 1]]]))
-    all_v = np.concatenate(new_vertices)
-    all_f = np.concatenate(new_faces).astype(np.int64)
+    points, slots = _cut_points(np.asarray(vertices, dtype=float), field, cut)
+    all_v = np.concatenate([np.asarray(vertices, dtype=float), points])
+    all_f = np.concatenate([keep, _cut_fans(np.where(inside[cut], cut, -1), slots, len(vertices))])
+    all_f = all_f.astype(np.int64)
     all_f = all_f[(all_f[:, 0] != all_f[:, 1]) & (all_f[:, 1] != all_f[:, 2])
                   & (all_f[:, 0] != all_f[:, 2])]
     used = np.unique(all_f)
     remap = np.full(len(all_v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return all_v[used], remap[all_f]
+
+
+def _cut_points(vertices: np.ndarray, field: np.ndarray,
+                cut: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Points where the cut faces' edges cross the field's zero set, each edge's once.
+
+    Returns the points (p, k), numbered in the order the faces' edges (a, b), (b, c), (c, a)
+    first meet them and interpolated from that first meeting's end, and per cut face and
+    edge the point's number, or -1 where the edge does not cross.
+    """
+    a, b = cut, np.roll(cut, -1, axis=1)
+    fa, fb = field[a], field[b]
+    crossing = ((fa > 0) & (fb < 0)) | ((fb > 0) & (fa < 0))
+    keys = np.minimum(a, b) * len(vertices) + np.maximum(a, b)
+    _, first, number = np.unique(keys[crossing], return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    start, end = a[crossing][first[order]], b[crossing][first[order]]
+    t = (field[start] / (field[start] - field[end]))[:, None]
+    slots = np.full(cut.shape, -1, dtype=np.int64)
+    slots[crossing] = rank[number.ravel()]
+    return vertices[start] + t * (vertices[end] - vertices[start]), slots
+
+
+def _cut_fans(corners: np.ndarray, slots: np.ndarray, offset: int) -> np.ndarray:
+    """Fan-triangulate each cut face's kept polygon: its kept corners and crossing points.
+
+    corners : (m, 3) kept corner or -1, slots : (m, 3) crossing point number or -1 (edge i
+    runs from corner i to the next); points are numbered from ``offset``.  A polygon of k
+    items gives k - 2 faces, in the order the faces and fans come.
+    """
+    items = np.stack([corners, np.where(slots >= 0, slots + offset, -1)], axis=2).reshape(-1, 6)
+    valid = items >= 0
+    order = np.argsort(~valid, axis=1, kind='stable')
+    poly = np.take_along_axis(items, order, axis=1)[:, :4]
+    count = valid.sum(axis=1)
+    fans = np.stack([np.stack([poly[:, 0], poly[:, i], poly[:, i + 1]], axis=1)
+                     for i in (1, 2)], axis=1)
+    return fans[np.stack([count >= 3, count >= 4], axis=1)].reshape(-1, 3)
 
 
 def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray
