@@ -333,18 +333,12 @@ def _fans(around: np.ndarray, v: int) -> List[np.ndarray]:
     return [np.flatnonzero(label == k) for k in range(count)]
 
 
-def _inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
-    """Inside test by the fast generalised winding number (robust to small defects)."""
-    return igl.fast_winding_number(np.ascontiguousarray(mesh.vertices, dtype=float),
-                                   np.ascontiguousarray(mesh.faces, dtype=np.int64),
-                                   np.ascontiguousarray(points, dtype=float)) > 0.5
-
-
 class SurfaceDistance:
     """Unsigned Euclidean distance from points to a triangle surface, mm.
 
     Its AABB tree is built once for all queries: the upper surface is asked six times per part
-    and the part's surface once per layer (``igl.signed_distance`` built a tree per call).
+    and the part's surface once per layer (``igl.signed_distance`` built a tree per call);
+    likewise the winding-number hierarchy of ``inside``, on first use.
     """
 
     def __init__(self, surface: trimesh.Trimesh) -> None:
@@ -353,6 +347,14 @@ class SurfaceDistance:
         self.faces = np.ascontiguousarray(surface.faces, dtype=np.int64)
         self.tree = igl.AABB()
         self.tree.init(self.vertices, self.faces)
+        self.winding: Optional[igl.FastWindingNumberBVH] = None
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Inside test (k,) bool by the fast generalised winding number (robust to defects)."""
+        if self.winding is None:
+            self.winding = igl.FastWindingNumberBVH()
+            self.winding.init(self.vertices, self.faces)
+        return self.winding.winding_number(np.ascontiguousarray(points, dtype=float)) > 0.5
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """Distances (k,) of points (k, 3) to the surface, mm."""
@@ -363,8 +365,8 @@ class SurfaceDistance:
         return np.sqrt(squared)
 
 
-def _clip_to_region(mesh: trimesh.Trimesh, to_part: SurfaceDistance, vertices: np.ndarray,
-                    faces: np.ndarray, z_f: float, config: PlannerConfig,
+def _clip_to_region(to_part: SurfaceDistance, vertices: np.ndarray, faces: np.ndarray,
+                    z_f: float, config: PlannerConfig,
                     grid: Optional['DistanceGrid'] = None,
                     column: Optional[Column] = None) -> Tuple[np.ndarray, np.ndarray]:
     """Clip a layer surface to the solid, to z > z_f and to the column; drop tiny faces."""
@@ -374,21 +376,21 @@ def _clip_to_region(mesh: trimesh.Trimesh, to_part: SurfaceDistance, vertices: n
     if len(faces) == 0:
         return vertices, faces
     vertices, faces = clip_mesh(vertices, faces,
-                                _inside_field(mesh, to_part, vertices, faces, grid))
+                                _inside_field(to_part, vertices, faces, grid))
     if len(faces) == 0:
         return vertices, faces
     return vertices, faces[triangle_areas(vertices, faces) > config.area_tolerance_mm2]
 
 
-def _inside_field(mesh: trimesh.Trimesh, to_part: SurfaceDistance, vertices: np.ndarray,
-                  faces: np.ndarray, grid: Optional['DistanceGrid'] = None) -> np.ndarray:
+def _inside_field(to_part: SurfaceDistance, vertices: np.ndarray, faces: np.ndarray,
+                  grid: Optional['DistanceGrid'] = None) -> np.ndarray:
     """Return a field that is positive inside the solid.
 
     It is the winding-number sign (read off the grid where one is given) times the exact
     distance to the part's surface on faces that cross the boundary (where the clip
     interpolates it), the sign alone elsewhere.
     """
-    inside = _inside(mesh, vertices) if grid is None else grid.contains(mesh, vertices)
+    inside = to_part.inside(vertices) if grid is None else grid.contains(to_part, vertices)
     field = np.where(inside, 1.0, -1.0)
     crossing = inside[faces].any(axis=1) & ~inside[faces].all(axis=1)
     near = np.unique(faces[crossing])
@@ -397,18 +399,16 @@ def _inside_field(mesh: trimesh.Trimesh, to_part: SurfaceDistance, vertices: np.
 
 
 def _phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
-             column: Optional[Column] = None,
-             seed: Optional[Tuple[np.ndarray, float]] = None,
-             inside: Optional[Callable[[np.ndarray], np.ndarray]] = None) -> float:
+             inside: Callable[[np.ndarray], np.ndarray], column: Optional[Column] = None,
+             seed: Optional[Tuple[np.ndarray, float]] = None) -> float:
     """Largest depth below the upper surface inside the solid (and column) above z_f, mm.
 
     Without a ``seed``, random samples of the region locate the deepest point; a seed (a point
     and a box half-size, from ``_grid_phi_max``) starts the search there instead.  Rounds of
     resampling in ever smaller boxes around the best point refine it.  ``inside`` tests points
-    (k, 3) -> (k,) bool, by default the winding number.
+    (k, 3) -> (k,) bool (the winding number, or a grid's ``contains``).
     """
     rng = np.random.default_rng(0)
-    inside = inside or (lambda points: _inside(mesh, points))
     if seed is None:
         lo, hi = _box(mesh, z_f, column)
         above = mesh.vertices[mesh.vertices[:, 2] >= z_f]
@@ -435,8 +435,8 @@ def _phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
     return float(depth.max())
 
 
-def _grid_phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
-                  config: PlannerConfig) -> float:
+def _grid_phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, to_part: SurfaceDistance,
+                  z_f: float, config: PlannerConfig) -> float:
     """``_phi_max`` started from the deepest node of a coarse distance grid.
 
     Deep points are the slowest distance queries (milliseconds each near the centre of a
@@ -452,10 +452,10 @@ def _grid_phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
     points = grid.origin + step * nodes
     keep = points[:, 2] >= z_f
     if not keep.any():
-        return _phi_max(mesh, to_upper, z_f)
+        return _phi_max(mesh, to_upper, z_f, to_part.inside)
     deepest = points[keep][int(np.argmax(grid.values[tuple(nodes[keep].T)]))]
-    return _phi_max(mesh, to_upper, z_f, None, (deepest, step),
-                    lambda candidates: grid.contains(mesh, candidates))
+    return _phi_max(mesh, to_upper, z_f, lambda candidates: grid.contains(to_part, candidates),
+                    None, (deepest, step))
 
 
 def propagated_surface(upper: trimesh.Trimesh, directions: np.ndarray,
@@ -499,7 +499,7 @@ class DistanceGrid:
     inside: np.ndarray
     cells: np.ndarray
 
-    def contains(self, mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    def contains(self, part: SurfaceDistance, points: np.ndarray) -> np.ndarray:
         """Inside test (k,) bool: the grid's where all 8 corners of a point's cell agree.
 
         Only points in cells that straddle the part's surface get the winding-number test.
@@ -513,7 +513,7 @@ class DistanceGrid:
         inside = votes == 8
         mixed = (votes > 0) & (votes < 8)
         if mixed.any():
-            inside[mixed] = _inside(mesh, points[mixed])
+            inside[mixed] = part.inside(points[mixed])
         return inside
 
     def slope(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -655,10 +655,10 @@ def orient_layer(vertices: np.ndarray, faces: np.ndarray,
     propagated faces keep the upper surface's outward orientation.
     """
     mesh = trimesh.Trimesh(vertices, faces, process=False)
+    normals = np.asarray(mesh.vertex_normals, dtype=float)
     if grid is not None and np.mean(grid.slope(mesh.triangles_center, mesh.face_normals)) > 0:
-        faces = faces[:, ::-1]
-        mesh = trimesh.Trimesh(vertices, faces, process=False)
-    return faces, np.asarray(mesh.vertex_normals, dtype=float)
+        return faces[:, ::-1], -normals  # the same angle weights: no second mesh to build
+    return faces, normals
 
 
 def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
@@ -675,9 +675,9 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
     to_upper, to_part = SurfaceDistance(upper), SurfaceDistance(mesh)
-    phi_max = (_grid_phi_max(mesh, to_upper, z_f, config)
+    phi_max = (_grid_phi_max(mesh, to_upper, to_part, z_f, config)
                if config.layer_method == 'level_set' and column is None
-               else _phi_max(mesh, to_upper, z_f, column))
+               else _phi_max(mesh, to_upper, z_f, to_part.inside, column))
     depths, thickness = stack_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)
@@ -689,7 +689,7 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
         method = config.layer_method
         if method == 'propagation':
             verts, faces, folded = propagated_surface(upper, directions, depth)
-            verts, faces = _clip_to_region(mesh, to_part, verts, faces[~folded], z_f, config,
+            verts, faces = _clip_to_region(to_part, verts, faces[~folded], z_f, config,
                                            column=column)
             if folded.any():
                 folded_layers += 1
@@ -698,8 +698,7 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
             if grid is None:
                 grid = distance_grid(mesh, to_upper, z_f, phi_max, config, column)
             verts, faces = level_set_surface(upper, grid, depth)
-            verts, faces = _clip_to_region(mesh, to_part, verts, faces, z_f, config, grid,
-                                           column)
+            verts, faces = _clip_to_region(to_part, verts, faces, z_f, config, grid, column)
         if len(faces) == 0:
             continue
         if i == 0 and grid is not None and _thin_remainder(grid, z_f, depths, verts, faces,
