@@ -246,33 +246,56 @@ def clip_mesh(vertices: np.ndarray, faces: np.ndarray,
     face_in = inside[faces]
     keep = faces[face_in.all(axis=1)]
     cut = faces[face_in.any(axis=1) & ~face_in.all(axis=1)]
-    new_vertices = [np.asarray(vertices, dtype=float)]
-    edge_point = {}
-    next_index = len(vertices)
-    new_faces = [keep]
-    for tri in cut:
-        poly = []
-        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
-            if inside[a]:
-                poly.append(a)
-            if (field[a] > 0 > field[b]) or (field[b] > 0 > field[a]):
-                key = (min(a, b), max(a, b))
-                if key not in edge_point:
-                    t = field[a] / (field[a] - field[b])
-                    new_vertices.append((vertices[a] + t * (vertices[b] - vertices[a]))[None])
-                    edge_point[key] = next_index
-                    next_index += 1
-                poly.append(edge_point[key])
-        for i in range(1, len(poly) - 1):
-            new_faces.append(np.array([[poly[0], poly[i], poly[i + 1]]]))
-    all_v = np.concatenate(new_vertices)
-    all_f = np.concatenate(new_faces).astype(np.int64)
+    points, slots = _cut_points(np.asarray(vertices, dtype=float), field, cut)
+    all_v = np.concatenate([np.asarray(vertices, dtype=float), points])
+    all_f = np.concatenate([keep, _cut_fans(np.where(inside[cut], cut, -1), slots, len(vertices))])
+    all_f = all_f.astype(np.int64)
     all_f = all_f[(all_f[:, 0] != all_f[:, 1]) & (all_f[:, 1] != all_f[:, 2])
                   & (all_f[:, 0] != all_f[:, 2])]
     used = np.unique(all_f)
     remap = np.full(len(all_v), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return all_v[used], remap[all_f]
+
+
+def _cut_points(vertices: np.ndarray, field: np.ndarray,
+                cut: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Points where the cut faces' edges cross the field's zero set, each edge's once.
+
+    Returns the points (p, k), numbered in the order the faces' edges (a, b), (b, c), (c, a)
+    first meet them and interpolated from that first meeting's end, and per cut face and
+    edge the point's number, or -1 where the edge does not cross.
+    """
+    a, b = cut, np.roll(cut, -1, axis=1)
+    fa, fb = field[a], field[b]
+    crossing = ((fa > 0) & (fb < 0)) | ((fb > 0) & (fa < 0))
+    keys = np.minimum(a, b) * len(vertices) + np.maximum(a, b)
+    _, first, number = np.unique(keys[crossing], return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    start, end = a[crossing][first[order]], b[crossing][first[order]]
+    t = (field[start] / (field[start] - field[end]))[:, None]
+    slots = np.full(cut.shape, -1, dtype=np.int64)
+    slots[crossing] = rank[number.ravel()]
+    return vertices[start] + t * (vertices[end] - vertices[start]), slots
+
+
+def _cut_fans(corners: np.ndarray, slots: np.ndarray, offset: int) -> np.ndarray:
+    """Fan-triangulate each cut face's kept polygon: its kept corners and crossing points.
+
+    corners : (m, 3) kept corner or -1, slots : (m, 3) crossing point number or -1 (edge i
+    runs from corner i to the next); points are numbered from ``offset``.  A polygon of k
+    items gives k - 2 faces, in the order the faces and fans come.
+    """
+    items = np.stack([corners, np.where(slots >= 0, slots + offset, -1)], axis=2).reshape(-1, 6)
+    valid = items >= 0
+    order = np.argsort(~valid, axis=1, kind='stable')
+    poly = np.take_along_axis(items, order, axis=1)[:, :4]
+    count = valid.sum(axis=1)
+    fans = np.stack([np.stack([poly[:, 0], poly[:, i], poly[:, i + 1]], axis=1)
+                     for i in (1, 2)], axis=1)
+    return fans[np.stack([count >= 3, count >= 4], axis=1)].reshape(-1, 3)
 
 
 def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray
@@ -310,37 +333,39 @@ def _fans(around: np.ndarray, v: int) -> List[np.ndarray]:
     return [np.flatnonzero(label == k) for k in range(count)]
 
 
-def _signed_inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
-    """Signed distance that is positive inside the solid, mm."""
-    if len(points) == 0:
-        return np.zeros(0)
-    sign_type = igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
-    sdf = igl.signed_distance(np.ascontiguousarray(points, dtype=float),
-                              np.ascontiguousarray(mesh.vertices, dtype=float),
-                              np.ascontiguousarray(mesh.faces, dtype=np.int64),
-                              sign_type=sign_type)[0]
-    return -sdf
+class SurfaceDistance:
+    """Unsigned Euclidean distance from points to a triangle surface, mm.
+
+    Its AABB tree is built once for all queries: the upper surface is asked six times per part
+    and the part's surface once per layer (``igl.signed_distance`` built a tree per call);
+    likewise the winding-number hierarchy of ``inside``, on first use.
+    """
+
+    def __init__(self, surface: trimesh.Trimesh) -> None:
+        """Build the tree over the surface's triangles."""
+        self.vertices = np.ascontiguousarray(surface.vertices, dtype=float)
+        self.faces = np.ascontiguousarray(surface.faces, dtype=np.int64)
+        self.tree = igl.AABB()
+        self.tree.init(self.vertices, self.faces)
+        self.winding: Optional[igl.FastWindingNumberBVH] = None
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Inside test (k,) bool by the fast generalised winding number (robust to defects)."""
+        if self.winding is None:
+            self.winding = igl.FastWindingNumberBVH()
+            self.winding.init(self.vertices, self.faces)
+        return self.winding.winding_number(np.ascontiguousarray(points, dtype=float)) > 0.5
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """Distances (k,) of points (k, 3) to the surface, mm."""
+        if len(points) == 0:
+            return np.zeros(0)
+        squared = self.tree.squared_distance(self.vertices, self.faces,
+                                             np.ascontiguousarray(points, dtype=float))[0]
+        return np.sqrt(squared)
 
 
-def _inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
-    """Inside test by the fast generalised winding number (robust to small defects)."""
-    return igl.fast_winding_number(np.ascontiguousarray(mesh.vertices, dtype=float),
-                                   np.ascontiguousarray(mesh.faces, dtype=np.int64),
-                                   np.ascontiguousarray(points, dtype=float)) > 0.5
-
-
-def _distance_to(surface: trimesh.Trimesh, points: np.ndarray,
-                 upper_bound: float = math.inf) -> np.ndarray:
-    """Unsigned Euclidean distance from points to a triangle surface, mm."""
-    sq = igl.signed_distance(np.ascontiguousarray(points, dtype=float),
-                             np.ascontiguousarray(surface.vertices, dtype=float),
-                             np.ascontiguousarray(surface.faces, dtype=np.int64),
-                             sign_type=igl.SignedDistanceType.SIGNED_DISTANCE_TYPE_UNSIGNED,
-                             upper_bound=upper_bound)[0]
-    return np.abs(sq)
-
-
-def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
+def _clip_to_region(to_part: SurfaceDistance, vertices: np.ndarray, faces: np.ndarray,
                     z_f: float, config: PlannerConfig,
                     grid: Optional['DistanceGrid'] = None,
                     column: Optional[Column] = None) -> Tuple[np.ndarray, np.ndarray]:
@@ -350,40 +375,40 @@ def _clip_to_region(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarr
         vertices, faces = clip_mesh(vertices, faces, column.field(vertices))
     if len(faces) == 0:
         return vertices, faces
-    vertices, faces = clip_mesh(vertices, faces, _inside_field(mesh, vertices, faces, grid))
+    vertices, faces = clip_mesh(vertices, faces,
+                                _inside_field(to_part, vertices, faces, grid))
     if len(faces) == 0:
         return vertices, faces
     return vertices, faces[triangle_areas(vertices, faces) > config.area_tolerance_mm2]
 
 
-def _inside_field(mesh: trimesh.Trimesh, vertices: np.ndarray, faces: np.ndarray,
+def _inside_field(to_part: SurfaceDistance, vertices: np.ndarray, faces: np.ndarray,
                   grid: Optional['DistanceGrid'] = None) -> np.ndarray:
     """Return a field that is positive inside the solid.
 
-    It is the exact signed distance on faces that cross the boundary (where the clip interpolates
-    it), the winding-number sign elsewhere (read off the grid where one is given).
+    It is the winding-number sign (read off the grid where one is given) times the exact
+    distance to the part's surface on faces that cross the boundary (where the clip
+    interpolates it), the sign alone elsewhere.
     """
-    inside = _inside(mesh, vertices) if grid is None else grid.contains(mesh, vertices)
+    inside = to_part.inside(vertices) if grid is None else grid.contains(to_part, vertices)
     field = np.where(inside, 1.0, -1.0)
     crossing = inside[faces].any(axis=1) & ~inside[faces].all(axis=1)
     near = np.unique(faces[crossing])
-    field[near] = _signed_inside(mesh, vertices[near])
+    field[near] *= to_part(vertices[near])
     return field
 
 
-def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
-             column: Optional[Column] = None,
-             seed: Optional[Tuple[np.ndarray, float]] = None,
-             inside: Optional[Callable[[np.ndarray], np.ndarray]] = None) -> float:
+def _phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
+             inside: Callable[[np.ndarray], np.ndarray], column: Optional[Column] = None,
+             seed: Optional[Tuple[np.ndarray, float]] = None) -> float:
     """Largest depth below the upper surface inside the solid (and column) above z_f, mm.
 
     Without a ``seed``, random samples of the region locate the deepest point; a seed (a point
     and a box half-size, from ``_grid_phi_max``) starts the search there instead.  Rounds of
     resampling in ever smaller boxes around the best point refine it.  ``inside`` tests points
-    (k, 3) -> (k,) bool, by default the winding number.
+    (k, 3) -> (k,) bool (the winding number, or a grid's ``contains``).
     """
     rng = np.random.default_rng(0)
-    inside = inside or (lambda points: _inside(mesh, points))
     if seed is None:
         lo, hi = _box(mesh, z_f, column)
         above = mesh.vertices[mesh.vertices[:, 2] >= z_f]
@@ -403,15 +428,15 @@ def _phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
             pts = np.concatenate([pts, best[None]])
         if len(pts) == 0:
             return 0.0
-        depth = _distance_to(upper, pts)
+        depth = to_upper(pts)
         best = pts[np.argmax(depth)]
         radius *= shrink
         candidates = best + rng.uniform(-radius, radius, size=(count, 3))
     return float(depth.max())
 
 
-def _grid_phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
-                  config: PlannerConfig) -> float:
+def _grid_phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, to_part: SurfaceDistance,
+                  z_f: float, config: PlannerConfig) -> float:
     """``_phi_max`` started from the deepest node of a coarse distance grid.
 
     Deep points are the slowest distance queries (milliseconds each near the centre of a
@@ -422,15 +447,15 @@ def _grid_phi_max(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float,
     """
     box = _box(mesh, z_f, None)
     step = COARSE * _grid_step(box[1] - box[0], config.grid_cells_max, config.layer_height_mm)
-    grid = _sampled_grid(mesh, upper, box, step)
+    grid = _sampled_grid(mesh, to_upper, box, step, rings=0)
     nodes = np.argwhere(grid.inside)
     points = grid.origin + step * nodes
     keep = points[:, 2] >= z_f
     if not keep.any():
-        return _phi_max(mesh, upper, z_f)
+        return _phi_max(mesh, to_upper, z_f, to_part.inside)
     deepest = points[keep][int(np.argmax(grid.values[tuple(nodes[keep].T)]))]
-    return _phi_max(mesh, upper, z_f, None, (deepest, step),
-                    lambda candidates: grid.contains(mesh, candidates))
+    return _phi_max(mesh, to_upper, z_f, lambda candidates: grid.contains(to_part, candidates),
+                    None, (deepest, step))
 
 
 def propagated_surface(upper: trimesh.Trimesh, directions: np.ndarray,
@@ -462,9 +487,10 @@ def level_set_surface(upper: trimesh.Trimesh, grid: 'DistanceGrid',
 class DistanceGrid:
     """Distance to the upper surface sampled on a regular grid (values[i, j, k], mm).
 
-    inside : bool grid, nodes inside the solid; cells : bool grid, the cells (by their first
-    corner) that marching cubes visits: the solid's nodes dilated by one.  Values are exact on
-    the nodes of those cells and capped elsewhere, where they are never read.
+    inside : bool grid, nodes inside the solid; cells : bool grid, the cells (by their last
+    corner, as marching cubes reads its mask) that it visits: the solid's nodes dilated by
+    one.  Values are exact on the nodes of those cells and capped elsewhere, where they are
+    never read.
     """
 
     origin: np.ndarray
@@ -473,7 +499,7 @@ class DistanceGrid:
     inside: np.ndarray
     cells: np.ndarray
 
-    def contains(self, mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    def contains(self, part: SurfaceDistance, points: np.ndarray) -> np.ndarray:
         """Inside test (k,) bool: the grid's where all 8 corners of a point's cell agree.
 
         Only points in cells that straddle the part's surface get the winding-number test.
@@ -487,7 +513,7 @@ class DistanceGrid:
         inside = votes == 8
         mixed = (votes > 0) & (votes < 8)
         if mixed.any():
-            inside[mixed] = _inside(mesh, points[mixed])
+            inside[mixed] = part.inside(points[mixed])
         return inside
 
     def slope(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -522,7 +548,7 @@ def _box(mesh: trimesh.Trimesh, z_f: float, column: Optional[Column]) -> np.ndar
     return box
 
 
-def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi_max: float,
+def distance_grid(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float, phi_max: float,
                   config: PlannerConfig, column: Optional[Column] = None) -> DistanceGrid:
     """Sample the distance to the upper surface over the region above z_f, bounded in size.
 
@@ -533,7 +559,7 @@ def distance_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, z_f: float, phi
     extent = hi - lo
     levels, slab = stack_levels(phi_max, config.layer_height_mm)
     step = _grid_step(extent, config.grid_cells_max, slab)
-    grid = _sampled_grid(mesh, upper, (lo, hi), step, cap=phi_max + 2 * step)
+    grid = _sampled_grid(mesh, to_upper, (lo, hi), step, cap=phi_max + 2 * step)
     _nudge_off_levels(grid.values, levels, step)
     return grid
 
@@ -544,12 +570,16 @@ def _grid_step(extent: np.ndarray, cells_max: int, slab: float) -> float:
                          slab / 4.0, slab))
 
 
-def _sampled_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, box: Tuple[np.ndarray, ...],
-                  step: float, cap: float = math.inf) -> DistanceGrid:
+def _sampled_grid(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, box: Tuple[np.ndarray, ...],
+                  step: float, cap: float = math.inf, rings: int = 2) -> DistanceGrid:
     """Sample the distance to the upper surface, capped at ``cap``, every ``step`` over box.
 
-    Only the solid's nodes and two rings of nodes around them are queried; the rest hold the
-    largest value plus two steps.
+    The grid starts two steps under the box's floor (z_f).  With ``rings`` = 2 the nodes of
+    the cells marching cubes visits and one ring around them are queried, but not the bottom
+    plane: the cells between it and the next hold surface wholly under z_f, which the clip
+    removes, and those nodes are among the deepest, slowest queries (a tenth of the sphere's
+    query time).  With ``rings`` = 0 only the solid's nodes from the floor up are.  The rest
+    hold the largest value plus two steps.
     """
     lo, hi = box
     extent = hi - lo
@@ -559,8 +589,9 @@ def _sampled_grid(mesh: trimesh.Trimesh, upper: trimesh.Trimesh, box: Tuple[np.n
     inside = inside_nodes(mesh, axes)
     cube = np.ones((3, 3, 3), dtype=bool)
     cells = binary_dilation(inside, cube)
-    read = np.argwhere(binary_dilation(cells, cube))
-    distance = np.minimum(_distance_to(upper, lo + step * read, upper_bound=cap), cap)
+    cells[:, :, :2] = False  # marching cubes reads a cell's mask at its last corner
+    read = np.argwhere(binary_dilation(cells, cube) if rings else inside & cells)
+    distance = np.minimum(to_upper(lo + step * read), cap)
     values = np.full(shape, cap if math.isfinite(cap) else distance.max(initial=0.0) + 2 * step)
     values[tuple(read.T)] = distance
     return DistanceGrid(origin=lo, step=step, values=values, inside=inside, cells=cells)
@@ -624,10 +655,10 @@ def orient_layer(vertices: np.ndarray, faces: np.ndarray,
     propagated faces keep the upper surface's outward orientation.
     """
     mesh = trimesh.Trimesh(vertices, faces, process=False)
+    normals = np.asarray(mesh.vertex_normals, dtype=float)
     if grid is not None and np.mean(grid.slope(mesh.triangles_center, mesh.face_normals)) > 0:
-        faces = faces[:, ::-1]
-        mesh = trimesh.Trimesh(vertices, faces, process=False)
-    return faces, np.asarray(mesh.vertex_normals, dtype=float)
+        return faces[:, ::-1], -normals  # the same angle weights: no second mesh to build
+    return faces, normals
 
 
 def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
@@ -643,9 +674,10 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     upper.remove_unreferenced_vertices()
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
-    phi_max = (_grid_phi_max(mesh, upper, z_f, config)
+    to_upper, to_part = SurfaceDistance(upper), SurfaceDistance(mesh)
+    phi_max = (_grid_phi_max(mesh, to_upper, to_part, z_f, config)
                if config.layer_method == 'level_set' and column is None
-               else _phi_max(mesh, upper, z_f, column))
+               else _phi_max(mesh, to_upper, z_f, to_part.inside, column))
     depths, thickness = stack_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)
@@ -657,16 +689,16 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
         method = config.layer_method
         if method == 'propagation':
             verts, faces, folded = propagated_surface(upper, directions, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces[~folded], z_f, config,
+            verts, faces = _clip_to_region(to_part, verts, faces[~folded], z_f, config,
                                            column=column)
             if folded.any():
                 folded_layers += 1
         else:
             method = 'level_set'
             if grid is None:
-                grid = distance_grid(mesh, upper, z_f, phi_max, config, column)
+                grid = distance_grid(mesh, to_upper, z_f, phi_max, config, column)
             verts, faces = level_set_surface(upper, grid, depth)
-            verts, faces = _clip_to_region(mesh, verts, faces, z_f, config, grid, column)
+            verts, faces = _clip_to_region(to_part, verts, faces, z_f, config, grid, column)
         if len(faces) == 0:
             continue
         if i == 0 and grid is not None and _thin_remainder(grid, z_f, depths, verts, faces,
