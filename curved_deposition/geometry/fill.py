@@ -14,7 +14,7 @@ Rings sit at (k + 1/2)·spacing from the piece's rim, made one of two ways (``ri
 Joining the rings into one walk without travel is :mod:`connect`'s job.
 """
 
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 import pyclipper
@@ -111,19 +111,20 @@ def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spac
     if top - count * spacing > CORE_BAND * spacing:
         values.append(0.5 * (count * spacing + top))
     levels = []
-    for value, band in zip(values, _level_bands(faces, distance, values)):
-        loops = _drop_satellites([loop for loop in iso_loops(uv, band, distance, value, vertices)
-                                  if len(loop) >= 3], spacing)
+    for lines in iso_levels(uv, faces, distance, values, vertices):
+        loops = _drop_satellites([loop for loop in lines if len(loop) >= 3], spacing)
         if loops:
             levels.append(loops)
     return levels
 
 
-def _level_bands(faces: np.ndarray, field: np.ndarray, values: List[float]) -> List[np.ndarray]:
-    """Per iso-value (ascending), the faces (in mesh order) whose field range holds it.
+def _level_bands(faces: np.ndarray, field: np.ndarray,
+                 values: Sequence[float]) -> Tuple[np.ndarray, np.ndarray]:
+    """Every (face, level) pair whose field range holds the level's value, level by level.
 
     Bucketing the faces once keeps each level's tracing to the faces it can cross, instead of
-    a pass over the whole layer per ring.
+    a pass over the whole layer per level.  Returns face indices and levels (k,), each
+    level's faces in mesh order.
     """
     corner = field[faces]
     first = np.searchsorted(values, corner.min(axis=1) - 1e-9, side='left')
@@ -132,7 +133,7 @@ def _level_bands(faces: np.ndarray, field: np.ndarray, values: List[float]) -> L
     face = np.repeat(np.arange(len(faces)), count)
     level = np.arange(len(face)) - np.repeat(np.cumsum(count) - count, count) + first[face]
     order = np.argsort(level, kind='stable')
-    return np.split(faces[face[order]], np.searchsorted(level[order], np.arange(1, len(values))))
+    return face[order], level[order]
 
 
 def _drop_satellites(loops: List[np.ndarray], spacing: float) -> List[np.ndarray]:
@@ -178,53 +179,85 @@ def iso_loops(coords: np.ndarray, faces: np.ndarray, field: np.ndarray, value: f
     the mesh edges they cross.  Returns polylines (k, d): closed loops do not repeat their first
     point; a line that ends on the mesh rim is open and keeps both ends.
     """
-    f = field - value
-    f = np.where(np.abs(f) < 1e-12, 1e-12, f)
-    above = f[faces] > 0
-    tri = faces[above.any(axis=1) & ~above.all(axis=1)]
-    if len(tri) == 0:
-        return []
+    return iso_levels(coords, faces, field, [value], vertices)[0]
+
+
+def iso_levels(coords: np.ndarray, faces: np.ndarray, field: np.ndarray,
+               values: Sequence[float], vertices: Optional[np.ndarray] = None
+               ) -> List[List[np.ndarray]]:
+    """Trace the iso-lines (``iso_loops``) of several ascending values in one pass.
+
+    One vectorised pass over all (face, level) crossings and one chaining walk keep the
+    per-level overhead out of layers with many rings.
+    """
+    face, level = _level_bands(faces, field, values)
+    f = field[faces[face]] - np.asarray(values, dtype=float)[level][:, None]
+    f = np.where(np.abs(f) < 1e-12, 1e-12, f)               # (k, 3) at the face corners
+    above = f > 0
+    crossed = above.any(axis=1) & ~above.all(axis=1)
+    tri, f, level = faces[face[crossed]], f[crossed], level[crossed]
     a, b = tri, np.roll(tri, -1, axis=1)                    # the three edges of each face
-    crosses = (f[a] > 0) != (f[b] > 0)                      # exactly two per face
-    t = f[a] / np.where(crosses, f[a] - f[b], 1.0)
-    points = coords[a] + t[..., None] * (coords[b] - coords[a])  # (k, 3, d)
-    keys = np.minimum(a, b) * len(coords) + np.maximum(a, b)
+    fa, fb = f, np.roll(f, -1, axis=1)
+    crosses = (fa > 0) != (fb > 0)                          # exactly two per face
+    t = fa / np.where(crosses, fa - fb, 1.0)
     order = np.argsort(~crosses, axis=1, kind='stable')[:, :2]
     rows = np.arange(len(tri))[:, None]
-    p0, p1 = points[rows, order[:, :1]][:, 0], points[rows, order[:, 1:]][:, 0]
-    k0, k1 = keys[rows, order[:, :1]][:, 0], keys[rows, order[:, 1:]][:, 0]
+    first, second = (rows, order[:, :1]), (rows, order[:, 1:])
+    points = coords[a] + t[..., None] * (coords[b] - coords[a])  # (k, 3, d)
+    keys = (level[:, None] * len(coords) + np.minimum(a, b)) * len(coords) + np.maximum(a, b)
+    p0, p1 = points[first][:, 0], points[second][:, 0]
+    k0, k1 = keys[first][:, 0], keys[second][:, 0]
     flip = _right_of_gradient(coords if vertices is None else vertices, tri, f, t, order, rows)
     p0[flip], p1[flip] = p1[flip], p0[flip].copy()
     k0[flip], k1[flip] = k1[flip], k0[flip].copy()
-    following = dict(zip(k0.tolist(), range(len(k0))))
-    used = np.zeros(len(k0), dtype=bool)
-    heads = ~np.isin(k0, k1)                                # open lines start on the rim
-    loops = []
-    for start in np.concatenate([np.flatnonzero(heads), np.flatnonzero(~heads)]):
+    lines: List[List[np.ndarray]] = [[] for _ in values]
+    for chain, closed in _chains(k0, k1):
+        ends = p0[chain] if closed else np.vstack([p0[chain], p1[chain[-1:]]])
+        lines[level[chain[0]]].append(ends)
+    return lines
+
+
+def _chains(k0: np.ndarray, k1: np.ndarray) -> List[Tuple[List[int], bool]]:
+    """Chain segments (start edge k0, end edge k1) into lines, each with whether it is closed.
+
+    Open lines (starting where no segment ends: on the rim) come first, then the loops, in
+    segment order.
+    """
+    by_start = np.argsort(k0)
+    at = np.minimum(np.searchsorted(k0, k1, sorter=by_start), len(k0) - 1)
+    following = np.where(k0[by_start[at]] == k1, by_start[at], -1).tolist()
+    heads = np.ones(len(k0), dtype=bool)
+    heads[[i for i in following if i >= 0]] = False
+    used = [False] * len(k0)
+    chains = []
+    for start in np.concatenate([np.flatnonzero(heads), np.flatnonzero(~heads)]).tolist():
         if used[start]:
             continue
-        loop, i = [], int(start)
-        while i is not None and not used[i]:
+        chain, i = [], start
+        while i >= 0 and not used[i]:
             used[i] = True
-            loop.append(i)
-            i = following.get(int(k1[i]))
-        loops.append(p0[loop] if i is not None else np.vstack([p0[loop], p1[loop[-1:]]]))
-    return loops
+            chain.append(i)
+            i = following[i]
+        chains.append((chain, i >= 0))
+    return chains
 
 
 def _right_of_gradient(points: np.ndarray, tri: np.ndarray, f: np.ndarray, t: np.ndarray,
                        order: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """Flag where the segment (first crossing -> second) has the higher field on its right."""
+    """Flag where the segment (first crossing -> second) has the higher field on its right.
+
+    ``f`` (k, 3) is the field less the level's value at the face corners.
+    """
     a, b = tri, np.roll(tri, -1, axis=1)
     crossing = points[a] + t[..., None] * (points[b] - points[a])
     q0, q1 = crossing[rows, order[:, :1]][:, 0], crossing[rows, order[:, 1:]][:, 0]
     direction = q1 - q0
     if points.shape[1] == 2:
-        gradient = _face_gradients(points[tri], f[tri])
+        gradient = _face_gradients(points[tri], f)
         return direction[:, 0] * gradient[:, 1] - direction[:, 1] * gradient[:, 0] < 0
     corners = points[tri]
     normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    high = corners[np.arange(len(tri)), np.argmax(f[tri], axis=1)]
+    high = corners[np.arange(len(tri)), np.argmax(f, axis=1)]
     return np.einsum('ij,ij->i', np.cross(normal, direction), high - q0) < 0
 
 
