@@ -30,6 +30,8 @@ SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
 SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
 NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used
+NEXT_CORNER = np.array([1, 2, 0])                   # edge i of a face runs corner i -> i + 1
+CROSSED_EDGES = np.array([[1, 2], [0, 2], [0, 1]])  # the edges an iso-line crosses, by the other
 
 
 def _to_clipper(points: np.ndarray) -> List[List[int]]:
@@ -195,19 +197,17 @@ def iso_levels(coords: np.ndarray, faces: np.ndarray, field: np.ndarray,
     f = np.where(np.abs(f) < 1e-12, 1e-12, f)               # (k, 3) at the face corners
     above = f > 0
     crossed = above.any(axis=1) & ~above.all(axis=1)
-    tri, f, level = faces[face[crossed]], f[crossed], level[crossed]
-    a, b = tri, np.roll(tri, -1, axis=1)                    # the three edges of each face
-    fa, fb = f, np.roll(f, -1, axis=1)
-    crosses = (fa > 0) != (fb > 0)                          # exactly two per face
-    t = fa / np.where(crosses, fa - fb, 1.0)
-    order = np.argsort(~crosses, axis=1, kind='stable')[:, :2]
-    rows = np.arange(len(tri))[:, None]
-    first, second = (rows, order[:, :1]), (rows, order[:, 1:])
-    points = coords[a] + t[..., None] * (coords[b] - coords[a])  # (k, 3, d)
-    keys = (level[:, None] * len(coords) + np.minimum(a, b)) * len(coords) + np.maximum(a, b)
-    p0, p1 = points[first][:, 0], points[second][:, 0]
-    k0, k1 = keys[first][:, 0], keys[second][:, 0]
-    flip = _right_of_gradient(coords if vertices is None else vertices, tri, f, t, order, rows)
+    tri, f, level, above = faces[face[crossed]], f[crossed], level[crossed], above[crossed]
+    uncrossed = np.argmin(above != above[:, NEXT_CORNER], axis=1)  # edge (i, i + 1) of three
+    edges = CROSSED_EDGES[uncrossed]                        # the other two, in corner order
+    p0, p1 = (_crossings(coords, tri, f, edges[:, i]) for i in (0, 1))
+    k0, k1 = (level * len(coords) ** 2 + _edge_keys(tri, edges[:, i], len(coords))
+              for i in (0, 1))
+    if vertices is None or vertices is coords:
+        flip = _right_of_gradient(coords, tri, f, p0, p1)
+    else:
+        flip = _right_of_gradient(vertices, tri, f, *(_crossings(vertices, tri, f, edges[:, i])
+                                                      for i in (0, 1)))
     p0[flip], p1[flip] = p1[flip], p0[flip].copy()
     k0[flip], k1[flip] = k1[flip], k0[flip].copy()
     lines: List[List[np.ndarray]] = [[] for _ in values]
@@ -242,15 +242,29 @@ def _chains(k0: np.ndarray, k1: np.ndarray) -> List[Tuple[List[int], bool]]:
     return chains
 
 
-def _right_of_gradient(points: np.ndarray, tri: np.ndarray, f: np.ndarray, t: np.ndarray,
-                       order: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """Flag where the segment (first crossing -> second) has the higher field on its right.
+def _crossings(points: np.ndarray, tri: np.ndarray, f: np.ndarray,
+               edge: np.ndarray) -> np.ndarray:
+    """Points (k, d) where edge ``edge`` (k,) (corner i to i + 1) of each face has f = 0."""
+    rows = np.arange(len(tri))
+    after = NEXT_CORNER[edge]
+    a, b = tri[rows, edge], tri[rows, after]
+    t = f[rows, edge] / (f[rows, edge] - f[rows, after])
+    return points[a] + t[:, None] * (points[b] - points[a])
+
+
+def _edge_keys(tri: np.ndarray, edge: np.ndarray, count: int) -> np.ndarray:
+    """Keys (k,) naming edge ``edge`` of each face whichever face it is seen from."""
+    rows = np.arange(len(tri))
+    a, b = tri[rows, edge], tri[rows, NEXT_CORNER[edge]]
+    return np.minimum(a, b) * count + np.maximum(a, b)
+
+
+def _right_of_gradient(points: np.ndarray, tri: np.ndarray, f: np.ndarray, q0: np.ndarray,
+                       q1: np.ndarray) -> np.ndarray:
+    """Flag where the segment q0 -> q1 (on ``points``) has the higher field on its right.
 
     ``f`` (k, 3) is the field less the level's value at the face corners.
     """
-    a, b = tri, np.roll(tri, -1, axis=1)
-    crossing = points[a] + t[..., None] * (points[b] - points[a])
-    q0, q1 = crossing[rows, order[:, :1]][:, 0], crossing[rows, order[:, 1:]][:, 0]
     direction = q1 - q0
     if points.shape[1] == 2:
         gradient = _face_gradients(points[tri], f)
