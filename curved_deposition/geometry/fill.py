@@ -64,9 +64,10 @@ def _offset(paths: List[List[List[int]]], distance: float) -> List[List[List[int
 
 def _width(path: Sequence[Sequence[int]]) -> float:
     """Mean width 2·|area| / perimeter of a clipper path, mm (tiny for degenerate slivers)."""
-    points = _from_clipper(path)
-    perimeter = float(np.linalg.norm(points - np.roll(points, -1, axis=0), axis=1).sum())
-    return 2.0 * abs(_signed_area(points)) / max(perimeter, 1e-12)
+    points = np.asarray(path, dtype=float)
+    sides = np.diff(points, axis=0, append=points[:1])
+    perimeter = float(np.hypot(sides[:, 0], sides[:, 1]).sum())
+    return 2.0 * abs(pyclipper.Area(path)) / max(perimeter, 1e-12) / TOL.clipper_scale
 
 
 def offset_rings(polygons: Sequence[Polygon], spacing: float) -> List[List[np.ndarray]]:
@@ -88,11 +89,6 @@ def offset_rings(polygons: Sequence[Polygon], spacing: float) -> List[List[np.nd
             break
         current = following
     return levels
-
-
-def _signed_area(points: np.ndarray) -> float:
-    x, y = points[:, 0], points[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
 def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spacing: float,
