@@ -221,9 +221,10 @@ def _chains(k0: np.ndarray, k1: np.ndarray) -> List[Tuple[List[int], bool]]:
     """
     by_start = np.argsort(k0)
     at = np.minimum(np.searchsorted(k0, k1, sorter=by_start), len(k0) - 1)
-    following = np.where(k0[by_start[at]] == k1, by_start[at], -1).tolist()
+    following = np.where(k0[by_start[at]] == k1, by_start[at], -1)
     heads = np.ones(len(k0), dtype=bool)
-    heads[[i for i in following if i >= 0]] = False
+    heads[following[following >= 0]] = False
+    following = following.tolist()
     used = [False] * len(k0)
     chains = []
     for start in np.concatenate([np.flatnonzero(heads), np.flatnonzero(~heads)]).tolist():
