@@ -14,7 +14,7 @@ Rings sit at (k + 1/2)·spacing from the piece's rim, made one of two ways (``ri
 Joining the rings into one walk without travel is :mod:`connect`'s job.
 """
 
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 import pyclipper
@@ -30,6 +30,8 @@ SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
 SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
 NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used
+NEXT_CORNER = np.array([1, 2, 0])                   # edge i of a face runs corner i -> i + 1
+CROSSED_EDGES = np.array([[1, 2], [0, 2], [0, 1]])  # the edges an iso-line crosses, by the other
 
 
 def _to_clipper(points: np.ndarray) -> List[List[int]]:
@@ -62,9 +64,10 @@ def _offset(paths: List[List[List[int]]], distance: float) -> List[List[List[int
 
 def _width(path: Sequence[Sequence[int]]) -> float:
     """Mean width 2·|area| / perimeter of a clipper path, mm (tiny for degenerate slivers)."""
-    points = _from_clipper(path)
-    perimeter = float(np.linalg.norm(points - np.roll(points, -1, axis=0), axis=1).sum())
-    return 2.0 * abs(_signed_area(points)) / max(perimeter, 1e-12)
+    points = np.asarray(path, dtype=float)
+    sides = np.diff(points, axis=0, append=points[:1])
+    perimeter = float(np.hypot(sides[:, 0], sides[:, 1]).sum())
+    return 2.0 * abs(pyclipper.Area(path)) / max(perimeter, 1e-12) / TOL.clipper_scale
 
 
 def offset_rings(polygons: Sequence[Polygon], spacing: float) -> List[List[np.ndarray]]:
@@ -88,11 +91,6 @@ def offset_rings(polygons: Sequence[Polygon], spacing: float) -> List[List[np.nd
     return levels
 
 
-def _signed_area(points: np.ndarray) -> float:
-    x, y = points[:, 0], points[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-
-
 def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spacing: float,
                    vertices: np.ndarray) -> List[List[np.ndarray]]:
     """Rings as iso-lines of the geodesic distance from the layer's boundary.
@@ -111,19 +109,20 @@ def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spac
     if top - count * spacing > CORE_BAND * spacing:
         values.append(0.5 * (count * spacing + top))
     levels = []
-    for value, band in zip(values, _level_bands(faces, distance, values)):
-        loops = _drop_satellites([loop for loop in iso_loops(uv, band, distance, value, vertices)
-                                  if len(loop) >= 3], spacing)
+    for lines in iso_levels(uv, faces, distance, values, vertices):
+        loops = _drop_satellites([loop for loop in lines if len(loop) >= 3], spacing)
         if loops:
             levels.append(loops)
     return levels
 
 
-def _level_bands(faces: np.ndarray, field: np.ndarray, values: List[float]) -> List[np.ndarray]:
-    """Per iso-value (ascending), the faces (in mesh order) whose field range holds it.
+def _level_bands(faces: np.ndarray, field: np.ndarray,
+                 values: Sequence[float]) -> Tuple[np.ndarray, np.ndarray]:
+    """Every (face, level) pair whose field range holds the level's value, level by level.
 
     Bucketing the faces once keeps each level's tracing to the faces it can cross, instead of
-    a pass over the whole layer per ring.
+    a pass over the whole layer per level.  Returns face indices and levels (k,), each
+    level's faces in mesh order.
     """
     corner = field[faces]
     first = np.searchsorted(values, corner.min(axis=1) - 1e-9, side='left')
@@ -132,7 +131,7 @@ def _level_bands(faces: np.ndarray, field: np.ndarray, values: List[float]) -> L
     face = np.repeat(np.arange(len(faces)), count)
     level = np.arange(len(face)) - np.repeat(np.cumsum(count) - count, count) + first[face]
     order = np.argsort(level, kind='stable')
-    return np.split(faces[face[order]], np.searchsorted(level[order], np.arange(1, len(values))))
+    return face[order], level[order]
 
 
 def _drop_satellites(loops: List[np.ndarray], spacing: float) -> List[np.ndarray]:
@@ -178,53 +177,98 @@ def iso_loops(coords: np.ndarray, faces: np.ndarray, field: np.ndarray, value: f
     the mesh edges they cross.  Returns polylines (k, d): closed loops do not repeat their first
     point; a line that ends on the mesh rim is open and keeps both ends.
     """
-    f = field - value
-    f = np.where(np.abs(f) < 1e-12, 1e-12, f)
-    above = f[faces] > 0
-    tri = faces[above.any(axis=1) & ~above.all(axis=1)]
-    if len(tri) == 0:
-        return []
-    a, b = tri, np.roll(tri, -1, axis=1)                    # the three edges of each face
-    crosses = (f[a] > 0) != (f[b] > 0)                      # exactly two per face
-    t = f[a] / np.where(crosses, f[a] - f[b], 1.0)
-    points = coords[a] + t[..., None] * (coords[b] - coords[a])  # (k, 3, d)
-    keys = np.minimum(a, b) * len(coords) + np.maximum(a, b)
-    order = np.argsort(~crosses, axis=1, kind='stable')[:, :2]
-    rows = np.arange(len(tri))[:, None]
-    p0, p1 = points[rows, order[:, :1]][:, 0], points[rows, order[:, 1:]][:, 0]
-    k0, k1 = keys[rows, order[:, :1]][:, 0], keys[rows, order[:, 1:]][:, 0]
-    flip = _right_of_gradient(coords if vertices is None else vertices, tri, f, t, order, rows)
+    return iso_levels(coords, faces, field, [value], vertices)[0]
+
+
+def iso_levels(coords: np.ndarray, faces: np.ndarray, field: np.ndarray,
+               values: Sequence[float], vertices: Optional[np.ndarray] = None
+               ) -> List[List[np.ndarray]]:
+    """Trace the iso-lines (``iso_loops``) of several ascending values in one pass.
+
+    One vectorised pass over all (face, level) crossings and one chaining walk keep the
+    per-level overhead out of layers with many rings.
+    """
+    face, level = _level_bands(faces, field, values)
+    f = field[faces[face]] - np.asarray(values, dtype=float)[level][:, None]
+    f = np.where(np.abs(f) < 1e-12, 1e-12, f)               # (k, 3) at the face corners
+    above = f > 0
+    crossed = above.any(axis=1) & ~above.all(axis=1)
+    tri, f, level, above = faces[face[crossed]], f[crossed], level[crossed], above[crossed]
+    uncrossed = np.argmin(above != above[:, NEXT_CORNER], axis=1)  # edge (i, i + 1) of three
+    edges = CROSSED_EDGES[uncrossed]                        # the other two, in corner order
+    p0, p1 = (_crossings(coords, tri, f, edges[:, i]) for i in (0, 1))
+    k0, k1 = (level * len(coords) ** 2 + _edge_keys(tri, edges[:, i], len(coords))
+              for i in (0, 1))
+    if vertices is None or vertices is coords:
+        flip = _right_of_gradient(coords, tri, f, p0, p1)
+    else:
+        flip = _right_of_gradient(vertices, tri, f, *(_crossings(vertices, tri, f, edges[:, i])
+                                                      for i in (0, 1)))
     p0[flip], p1[flip] = p1[flip], p0[flip].copy()
     k0[flip], k1[flip] = k1[flip], k0[flip].copy()
-    following = dict(zip(k0.tolist(), range(len(k0))))
-    used = np.zeros(len(k0), dtype=bool)
-    heads = ~np.isin(k0, k1)                                # open lines start on the rim
-    loops = []
-    for start in np.concatenate([np.flatnonzero(heads), np.flatnonzero(~heads)]):
+    lines: List[List[np.ndarray]] = [[] for _ in values]
+    for chain, closed in _chains(k0, k1):
+        ends = p0[chain] if closed else np.vstack([p0[chain], p1[chain[-1:]]])
+        lines[level[chain[0]]].append(ends)
+    return lines
+
+
+def _chains(k0: np.ndarray, k1: np.ndarray) -> List[Tuple[List[int], bool]]:
+    """Chain segments (start edge k0, end edge k1) into lines, each with whether it is closed.
+
+    Open lines (starting where no segment ends: on the rim) come first, then the loops, in
+    segment order.
+    """
+    by_start = np.argsort(k0)
+    at = np.minimum(np.searchsorted(k0, k1, sorter=by_start), len(k0) - 1)
+    following = np.where(k0[by_start[at]] == k1, by_start[at], -1)
+    heads = np.ones(len(k0), dtype=bool)
+    heads[following[following >= 0]] = False
+    following = following.tolist()
+    used = [False] * len(k0)
+    chains = []
+    for start in np.concatenate([np.flatnonzero(heads), np.flatnonzero(~heads)]).tolist():
         if used[start]:
             continue
-        loop, i = [], int(start)
-        while i is not None and not used[i]:
+        chain, i = [], start
+        while i >= 0 and not used[i]:
             used[i] = True
-            loop.append(i)
-            i = following.get(int(k1[i]))
-        loops.append(p0[loop] if i is not None else np.vstack([p0[loop], p1[loop[-1:]]]))
-    return loops
+            chain.append(i)
+            i = following[i]
+        chains.append((chain, i >= 0))
+    return chains
 
 
-def _right_of_gradient(points: np.ndarray, tri: np.ndarray, f: np.ndarray, t: np.ndarray,
-                       order: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """Flag where the segment (first crossing -> second) has the higher field on its right."""
-    a, b = tri, np.roll(tri, -1, axis=1)
-    crossing = points[a] + t[..., None] * (points[b] - points[a])
-    q0, q1 = crossing[rows, order[:, :1]][:, 0], crossing[rows, order[:, 1:]][:, 0]
+def _crossings(points: np.ndarray, tri: np.ndarray, f: np.ndarray,
+               edge: np.ndarray) -> np.ndarray:
+    """Points (k, d) where edge ``edge`` (k,) (corner i to i + 1) of each face has f = 0."""
+    rows = np.arange(len(tri))
+    after = NEXT_CORNER[edge]
+    a, b = tri[rows, edge], tri[rows, after]
+    t = f[rows, edge] / (f[rows, edge] - f[rows, after])
+    return points[a] + t[:, None] * (points[b] - points[a])
+
+
+def _edge_keys(tri: np.ndarray, edge: np.ndarray, count: int) -> np.ndarray:
+    """Keys (k,) naming edge ``edge`` of each face whichever face it is seen from."""
+    rows = np.arange(len(tri))
+    a, b = tri[rows, edge], tri[rows, NEXT_CORNER[edge]]
+    return np.minimum(a, b) * count + np.maximum(a, b)
+
+
+def _right_of_gradient(points: np.ndarray, tri: np.ndarray, f: np.ndarray, q0: np.ndarray,
+                       q1: np.ndarray) -> np.ndarray:
+    """Flag where the segment q0 -> q1 (on ``points``) has the higher field on its right.
+
+    ``f`` (k, 3) is the field less the level's value at the face corners.
+    """
     direction = q1 - q0
     if points.shape[1] == 2:
-        gradient = _face_gradients(points[tri], f[tri])
+        gradient = _face_gradients(points[tri], f)
         return direction[:, 0] * gradient[:, 1] - direction[:, 1] * gradient[:, 0] < 0
     corners = points[tri]
     normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    high = corners[np.arange(len(tri)), np.argmax(f[tri], axis=1)]
+    high = corners[np.arange(len(tri)), np.argmax(f, axis=1)]
     return np.einsum('ij,ij->i', np.cross(normal, direction), high - q0) < 0
 
 
