@@ -7,6 +7,7 @@ from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
@@ -261,7 +262,7 @@ def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
 
 def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: PlannerConfig,
                 clock: StageClock, notify: Callable[[str, float], None]) -> List[LayerPath]:
-    """Fill the layers in print order, each starting at its seam point (``seams``).
+    """Fill the layers in print order, each starting at its seam point (``SeamSearch``).
 
     Each piece's rings are spaced to lay the bead over its slab (``fitted_rings``); they
     are joined with bridges of at most BRIDGE nozzle spacings all the same, so a depositing
@@ -274,7 +275,8 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
         rings.append([clock.run('fill', fitted_rings, p, layer, config) for p in layer_pieces])
     candidates = [np.concatenate([r.points for r in layer] or [np.zeros((0, 3))])
                   for layer in rings]
-    starts = clock.run('fill', seams, candidates, BRIDGE * spacing)
+    search = SeamSearch(candidates, BRIDGE * spacing)
+    starts = clock.run('fill', search.choose)
     paths: List[LayerPath] = []
     for i, layer in enumerate(layers):
         notify('fill', 0.5 + 0.5 * i / len(layers))
@@ -282,8 +284,7 @@ def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: Pla
         if _off_seam(starts[i], end, BRIDGE * spacing):
             near = candidates[i][np.linalg.norm(candidates[i] - end, axis=1) <= BRIDGE * spacing]
             if len(near):
-                starts[i:] = clock.run('fill', seams, [near] + candidates[i + 1:],
-                                       BRIDGE * spacing)
+                starts[i:] = clock.run('fill', search.choose, i, near)
         following = next((p for p in starts[i + 1:] if p is not None), None)
         path = fill_layer(pieces[i], rings[i], layer.index, config, starts[i], clock, end,
                           following)
@@ -326,37 +327,97 @@ def _off_seam(seam: Optional[np.ndarray], end: Optional[np.ndarray], reach: floa
     return seam is not None and end is not None and np.linalg.norm(seam - end) > reach
 
 
-def seams(candidates: List[np.ndarray], reach: float) -> List[Optional[np.ndarray]]:
+class SeamSearch:
     """Choose where each layer's closed walk starts (and so ends) so layer hops stay short.
 
     candidates : per layer, (k, 3) ring points on it, mm (k may be 0).  A dynamic programme
     over the layers picks one point per layer minimising the hops longer than ``reach`` (each
-    a travel move), then the total hop length.  Returns the points (None for empty layers).
+    a travel move), then the total hop length.  The layers' spreads and k-d trees are kept,
+    so searching again from a layer up (``choose``) costs only the programme.
     """
-    used = [i for i, c in enumerate(candidates) if len(c)]
-    if not used:
-        return [None] * len(candidates)
-    spreads = [_spread(candidates[i]) for i in used] + [np.zeros((0, 3))]
-    picks = [_seam_candidates(candidates[used[0]], np.zeros((0, 3)), spreads[1])]
-    cost = np.zeros(len(picks[0]))
-    choices = []
-    for k, after in enumerate(used[1:], start=1):
-        best = picks[-1][np.argsort(cost)[:MAX_SEAMS]]
-        picks.append(_seam_candidates(candidates[after], best, spreads[k + 1]))
-        hop = np.linalg.norm(picks[-2][:, None] - picks[-1][None], axis=2)
-        total = cost[:, None] + (hop > reach) + 1e-3 * hop / reach
-        choices.append(np.argmin(total, axis=0))
-        cost = total.min(axis=0)
-    chosen = [int(np.argmin(cost))]
-    for choice in choices[::-1]:
-        chosen.append(int(choice[chosen[-1]]))
-    result: List[Optional[np.ndarray]] = [None] * len(candidates)
-    for layer, layer_picks, pick in zip(used, picks, chosen[::-1]):
-        result[layer] = layer_picks[pick]
-    return result
+
+    def __init__(self, candidates: List[np.ndarray], reach: float) -> None:
+        """Keep the layers' candidates and spreads; their k-d trees are built when first used."""
+        self.candidates = candidates
+        self.reach = reach
+        self.spreads = [_spread(c) for c in candidates]
+        self.trees: List[Optional[cKDTree]] = [None] * len(candidates)
+
+    def tree(self, layer: int) -> cKDTree:
+        """Return the k-d tree of a layer's candidates, built when first asked for."""
+        if self.trees[layer] is None:
+            self.trees[layer] = _tree(self.candidates[layer])
+        return self.trees[layer]
+
+    def choose(self, first: int = 0, points: Optional[np.ndarray] = None
+               ) -> List[Optional[np.ndarray]]:
+        """Return the seams of the layers from ``first`` up (None for empty layers).
+
+        ``points`` (k, 3), when given, replace layer ``first``'s candidates (where the layer
+        below ended off its seam, the points within reach of its end).
+        """
+        count = len(self.candidates)
+        layers = [(first, points, _tree(points))] if points is not None else []
+        layers += [(i, self.candidates[i], self.tree(i))
+                   for i in range(first + len(layers), count) if len(self.candidates[i])]
+        if not layers:
+            return [None] * (count - first)
+        above = [self.spreads[i] for i, _, _ in layers[1:]] + [np.zeros((0, 3))]
+        picks = [_seam_candidates(layers[0][1], layers[0][2], np.zeros((0, 3)), above[0])]
+        cost, choices = np.zeros(len(picks[0])), []
+        for (_, on, tree), spread in zip(layers[1:], above[1:]):
+            best = picks[-1][np.argsort(cost)[:MAX_SEAMS]]
+            picks.append(_seam_candidates(on, tree, best, spread))
+            choice, cost = _step(picks[-2], cost, picks[-1], self.reach)
+            choices.append(choice)
+        chosen = [int(np.argmin(cost))]
+        for choice in choices[::-1]:
+            chosen.append(int(choice[chosen[-1]]))
+        result: List[Optional[np.ndarray]] = [None] * (count - first)
+        for (i, _, _), layer_picks, pick in zip(layers, picks, chosen[::-1]):
+            result[i - first] = layer_picks[pick]
+        return result
 
 
-def _seam_candidates(points: np.ndarray, best: np.ndarray, above: np.ndarray) -> np.ndarray:
+def _step(before: np.ndarray, cost: np.ndarray, after: np.ndarray, reach: float
+          ) -> Tuple[np.ndarray, np.ndarray]:
+    """Return each of ``after``'s cheapest predecessor among ``before`` and its cost.
+
+    A hop costs 1 when longer than ``reach`` plus 1e-3 per reach of its length.  Only the
+    pairs within reach are measured, unless a point's best of them is no cheaper than the
+    cheapest predecessor plus 1 (a longer hop's least cost): that point is measured against
+    all of ``before``.  Ties go to the first predecessor, as an argmin over all would.
+    """
+    pairs = cKDTree(before).sparse_distance_matrix(cKDTree(after), reach * (1 + 1e-9),
+                                                   output_type='ndarray')
+    i, j = pairs['i'], pairs['j']
+    near = _hop_cost(cost[i], np.linalg.norm(after[j] - before[i], axis=1), reach)
+    order = np.lexsort((i, near, j))
+    first = order[np.flatnonzero(np.diff(j[order], prepend=-1))]
+    choice = np.zeros(len(after), dtype=np.int64)
+    total = np.full(len(after), np.inf)
+    choice[j[first]] = i[first]
+    total[j[first]] = near[first]
+    far = np.flatnonzero(~(total < cost.min() + 1))
+    if len(far):
+        every = _hop_cost(cost[:, None], cdist(before, after[far]), reach)
+        choice[far] = np.argmin(every, axis=0)
+        total[far] = every[choice[far], np.arange(len(far))]
+    return choice, total
+
+
+def _hop_cost(cost: np.ndarray, hop: np.ndarray, reach: float) -> np.ndarray:
+    """Cost so far plus that of hops ``hop`` mm long (broadcast): see ``_step``."""
+    return cost + (hop > reach) + 1e-3 * hop / reach
+
+
+def _tree(points: np.ndarray) -> cKDTree:
+    """Return a k-d tree of points (k, 3) built for few queries: unbalanced, large leaves."""
+    return cKDTree(points, leafsize=128, balanced_tree=False, compact_nodes=False)
+
+
+def _seam_candidates(points: np.ndarray, tree: cKDTree, best: np.ndarray, above: np.ndarray
+                     ) -> np.ndarray:
     """Return seam candidates on a layer: a spread of it and its points nearest best and above.
 
     ``best`` (m, 3) are the previous layer's cheapest candidates so far, so every chain of
@@ -364,19 +425,12 @@ def _seam_candidates(points: np.ndarray, best: np.ndarray, above: np.ndarray) ->
     taken by cost, not evenly, such chains no longer thin out layer by layer (the 3 mm
     hemispherical shell's eight curved layers lost them all and needed a travel move).
     ``above`` is the next layer's spread, so that a wide layer under a small one (a stack's top
-    under a column's first layer) offers a seam next to it.
+    under a column's first layer) offers a seam next to it.  ``tree`` indexes ``points``.
     """
-    return np.unique(np.concatenate([_spread(points), _nearest_to(points, best),
-                                     _nearest_to(points, above)]), axis=0)
+    nearest = tree.query(np.concatenate([best, above]))[1]
+    return np.unique(np.concatenate([_spread(points), points[nearest]]), axis=0)
 
 
 def _spread(points: np.ndarray) -> np.ndarray:
     """Return up to MAX_SEAMS points (k, 3) spread evenly over a layer's points."""
     return points[np.linspace(0, len(points) - 1, min(len(points), MAX_SEAMS)).astype(int)]
-
-
-def _nearest_to(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """Return up to MAX_SEAMS of ``points`` (k, 3) nearest each of ``targets`` (m, 3)."""
-    if not len(points) or not len(targets):
-        return np.zeros((0, 3))
-    return _spread(np.unique(points[cKDTree(points).query(targets)[1]], axis=0))
