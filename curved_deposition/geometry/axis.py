@@ -19,7 +19,10 @@ from scipy.fft import irfft, next_fast_len, rfft
 
 from curved_deposition.geometry.meshtools import split_segments
 
-GRID_STEP_MM = 0.05        # the filter runs on the path resampled at this arc-length step
+GRID_STEP_MM = 0.5         # the filter runs on cell means of the path at this arc-length
+GRID_PER_SIGMA = 10.0      # step, or sigma / this when finer: samples at 0.05 mm (100 per
+#                            sigma) took 1.3 s of the pawn's axes, cell means at 0.5 mm 0.36 s,
+#                            and the axes moved by at most 0.03 deg (p99 0.009 deg)
 CONE_MARGIN_DEG = 2.0      # the field keeps this far inside the cone, and every robot's
 #                            sampled axis stays within timing.axis_tolerance_deg (<= this) of
 #                            the field (robot/joints.py adds knots where it would not): without
@@ -43,17 +46,33 @@ def smooth_axes(points: np.ndarray, normals: np.ndarray, sigma_mm: float, cone_d
     if sigma_mm <= 0.0 or cone_deg <= 0.0 or len(normals) < 2:
         return normals.copy()
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-    grid = np.arange(0.0, arc[-1] + GRID_STEP_MM, GRID_STEP_MM)
+    step = min(GRID_STEP_MM, sigma_mm / GRID_PER_SIGMA)
+    grid = np.arange(0.0, arc[-1] + step, step)
     cone = np.radians(max(cone_deg - CONE_MARGIN_DEG, 0.5 * cone_deg))
     tilt = np.radians(max_tilt_deg)
     axes = normals.copy()
     for _ in range(SMOOTHING_ROUNDS):
-        sampled = np.column_stack([np.interp(grid, arc, axes[:, k]) for k in range(3)])
-        sampled = gaussian_along(sampled, sigma_mm / GRID_STEP_MM)
+        sampled = gaussian_along(cell_means(arc, axes, grid, step), sigma_mm / step)
         axes = np.column_stack([np.interp(arc, grid, sampled[:, k]) for k in range(3)])
         axes = within_cone(unit(axes), normals, cone)
         axes = within_cone(axes, np.broadcast_to(Z, axes.shape), tilt)
     return axes
+
+
+def cell_means(arc: np.ndarray, values: np.ndarray, grid: np.ndarray, step: float) -> np.ndarray:
+    """Means (m, d) of values (n, d), linear between arc positions (n,), over grid cells (m,).
+
+    Cell k spans grid[k] -/+ step / 2, the ends held beyond the path.  Means, not samples at
+    the grid, so that points closer or farther apart than the step all count by their length.
+    """
+    integral = np.concatenate([np.zeros((1, values.shape[1])), np.cumsum(
+        0.5 * (values[1:] + values[:-1]) * np.diff(arc)[:, None], axis=0)])
+    edges = np.append(grid - 0.5 * step, grid[-1] + 0.5 * step)
+    inside = np.clip(edges, 0.0, arc[-1])
+    held = np.where((edges < 0.0)[:, None], values[:1], values[-1:]) * (edges - inside)[:, None]
+    at_edges = np.column_stack([np.interp(inside, arc, integral[:, k])
+                                for k in range(values.shape[1])]) + held
+    return np.diff(at_edges, axis=0) / step
 
 
 def gaussian_along(values: np.ndarray, sigma: float) -> np.ndarray:
