@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from curved_deposition.config import TOL
-from curved_deposition.geometry.meshtools import split_segments
+from curved_deposition.geometry.meshtools import simplify_polyline, split_segments
 
 CANDIDATES = (8, 32)  # k-d tree candidates tried per point before the nearest-triangle fallback
 NORMAL_NEIGHBOURS = 3  # layer vertices whose normals give a traced point's nozzle axis
@@ -113,6 +113,21 @@ class SurfaceNormals:
         index = index.reshape(len(points), -1)
         normal = np.einsum('pk,pkj->pj', weight, self.normals[index])
         return points, normal / np.linalg.norm(normal, axis=1, keepdims=True)
+
+
+def thin(points: np.ndarray, labels: np.ndarray, tolerance: float,
+         max_step: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Drop the walk's points that a chord within ``tolerance`` replaces, before the lift.
+
+    The walk comes sampled every quarter spacing; lifting, smoothing and timing every sample
+    costs time for nothing where the path is straight.  points : (n, d) flat or layer points,
+    labels : (n, ...) of the move into each point: a point whose move is labelled unlike the
+    next stays (see ``simplify_polyline``), and kept points are at most ``max_step`` apart.
+    """
+    flags = labels.reshape(len(labels), -1)
+    fixed = np.append((flags[1:] != flags[:-1]).any(axis=1), True)
+    keep = simplify_polyline(points, tolerance, max_step, fixed)
+    return points[keep], labels[keep]
 
 
 def densify(points: np.ndarray, labels: np.ndarray, max_step: float,

@@ -79,3 +79,70 @@ def segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     length2 = np.einsum('...i,...i->...', chord, chord)
     t = np.clip(np.divide(along, length2, out=np.zeros_like(along), where=length2 > 0), 0.0, 1.0)
     return np.linalg.norm(points - (a + t[..., None] * chord), axis=-1)
+
+
+def simplify_polyline(points: np.ndarray, tolerance: float, max_step: float,
+                      fixed: np.ndarray) -> np.ndarray:
+    """
+    Return the indices (k,) of the points of a polyline (n, d) worth keeping.
+
+    A chord of length L over a curve turning by kappa rad/mm strays about kappa L^2 / 8 from
+    it, so points are kept STEP_SHARE x ``max_step`` apart, or closer where that stray would
+    pass ``tolerance`` (kappa measured over 2 x CURVE_WINDOW moves).  ``fixed`` (n,) bool
+    points and both ends stay.  Where a chord still strays more than ``tolerance`` from a
+    point it replaces, or is longer than ``max_step``, the point before its end is kept too.
+    Vectorised passes, not Douglas-Peucker's recursion (a second per million points here).
+    """
+    points = np.asarray(points, dtype=float)
+    if len(points) < 3:
+        return np.arange(len(points))
+    chords = np.diff(points, axis=0)
+    length = np.sqrt(np.einsum('ij,ij->i', chords, chords))
+    arc = np.concatenate([[0.0], np.cumsum(length)])
+    step = np.minimum(STEP_SHARE * max_step, np.sqrt(8.0 * tolerance / np.maximum(
+        _curvature(chords, length, arc), 1e-12)))
+    along = np.concatenate([[0.0], np.cumsum(length / np.minimum(step[1:], step[:-1]))])
+    keep = np.asarray(fixed, dtype=bool).copy()
+    keep[[0, -1]] = True
+    keep[1:] |= np.floor(along[1:]) > np.floor(along[:-1])
+    check = np.ones(len(points), dtype=bool)
+    while True:
+        kept = np.flatnonzero(keep)
+        bad = np.union1d(_straying(points, keep, kept, check, tolerance),
+                         np.flatnonzero((np.diff(arc[kept]) > max_step) & (np.diff(kept) > 1)))
+        if not len(bad):
+            return kept
+        check = _between(kept[bad], kept[bad + 1], len(points))
+        keep[kept[bad + 1] - 1] = True
+
+
+STEP_SHARE = 0.8    # points at most this x max_step apart at first (the last move overshoots)
+CURVE_WINDOW = 2    # moves either side of a point over which its curvature is measured
+
+
+def _curvature(chords: np.ndarray, length: np.ndarray, arc: np.ndarray) -> np.ndarray:
+    """Return the turning per mm (n,) at each point of a polyline of moves (n-1, d), lengths."""
+    cosine = np.einsum('ij,ij->i', chords[1:], chords[:-1]) / np.maximum(
+        length[1:] * length[:-1], 1e-300)
+    turned = np.concatenate([[0.0, 0.0], np.cumsum(np.arccos(np.clip(cosine, -1.0, 1.0)))])
+    index = np.arange(len(arc))
+    low = np.maximum(index - CURVE_WINDOW, 0)
+    high = np.minimum(index + CURVE_WINDOW, len(arc) - 1)
+    return (turned[high] - turned[low + 1]) / np.maximum(arc[high] - arc[low], 1e-12)
+
+
+def _straying(points: np.ndarray, keep: np.ndarray, kept: np.ndarray, check: np.ndarray,
+              tolerance: float) -> np.ndarray:
+    """Chords (k,) between ``kept`` points (``keep``) that stray from a ``check`` point."""
+    dropped = np.flatnonzero(~keep & check)
+    chord = np.cumsum(keep)[dropped] - 1
+    distance = segment_distances(points[dropped], points[kept[chord]], points[kept[chord + 1]])
+    return np.unique(chord[distance > tolerance])
+
+
+def _between(start: np.ndarray, end: np.ndarray, count: int) -> np.ndarray:
+    """Mask (count,) of the indices strictly between each start (k,) and end (k,)."""
+    change = np.zeros(count + 1, dtype=np.int64)
+    np.add.at(change, start + 1, 1)
+    np.add.at(change, end, -1)
+    return np.cumsum(change[:-1]) > 0

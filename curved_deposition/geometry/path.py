@@ -14,7 +14,7 @@ from curved_deposition.geometry.axis import (
     MAX_TURN_DEG, smooth_axes, split_rows, turn_splits, unit)
 from curved_deposition.geometry.connect import BRIDGE, Rings
 from curved_deposition.geometry.layers import Layer, RING_SQUEEZE, RING_STRETCH
-from curved_deposition.geometry.mapping import densify
+from curved_deposition.geometry.mapping import densify, thin
 from curved_deposition.geometry.meshtools import split_segments
 from curved_deposition.geometry.pieces import LayerPiece
 
@@ -74,6 +74,8 @@ class Toolpath:
 MAX_SEAMS = 256  # candidate start points per layer for the seam search
 SPACING_TRIES = 5  # ring spacings tried across the bead's spread when fitting a piece's rings
 FIT_TOLERANCE = 0.03  # a piece whose rings miss its slab volume by more has its spacing fitted
+CHORD_TOLERANCE = 0.025  # x spacing: how far a thinned walk may stray from its samples
+THIN_STEP = 0.95  # x spacing: the longest move thinning makes (densify splits longer ones)
 
 
 @dataclass(frozen=True)
@@ -237,9 +239,10 @@ def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
                leaving_to: Optional[np.ndarray] = None) -> Optional[LayerPath]:
     """Fill every piece of a layer, nearest piece first, starting near ``position``.
 
-    Each piece's rings are joined into one walk (:mod:`connect`) that closes where it started;
-    ``arriving_from`` is where the nozzle comes from (the previous layer's end), ``leaving_to``
-    where it goes next (the next layer's start).
+    Each piece's rings are joined into one walk (:mod:`connect`) that closes where it started,
+    thinned where a chord replaces its samples (``thin``) and lifted to 3D; ``arriving_from``
+    is where the nozzle comes from (the previous layer's end), ``leaving_to`` where it goes
+    next (the next layer's start).
     """
     spacing = config.path_spacing_mm
     walked: List[LayerPath] = []
@@ -251,8 +254,9 @@ def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
         if flat is None:
             continue
         labels = np.column_stack([flat.travel, flat.ring]).astype(np.int64)
-        xyz, axes, labels = clock.run('map', densify, flat.points, labels, spacing,
-                                      pieces[k].lift)
+        points, labels = clock.run('map', thin, flat.points, labels, CHORD_TOLERANCE * spacing,
+                                   THIN_STEP * spacing)
+        xyz, axes, labels = clock.run('map', densify, points, labels, spacing, pieces[k].lift)
         walked.append(LayerPath(xyz, axes, labels[:, 0].astype(bool), labels[:, 1], index,
                                 flat.longest_bridge_mm))
         position = arriving_from = xyz[-1]
