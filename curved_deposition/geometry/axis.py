@@ -92,7 +92,7 @@ def gaussian_along(values: np.ndarray, sigma: float) -> np.ndarray:
 
 def unit(vectors: np.ndarray) -> np.ndarray:
     """Return the vectors (n, 3) scaled to unit length."""
-    return vectors / np.linalg.norm(vectors, axis=1, keepdims=True)
+    return vectors / np.sqrt(np.einsum('ij,ij->i', vectors, vectors))[:, None]
 
 
 def within_cone(axes: np.ndarray, centres: np.ndarray, half_angle: float) -> np.ndarray:
@@ -102,9 +102,10 @@ def within_cone(axes: np.ndarray, centres: np.ndarray, half_angle: float) -> np.
     over = np.flatnonzero(cosine < np.cos(half_angle))
     if len(over):
         side = axes[over] - cosine[over, None] * centres[over]
-        length = np.linalg.norm(side, axis=1, keepdims=True)
-        side = np.where(length > 1e-12, side / np.maximum(length, 1e-12),
-                        any_normal(centres[over]))
+        length = np.sqrt(np.einsum('ij,ij->i', side, side))
+        along = length <= 1e-12                 # on the axis: any side will do
+        side[~along] /= length[~along, None]
+        side[along] = any_normal(centres[over[along]])
         out[over] = np.cos(half_angle) * centres[over] + np.sin(half_angle) * side
     return out
 

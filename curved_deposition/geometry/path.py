@@ -226,11 +226,10 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     move, fraction = turn_splits(axes, MAX_TURN_DEG)
     inside = fraction > 0.0                     # points added inside a move take its flags
     owner = np.append(np.where(inside, move + 1, move), len(points) - 1)
-    return Toolpath(points=split_rows(points, move, fraction),
-                    axes=unit(split_rows(axes, move, fraction)),
+    rows = split_rows(np.hstack([points, axes, normals]), move, fraction)  # one gather, not 3
+    return Toolpath(points=rows[:, :3], axes=unit(rows[:, 3:6]),
                     layer=np.concatenate(layer).astype(np.int64)[owner],
-                    extrude=~all_travel[owner],
-                    normals=unit(split_rows(normals, move, fraction))), hops
+                    extrude=~all_travel[owner], normals=unit(rows[:, 6:])), hops
 
 
 def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
