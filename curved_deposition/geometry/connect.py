@@ -76,20 +76,38 @@ class _Loop:
         """Length walked: all of the ring but ``gap`` (half of a ring shorter than two gaps)."""
         return max(self.length - gap, 0.5 * self.length)
 
+    @cached_property
+    def tree(self) -> cKDTree:
+        """k-d tree of the layer samples, built once for the ring graph and the splices."""
+        return cKDTree(self.points)
+
+    @cached_property
+    def _columns(self) -> np.ndarray:
+        """Layer then flat coordinates (5, k + 1), closed on the first sample, for ``at``."""
+        both = np.column_stack([self.points, self.flat])
+        return np.ascontiguousarray(np.vstack([both, both[:1]]).T)
+
     def at(self, s: np.ndarray, flat: bool = False) -> np.ndarray:
         """Return layer points (k, 3), or flat ones (k, 2), at arc positions s (modulo length)."""
         s = np.mod(np.asarray(s, dtype=float), self.length)
-        source = self.flat if flat else self.points
-        closed = np.vstack([source, source[:1]])
-        return np.column_stack([np.interp(s, self.arc, closed[:, i])
-                                for i in range(closed.shape[1])])
+        columns = self._columns[3:] if flat else self._columns[:3]
+        return np.column_stack([np.interp(s, self.arc, column) for column in columns])
 
     def walk(self, start: float, direction: int, length: float) -> Tuple[np.ndarray, np.ndarray]:
-        """Flat and layer points from arc ``start`` along ``direction`` (+1/-1) for ``length``."""
-        offsets = np.mod(direction * (self.arc[:-1] - start), self.length)
-        inside = np.sort(offsets[(offsets > 1e-9) & (offsets < length - 1e-9)])
-        s = start + direction * np.concatenate([[0.0], inside, [length]])
-        return self.at(s, flat=True), self.at(s)
+        """Flat and layer points from arc ``start`` along ``direction`` (+1/-1) for ``length``.
+
+        The samples passed are taken as they are; only the two ends are interpolated.
+        """
+        count = len(self.points)
+        first = np.searchsorted(self.arc[:-1], np.mod(start, self.length),
+                                side='left' if direction > 0 else 'right')
+        order = np.mod(first + direction * np.arange(count) - (direction < 0), count)
+        offsets = np.mod(direction * (self.arc[order] - start), self.length)
+        order = order[(offsets > 1e-9) & (offsets < length - 1e-9)]
+        ends = [start, start + direction * length]
+        flat, xyz = self.at(ends, flat=True), self.at(ends)
+        return (np.concatenate([flat[:1], self.flat[order], flat[1:]]),
+                np.concatenate([xyz[:1], self.points[order], xyz[1:]]))
 
 
 def _loop(points: np.ndarray, depth: int, step: float, lift: Lift) -> _Loop:
@@ -108,13 +126,12 @@ def flat_lift(points: np.ndarray) -> np.ndarray:
 
 def _ring_graph(loops: List[_Loop], reach: float) -> np.ndarray:
     """Minimum spanning forest (sparse, symmetric) over rings closer than ``reach``."""
-    trees = [cKDTree(loop.points) for loop in loops]
     rows, cols, weights = [], [], []
     for i, loop in enumerate(loops):
         for j in range(i + 1, len(loops)):
             if abs(loops[j].depth - loop.depth) > 1:
                 continue
-            gap = float(trees[j].query(loop.points, distance_upper_bound=reach)[0].min())
+            gap = float(loops[j].tree.query(loop.points, distance_upper_bound=reach)[0].min())
             if gap <= reach:
                 rows.append(i)
                 cols.append(j)
@@ -185,8 +202,9 @@ class Rings:
             for i in order[1:]:
                 children[int(parents[i])].append(int(i))
             gap = _closing_gap(loops[root], s, arrive, leaving_to, spacing)
-            pieces.append(_walk(loops, children, root, s, 1, loops[root].span(gap), spacing,
-                                done))
+            parts: List[Tuple[np.ndarray, ...]] = []
+            _walk(loops, children, root, s, 1, loops[root].span(gap), spacing, done, parts)
+            pieces.append(tuple(np.concatenate(column) for column in zip(*parts)))
             position = arrive = pieces[-1][1][-1]
         return _assemble(pieces, spacing)
 
@@ -224,27 +242,27 @@ def _nearest(loops: List[_Loop], todo: np.ndarray,
 
 
 def _walk(loops: List[_Loop], children: dict, index: int, start: float, direction: int,
-          span: float, spacing: float, done: np.ndarray) -> Tuple[np.ndarray, ...]:
+          span: float, spacing: float, done: np.ndarray, parts: List[Tuple[np.ndarray, ...]],
+          entered: bool = False) -> None:
     """Walk ring ``index`` from arc ``start`` for ``span`` mm, splicing in its subtree.
 
-    Returns (flat, layer points, depth, bridge) of the walk and marks the rings walked in
-    ``done``; a child that cannot be spliced stays unmarked for a later walk.
+    Appends the walk's stretches, (flat, layer points, depth, bridge), to ``parts`` (once, not
+    copied again at every level of the tree) and marks the rings walked in ``done``; a child
+    that cannot be spliced stays unmarked for a later walk.  ``entered``: the walk's first
+    move is the bridge from its parent.
     """
     done[index] = True
     loop = loops[index]
-    parts: List[Tuple[np.ndarray, ...]] = []
     walked = 0.0
     for offset, skip, child, child_start, child_direction, child_span in _splice_sites(
             loops, children[index], loop, start, direction, span, spacing):
         parts.append(_stretch(loop, start + direction * walked, direction,
-                              max(offset - walked, 0.0), walked > 0))
-        sub = _walk(loops, children, child, child_start, child_direction, child_span, spacing,
-                    done)
-        parts.append(sub[:3] + (np.concatenate([[True], sub[3][1:]]),))
+                              max(offset - walked, 0.0), walked > 0 or entered))
+        _walk(loops, children, child, child_start, child_direction, child_span, spacing, done,
+              parts, True)
         walked = min(offset + skip, span)
     parts.append(_stretch(loop, start + direction * walked, direction, max(span - walked, 0.0),
-                          walked > 0))
-    return tuple(np.concatenate(column) for column in zip(*parts))
+                          walked > 0 or entered))
 
 
 def _stretch(loop: _Loop, start: float, direction: int, length: float,
@@ -299,7 +317,7 @@ def _splices(loop: _Loop, child: _Loop, start: float, direction: int, offsets: n
     two skipped stretches are from the bridges' length (what keeps the volume); a bridge
     longer than BRIDGE spacings or a child skip longer than SKIP spacings rules the splice out.
     """
-    tree = cKDTree(child.points)
+    tree = child.tree
     entry = loop.at(start + direction * offsets)
     enter_at = child.arc[tree.query(entry)[1]]
     reach = np.linalg.norm(child.at(enter_at) - entry, axis=1)
