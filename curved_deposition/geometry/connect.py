@@ -281,11 +281,15 @@ def _splice_sites(loops: List[_Loop], kids: List[int], loop: _Loop, start: float
                   direction: int, span: float, spacing: float) -> List[tuple]:
     """Choose where to splice each child ring: (offset, skip, child, start, direction, span).
 
-    Every walk offset is scored (``_splices``); offsets stay inside the walked span, a spacing
-    plus a margin clear of each other, so the bridges of one splice never run into another's.
-    A child that no offset can take is left for a later walk.
+    Walk offsets every SAMPLE spacings are scored (``_splices``); offsets stay inside the
+    walked span, a spacing plus a margin clear of each other, so the bridges of one splice
+    never run into another's.  A child that no offset can take is left for a later walk.
     """
-    offsets = np.mod(direction * (loop.arc[:-1] - start), loop.length)
+    if not kids:
+        return []
+    step = SAMPLE * spacing
+    offsets = step * np.arange(int(np.ceil(loop.length / step)))
+    ring = loop.at(start + direction * step * np.arange(len(offsets) + _skips()))
     taken: List[float] = []
     sites = []
     clear = spacing * (1.0 + MARGIN)
@@ -295,8 +299,7 @@ def _splice_sites(loops: List[_Loop], kids: List[int], loop: _Loop, start: float
             allowed &= np.abs(offsets - t) >= clear
         if not allowed.any():
             allowed = offsets <= span
-        cost, skip, enter_at, e, child_span = _splices(loop, loops[child], start, direction,
-                                                       offsets, spacing)
+        cost, skip, enter_at, e, child_span = _splices(ring, loops[child], spacing)
         cost = np.where(allowed, cost, np.inf)
         if not np.isfinite(cost).any():
             continue
@@ -307,37 +310,44 @@ def _splice_sites(loops: List[_Loop], kids: List[int], loop: _Loop, start: float
     return sorted(sites, key=lambda site: site[0])
 
 
-def _splices(loop: _Loop, child: _Loop, start: float, direction: int, offsets: np.ndarray,
-             spacing: float) -> Tuple[np.ndarray, ...]:
-    """Score splices at walk ``offsets`` (k,): cost, parent skip, child start, direction, span.
+def _skips() -> int:
+    """Count the parent skips a splice tries: 1, 2, ... SAMPLE spacings, up to SKIP spacings."""
+    return int(round(SKIP / SAMPLE))
 
-    A splice enters the child opposite the offset and leaves it opposite a point a quarter to
-    one spacing further on (the parent's skip), walking the child the long way round between
-    them, so the two bridges run side by side.  The cost is the longer bridge plus how far the
-    two skipped stretches are from the bridges' length (what keeps the volume); a bridge
-    longer than BRIDGE spacings or a child skip longer than SKIP spacings rules the splice out.
+
+def _splices(ring: np.ndarray, child: _Loop, spacing: float) -> Tuple[np.ndarray, ...]:
+    """Score splices at k walk offsets: cost, parent skip, child start, direction, span (k,).
+
+    ``ring`` (k + skips, 3) is the parent walk's layer points at offsets SAMPLE spacings apart,
+    and the skips' worth further.  A splice enters the child opposite the offset and leaves it
+    opposite a point a quarter to 1.5 spacings further on (the parent's skip, one of the next
+    offsets, so one k-d tree query per offset serves all skips), walking the child the long way
+    round between them, so the two bridges run side by side.  The cost is the longer bridge plus
+    how far the two skipped stretches are from the bridges' length (what keeps the volume); a
+    bridge longer than BRIDGE spacings or a child skip longer than SKIP spacings rules the
+    splice out.
     """
-    tree = child.tree
-    entry = loop.at(start + direction * offsets)
-    enter_at = child.arc[tree.query(entry)[1]]
-    reach = np.linalg.norm(child.at(enter_at) - entry, axis=1)
-    skips = spacing * np.linspace(0.25, SKIP, 6)[:, None]          # all skips at once: (6, k)
-    leave = loop.at((start + direction * (offsets + skips)).ravel())
-    forward = np.mod(child.arc[tree.query(leave)[1]].reshape(len(skips), -1) - enter_at,
-                     child.length)
+    skips = _skips()
+    gap, nearest = child.tree.query(ring)
+    count = len(ring) - skips
+    later = np.arange(count)[None] + np.arange(1, skips + 1)[:, None]      # (skips, k)
+    reach, enter_at = gap[:count], child.arc[nearest[:count]]
+    back, leave = gap[later], ring[later]
+    forward = np.mod(child.arc[nearest[later]] - enter_at, child.length)
     e = np.where(forward >= 0.5 * child.length, 1, -1)
     span = np.where(e > 0, forward, child.length - forward)
     whole = (forward < 1e-9) | (child.length - forward < 1e-9)
-    span = np.where(whole, child.span(CLOSE * spacing), span)
-    e = np.where(whole, 1, e)
-    back = np.linalg.norm(child.at((enter_at + e * span).ravel()) - leave,
-                          axis=1).reshape(e.shape)
+    if whole.any():                # the child is walked round to just short of where it began
+        span[whole] = child.span(CLOSE * spacing)
+        e[whole] = 1
+        back[whole] = np.linalg.norm(child.at((enter_at + span)[whole]) - leave[whole], axis=1)
+    skip = SAMPLE * spacing * np.arange(1, skips + 1)[:, None]
     child_skip = child.length - span
     bridge = np.maximum(reach, back)
-    cost = bridge + 2.0 * np.abs(child_skip + skips - reach - back)
+    cost = bridge + 2.0 * np.abs(child_skip + skip - reach - back)
     cost[(bridge > BRIDGE * spacing) | (child_skip > SKIP * spacing)] = np.inf
-    pick, column = np.argmin(cost, axis=0), np.arange(len(offsets))  # the shortest skip on ties
-    return (cost[pick, column], skips[pick, 0], enter_at, e[pick, column], span[pick, column])
+    pick, column = np.argmin(cost, axis=0), np.arange(count)  # the shortest skip on ties
+    return (cost[pick, column], skip[pick, 0], enter_at, e[pick, column], span[pick, column])
 
 
 def _assemble(pieces: List[Tuple[np.ndarray, ...]], spacing: float) -> JoinedPath:
