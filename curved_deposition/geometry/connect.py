@@ -28,7 +28,7 @@ from scipy.spatial import cKDTree
 from curved_deposition.geometry.meshtools import sample_segments
 
 BRIDGE = 1.5        # a depositing connection spans at most this × spacing (one bead over)
-SAMPLE = 0.25       # rings are resampled at this × spacing to find where they come closest
+SAMPLE = 0.25       # rings are resampled, and splices scored, this × spacing apart
 SKIP = 1.5          # a splice skips at most this × spacing of the child ring it enters
 MARGIN = 0.5        # splices keep this × spacing clear of one another on a ring
 REACH = 0.95        # a shortened walk ends this share of a bridge from the next start
