@@ -28,7 +28,7 @@ import trimesh
 
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import MeshError, PlanError
-from curved_deposition.geometry.meshtools import triangle_areas
+from curved_deposition.geometry.meshtools import edge_components, triangle_areas
 
 LOG = logging.getLogger(__name__)
 
@@ -98,8 +98,8 @@ def check_file(path: Path, config: PlannerConfig) -> None:
 def read_mesh(path: Path, config: PlannerConfig) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Read vertices (n, 3) mm and faces (m, 3) int with trimesh, without any processing."""
     file_type = FORMATS[path.suffix.lower()]
-    if file_type == 'stl':
-        check_stl_layout(path, config)
+    if file_type == 'stl' and check_stl_layout(path, config):
+        return read_binary_stl(path)
     try:
         loaded = trimesh.load(str(path), file_type=file_type, force='mesh', process=False)
     except Exception as exc:  # trimesh's readers raise many exception types on malformed files
@@ -107,7 +107,7 @@ def read_mesh(path: Path, config: PlannerConfig) -> tuple[np.ndarray, np.ndarray
         raise MeshError(f'{path.name}: cannot read the file as {file_type.upper()} ({reason}); '
                         'export the part again') from exc
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise MeshError(f'{path.name}: the file holds no triangles; export the part as a solid')
+        refuse_empty(path.name)
     vertices = np.asarray(loaded.vertices, dtype=float)
     repairs = []
     units = loaded.units
@@ -117,12 +117,33 @@ def read_mesh(path: Path, config: PlannerConfig) -> tuple[np.ndarray, np.ndarray
     return vertices, np.asarray(loaded.faces, dtype=np.int64), repairs
 
 
-def check_stl_layout(path: Path, config: PlannerConfig) -> None:
+def read_binary_stl(path: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Read a binary STL's vertices (3 n, 3) mm and faces (n, 3) with trimesh's STL reader.
+
+    Called directly: ``trimesh.load`` wraps the mesh in a scene and copies it back out, nine
+    tenths of the reading time (sphere_100k: 0.08 s against 0.006 s). Binary STL declares no
+    unit.
+    """
+    with path.open('rb') as stream:
+        parsed = trimesh.exchange.stl.load_stl_binary(stream)
+    if len(parsed.get('faces', ())) == 0:
+        refuse_empty(path.name)
+    return (np.asarray(parsed['vertices'], dtype=float),
+            np.asarray(parsed['faces'], dtype=np.int64), [])
+
+
+def refuse_empty(name: str) -> None:
+    """Raise the MeshError for a file without triangles."""
+    raise MeshError(f'{name}: the file holds no triangles; export the part as a solid')
+
+
+def check_stl_layout(path: Path, config: PlannerConfig) -> bool:
     """Refuse an STL that is neither binary of the announced size nor text (e.g. truncated).
 
     A binary STL is 84 + 50 n bytes for the n triangles its header announces, whatever its
     80-byte header says (it may start with 'solid'); anything else must be text (UTF-8). The
     face count of a binary file is checked from its header, before any triangle is parsed.
+    Returns whether the file is binary.
     """
     size = path.stat().st_size
     with path.open('rb') as stream:
@@ -130,7 +151,7 @@ def check_stl_layout(path: Path, config: PlannerConfig) -> None:
     count = int(np.frombuffer(header[80:84], dtype='<u4')[0]) if size >= 84 else 0
     if size >= 84 and size == 84 + 50 * count:
         check_face_count(count, config, path.name)
-        return
+        return True
     try:
         path.read_bytes().decode('utf-8')
     except UnicodeDecodeError:
@@ -139,6 +160,7 @@ def check_stl_layout(path: Path, config: PlannerConfig) -> None:
         raise MeshError(f'{path.name}: not a valid STL: {announced} but the file has '
                         f'{size} bytes, and it is not ASCII text; the file is probably '
                         'truncated, export it again') from None
+    return False
 
 
 def check_face_count(count: int, config: PlannerConfig, name: str) -> None:
@@ -169,13 +191,14 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     faces = retriangulate_zero_area_faces(vertices, faces, repairs)
     if len(faces) == 0:
         raise MeshError(f'{name}: every triangle is degenerate (zero area); export the part again')
-    check_manifold(vertices, faces, name)
+    is_open = check_manifold(vertices, faces, name)
     faces = fix_winding(vertices, faces, name, repairs)
-    if config.mode == 'shell' and boundary_loops(faces):
+    if config.mode == 'shell' and is_open:
         check_one_surface(faces, name)
     else:  # a closed mesh in shell mode is a thin shell: the shell stage takes its mid-surface
-        vertices, faces = fill_small_holes(vertices, faces, config.hole_fill_max_edges, name,
-                                           repairs)
+        if is_open:
+            vertices, faces = fill_small_holes(vertices, faces, config.hole_fill_max_edges,
+                                               name, repairs)
         faces = orient_bodies(vertices, faces, name, repairs)
     part = trimesh.Trimesh(vertices, faces, process=False)
     part.remove_unreferenced_vertices()
@@ -186,8 +209,7 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
 
 def check_one_surface(faces: np.ndarray, name: str) -> None:
     """Refuse, in shell mode, an open mesh made of several separate surfaces."""
-    adjacency = trimesh.graph.face_adjacency(faces=faces)
-    labels = trimesh.graph.connected_component_labels(adjacency, node_count=len(faces))
+    labels = edge_components(faces)
     if labels.max() > 0:
         raise MeshError(f'{name}: {labels.max() + 1} separate surfaces; shell mode prints one '
                         'surface: split the file and plan each on its own')
@@ -214,16 +236,27 @@ def merge_close_vertices(vertices: np.ndarray, faces: np.ndarray,
     welds between distinct positions are reported.
     """
     used = used_vertices(faces, len(vertices))
-    exact, _ = unique_rows((vertices[used] + 0.0).view(np.int64))  # + 0.0 turns -0.0 into 0.0
     grid = np.round(vertices[used] * 10.0 ** TOL.merge_digits).astype(np.int64)
     first, inverse = unique_rows(grid)
     remap = np.empty(len(vertices), dtype=np.int64)
     remap[used] = inverse
-    welded = len(exact) - len(first)
+    welded = distinct_positions(vertices[used], first, inverse) - len(first)
     if welded:
         count = plural(welded, 'vertex', 'vertices')
         repairs.append(f'merged {count} closer than {10.0 ** -TOL.merge_digits:g} mm to another')
     return vertices[used[first]], remap[faces]
+
+
+def distinct_positions(points: np.ndarray, first: np.ndarray, inverse: np.ndarray) -> int:
+    """Count the exactly distinct rows of points (n, 3), given their welded groups.
+
+    When each point equals its group's first exactly (an STL's repeated corners) that is the
+    group count, without sorting the points a second time.
+    """
+    if (points == points[first][inverse]).all():
+        return len(first)
+    exact, _ = unique_rows((points + 0.0).view(np.int64))  # + 0.0 turns -0.0 into 0.0
+    return len(exact)
 
 
 def used_vertices(faces: np.ndarray, vertex_count: int) -> np.ndarray:
@@ -297,8 +330,8 @@ def retriangulate_zero_area_faces(vertices: np.ndarray, faces: np.ndarray,
     eps = 10.0 ** -TOL.merge_digits
     faces = faces.copy()
     flipped = 0
+    heights, apex = face_heights(vertices, faces)
     for _ in range(FLIP_PASSES):
-        heights, apex = face_heights(vertices, faces)
         caps = np.flatnonzero(heights < eps)
         if len(caps) == 0:
             break
@@ -306,9 +339,9 @@ def retriangulate_zero_area_faces(vertices: np.ndarray, faces: np.ndarray,
         if done == 0:
             break
         flipped += done
+        heights, apex = face_heights(vertices, faces)
     if flipped:
         repairs.append(f'retriangulated {plural(flipped, "zero-area face")} with neighbours')
-    heights, _ = face_heights(vertices, faces)
     flat = heights < eps
     if flat.any():
         repairs.append(f'dropped {plural(int(flat.sum()), "zero-area face")}')
@@ -354,33 +387,50 @@ def edge_keys(faces: np.ndarray, vertex_count: int) -> np.ndarray:
     return edges.min(axis=1) * vertex_count + edges.max(axis=1)
 
 
-def check_manifold(vertices: np.ndarray, faces: np.ndarray, name: str) -> None:
-    """Refuse edges shared by more than two faces."""
+def check_manifold(vertices: np.ndarray, faces: np.ndarray, name: str) -> bool:
+    """Refuse edges shared by more than two faces; return whether any edge has only one (open).
+
+    One plain sort of the edge keys; the first offending edge is looked up only to refuse.
+    """
     keys = edge_keys(faces, len(vertices))
-    _, first, counts = np.unique(keys, return_index=True, return_counts=True)
+    ordered = np.sort(keys)
+    starts = np.flatnonzero(np.append(True, ordered[1:] != ordered[:-1]))
+    counts = np.diff(np.append(starts, len(ordered)))
     bad = counts > 2
     if bad.any():
-        face, corner = divmod(int(first[bad][0]), 3)
+        face, corner = divmod(int(np.argmax(keys == ordered[starts[bad][0]])), 3)
         x, y, z = vertices[faces[face, corner]]
         raise MeshError(f'{name}: {plural(int(bad.sum()), "edge")} shared by more than two faces '
                         f'(non-manifold), the first at ({x:.3f}, {y:.3f}, {z:.3f}) mm; separate '
                         'the touching bodies or delete internal faces in your CAD tool')
+    return bool((counts == 1).any())
 
 
 def fix_winding(vertices: np.ndarray, faces: np.ndarray, name: str,
                 repairs: list[str]) -> np.ndarray:
     """Make adjacent faces traverse their shared edge in opposite directions."""
-    mesh = trimesh.Trimesh(vertices, faces, process=False)
-    if mesh.is_winding_consistent:
+    if winding_consistent(faces):
         return faces
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
     trimesh.repair.fix_winding(mesh)
     fixed = np.asarray(mesh.faces, dtype=np.int64)
-    if not trimesh.Trimesh(vertices, fixed, process=False).is_winding_consistent:
+    if not winding_consistent(fixed):
         raise MeshError(f'{name}: the surface cannot be oriented consistently (non-orientable, '
                         'like a Moebius strip); rebuild the part as a closed solid')
     changed = int((fixed != faces).any(axis=1).sum())
     repairs.append(f'made the winding of {plural(changed, "face")} consistent with neighbours')
     return fixed
+
+
+def winding_consistent(faces: np.ndarray) -> bool:
+    """Whether no directed edge is used twice, on a mesh whose edges have at most two faces.
+
+    There that is trimesh's ``is_winding_consistent`` (each shared edge traversed both ways),
+    from one sort of integer keys instead of a Trimesh and its cached edge groups.
+    """
+    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    keys = np.sort(edges[:, 0] * (int(faces.max()) + 1) + edges[:, 1])
+    return bool((keys[1:] != keys[:-1]).all())
 
 
 def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
@@ -472,8 +522,7 @@ def signed_volumes(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def orient_bodies(vertices: np.ndarray, faces: np.ndarray, name: str,
                   repairs: list[str]) -> np.ndarray:
     """Orient each closed body outward (cavities inward); refuse flat or overlapping bodies."""
-    adjacency = trimesh.graph.face_adjacency(faces=faces)
-    labels = trimesh.graph.connected_component_labels(adjacency, node_count=len(faces))
+    labels = edge_components(faces)
     volumes = np.bincount(labels, weights=signed_volumes(vertices, faces))
     low, high = body_bounds(vertices, faces, labels, len(volumes))
     diagonals = np.linalg.norm(high - low, axis=1)
@@ -481,7 +530,7 @@ def orient_bodies(vertices: np.ndarray, faces: np.ndarray, name: str,
     if len(flat):
         raise MeshError(f'{name}: {len(flat)} of {len(volumes)} bodies enclose no volume (flat '
                         'or double-sided sheets); give them thickness in your CAD tool')
-    depth = nesting_depths(vertices, faces, labels, volumes, name)
+    depth = nesting_depths(vertices, faces, labels, volumes, (low, high), name)
     wanted = np.where(depth % 2 == 0, 1.0, -1.0)
     flip = np.sign(volumes) != wanted
     if len(volumes) > 1:
@@ -496,28 +545,33 @@ def orient_bodies(vertices: np.ndarray, faces: np.ndarray, name: str,
 
 def body_bounds(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
                 count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Return the lower and upper corners (count, 3) mm of each body's bounding box."""
-    corners = vertices[faces]
-    low = np.full((count, 3), np.inf)
-    high = np.full((count, 3), -np.inf)
-    np.minimum.at(low, labels, corners.min(axis=1))
-    np.maximum.at(high, labels, corners.max(axis=1))
-    return low, high
+    """Return the lower and upper corners (count, 3) mm of each body's bounding box.
+
+    Every label in 0..count-1 has faces; the faces are grouped by body with one sort and
+    reduced per group (``np.minimum.at`` was five times slower).
+    """
+    order = np.argsort(labels, kind='stable')
+    starts = np.searchsorted(labels[order], np.arange(count))
+    a, b, c = (vertices[faces[order, k]] for k in range(3))
+    return (np.minimum.reduceat(np.minimum(np.minimum(a, b), c), starts),
+            np.maximum.reduceat(np.maximum(np.maximum(a, b), c), starts))
 
 
 def nesting_depths(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray,
-                   volumes: np.ndarray, name: str) -> np.ndarray:
+                   volumes: np.ndarray, bounds: tuple[np.ndarray, np.ndarray],
+                   name: str) -> np.ndarray:
     """Return how many other bodies enclose each body; refuse overlaps and ambiguous shells.
 
     Containment is decided by generalised winding numbers of up to BODY_SAMPLES face centroids
-    per body, only for pairs whose bounding boxes overlap. A nested shell must face the other
-    way from the body directly around it (a cavity), else it is refused as ambiguous.
+    per body, only for pairs whose bounding boxes (``bounds``, from ``body_bounds``) overlap. A
+    nested shell must face the other way from the body directly around it (a cavity), else it
+    is refused as ambiguous.
     """
     count = len(volumes)
     if count == 1:
         return np.zeros(1, dtype=np.int64)
     centroids = vertices[faces].mean(axis=1)
-    low, high = body_bounds(vertices, faces, labels, count)
+    low, high = bounds
     touching = (low[:, None] <= high[None]).all(axis=2) & (low[None] <= high[:, None]).all(axis=2)
     members = [np.flatnonzero(labels == body) for body in range(count)]
     inside: dict[int, list[int]] = {body: [] for body in range(count)}

@@ -17,8 +17,6 @@ import logging
 from typing import Callable, List, Optional, Tuple
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 import shapely
 import trimesh
@@ -31,7 +29,8 @@ from curved_deposition.geometry.flatten import flatten, is_injective, perimeter_
 from curved_deposition.geometry.flatten import signed_areas
 from curved_deposition.geometry.layers import clip_mesh, Layer, split_pinched_vertices
 from curved_deposition.geometry.mapping import FlatMap, PlaneLift, SurfaceNormals
-from curved_deposition.geometry.meshtools import boundary_edges, triangle_areas
+from curved_deposition.geometry.meshtools import boundary_edges, edge_components
+from curved_deposition.geometry.meshtools import triangle_areas
 
 LOG = logging.getLogger(__name__)
 FALLBACK_FLATTENING = 'lscm'  # used when the configured flattening overlaps itself
@@ -196,28 +195,13 @@ def components(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
 
     Pinched vertices are split so that each piece is a manifold.
     """
-    labels = edge_connected(faces)
+    labels = edge_components(faces)
     order = np.argsort(labels, kind='stable')
     for rows in np.split(order, np.cumsum(np.bincount(labels))[:-1]):
         used = np.zeros(len(vertices), dtype=bool)
         used[faces[rows]] = True
         tri = (np.cumsum(used) - 1)[faces[rows]]               # re-indexed without a sort
         yield split_pinched_vertices(vertices[used], tri, normals[used])
-
-
-def edge_connected(faces: np.ndarray) -> np.ndarray:
-    """Label (m,) the pieces of faces joined through shared edges, numbered by first face.
-
-    The faces and their edges as one bipartite graph for scipy: a third of the time of
-    trimesh's face adjacency, which pairs the faces first.
-    """
-    corners = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    _, edge = np.unique(corners[:, 0] * (int(faces.max()) + 1) + corners[:, 1],
-                        return_inverse=True)
-    size = len(faces) + int(edge.max()) + 1
-    graph = coo_matrix((np.ones(len(edge)), (np.repeat(np.arange(len(faces)), 3),
-                                             len(faces) + edge.ravel())), shape=(size, size))
-    return connected_components(graph, directed=False)[1][:len(faces)]
 
 
 def flat_pieces(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
