@@ -147,14 +147,16 @@ def _drop_satellites(loops: List[np.ndarray], spacing: float) -> List[np.ndarray
     return [loop for loop, length in zip(loops, lengths) if length >= SATELLITE * spacing]
 
 
-def boundary_distance(vertices: np.ndarray, faces: np.ndarray, spacing: float) -> np.ndarray:
+def boundary_distance(vertices: np.ndarray, faces: np.ndarray, spacing: float,
+                      rim_edges: Optional[np.ndarray] = None) -> np.ndarray:
     """Geodesic distance (n,) mm from the mesh boundary, on the curved surface.
 
     The heat method gives the distance across the layer; within a few beads of the rim, where
     it is smoothed most, the straight distance to the densely sampled rim takes over (the two
     agree there to far below a bead), blended linearly so the field stays continuous.
+    ``rim_edges`` (k, 2) are the boundary edges when the caller has them already.
     """
-    rim_edges = boundary_edges(faces)
+    rim_edges = boundary_edges(faces) if rim_edges is None else rim_edges
     if len(rim_edges) == 0:
         return np.zeros(len(vertices))
     heat = heat_solver(vertices, faces).compute_distance_multisource(

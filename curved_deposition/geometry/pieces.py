@@ -132,27 +132,27 @@ def surface_pieces(layer: Layer, config: PlannerConfig, clock: StageClock,
                    info: dict) -> Tuple[List[LayerPiece], dict]:
     """Pieces of a curved layer whose geodesic rings are traced on the layer itself."""
     pieces = []
-    for piece in components(layer.vertices, layer.faces, layer.normals):
-        for vertices, faces, normals in with_rim(*piece):
+    for piece in rimmed_components(layer.vertices, layer.faces, layer.normals):
+        for vertices, faces, normals, rim in with_rim(*piece):
             distance = clock.run('fill', boundary_distance, vertices, faces,
-                                 config.path_spacing_mm)
+                                 config.path_spacing_mm, rim)
             pieces.append(LayerPiece(polygons=None, lift=None, vertices=vertices, faces=faces,
                                      boundary_distance=distance, normals=normals))
     info.update({'components': len(pieces), 'flatten_methods': []})
     return pieces, info
 
 
-def with_rim(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
-    """Yield the piece as it is when it has a rim, else its halves across its longest extent.
+def with_rim(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, rim: np.ndarray):
+    """Yield the piece with its rim edges when it has a rim, else its halves' pieces with theirs.
 
     A closed piece (a bubble around a local maximum of depth) has no rim to measure the ring
-    distance from.
+    distance from; it is cut across its longest extent.
     """
-    if len(boundary_edges(faces)):
-        yield vertices, faces, normals
+    if len(rim):
+        yield vertices, faces, normals, rim
         return
     for half in halves(vertices, faces, normals, 0):
-        yield from components(*half)
+        yield from rimmed_components(*half)
 
 
 def halves(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, splits: int):
@@ -195,13 +195,28 @@ def components(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
 
     Pinched vertices are split so that each piece is a manifold.
     """
+    for piece_v, piece_f, piece_n, _ in rimmed_components(vertices, faces, normals):
+        yield piece_v, piece_f, piece_n
+
+
+def rimmed_components(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
+    """Yield ``components`` with each piece's rim edges (k, 2), found once per piece.
+
+    The rim tells where a vertex is pinched (more than two rim edges meet there), whether the
+    piece is closed and where its ring distance starts, so it is passed on rather than found
+    three times.
+    """
     labels = edge_components(faces)
     order = np.argsort(labels, kind='stable')
     for rows in np.split(order, np.cumsum(np.bincount(labels))[:-1]):
         used = np.zeros(len(vertices), dtype=bool)
         used[faces[rows]] = True
         tri = (np.cumsum(used) - 1)[faces[rows]]               # re-indexed without a sort
-        yield split_pinched_vertices(vertices[used], tri, normals[used])
+        piece_v, piece_n, rim = vertices[used], normals[used], boundary_edges(tri)
+        if np.bincount(rim.ravel(), minlength=1).max() > 2:   # split_pinched_vertices's test
+            piece_v, tri, piece_n = split_pinched_vertices(piece_v, tri, piece_n)
+            rim = boundary_edges(tri)
+        yield piece_v, tri, piece_n, rim
 
 
 def flat_pieces(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
