@@ -17,8 +17,6 @@ import logging
 from typing import Callable, List, Optional, Tuple
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 import shapely
 import trimesh
@@ -31,7 +29,8 @@ from curved_deposition.geometry.flatten import flatten, is_injective, perimeter_
 from curved_deposition.geometry.flatten import signed_areas
 from curved_deposition.geometry.layers import clip_mesh, Layer, split_pinched_vertices
 from curved_deposition.geometry.mapping import FlatMap, PlaneLift, SurfaceNormals
-from curved_deposition.geometry.meshtools import boundary_edges, triangle_areas
+from curved_deposition.geometry.meshtools import boundary_edges, edge_components
+from curved_deposition.geometry.meshtools import triangle_areas
 
 LOG = logging.getLogger(__name__)
 FALLBACK_FLATTENING = 'lscm'  # used when the configured flattening overlaps itself
@@ -133,27 +132,27 @@ def surface_pieces(layer: Layer, config: PlannerConfig, clock: StageClock,
                    info: dict) -> Tuple[List[LayerPiece], dict]:
     """Pieces of a curved layer whose geodesic rings are traced on the layer itself."""
     pieces = []
-    for piece in components(layer.vertices, layer.faces, layer.normals):
-        for vertices, faces, normals in with_rim(*piece):
+    for piece in rimmed_components(layer.vertices, layer.faces, layer.normals):
+        for vertices, faces, normals, rim in with_rim(*piece):
             distance = clock.run('fill', boundary_distance, vertices, faces,
-                                 config.path_spacing_mm)
+                                 config.path_spacing_mm, rim)
             pieces.append(LayerPiece(polygons=None, lift=None, vertices=vertices, faces=faces,
                                      boundary_distance=distance, normals=normals))
     info.update({'components': len(pieces), 'flatten_methods': []})
     return pieces, info
 
 
-def with_rim(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
-    """Yield the piece as it is when it has a rim, else its halves across its longest extent.
+def with_rim(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, rim: np.ndarray):
+    """Yield the piece with its rim edges when it has a rim, else its halves' pieces with theirs.
 
     A closed piece (a bubble around a local maximum of depth) has no rim to measure the ring
-    distance from.
+    distance from; it is cut across its longest extent.
     """
-    if len(boundary_edges(faces)):
-        yield vertices, faces, normals
+    if len(rim):
+        yield vertices, faces, normals, rim
         return
     for half in halves(vertices, faces, normals, 0):
-        yield from components(*half)
+        yield from rimmed_components(*half)
 
 
 def halves(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, splits: int):
@@ -196,28 +195,28 @@ def components(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
 
     Pinched vertices are split so that each piece is a manifold.
     """
-    labels = edge_connected(faces)
+    for piece_v, piece_f, piece_n, _ in rimmed_components(vertices, faces, normals):
+        yield piece_v, piece_f, piece_n
+
+
+def rimmed_components(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray):
+    """Yield ``components`` with each piece's rim edges (k, 2), found once per piece.
+
+    The rim tells where a vertex is pinched (more than two rim edges meet there), whether the
+    piece is closed and where its ring distance starts, so it is passed on rather than found
+    three times.
+    """
+    labels = edge_components(faces)
     order = np.argsort(labels, kind='stable')
     for rows in np.split(order, np.cumsum(np.bincount(labels))[:-1]):
         used = np.zeros(len(vertices), dtype=bool)
         used[faces[rows]] = True
         tri = (np.cumsum(used) - 1)[faces[rows]]               # re-indexed without a sort
-        yield split_pinched_vertices(vertices[used], tri, normals[used])
-
-
-def edge_connected(faces: np.ndarray) -> np.ndarray:
-    """Label (m,) the pieces of faces joined through shared edges, numbered by first face.
-
-    The faces and their edges as one bipartite graph for scipy: a third of the time of
-    trimesh's face adjacency, which pairs the faces first.
-    """
-    corners = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    _, edge = np.unique(corners[:, 0] * (int(faces.max()) + 1) + corners[:, 1],
-                        return_inverse=True)
-    size = len(faces) + int(edge.max()) + 1
-    graph = coo_matrix((np.ones(len(edge)), (np.repeat(np.arange(len(faces)), 3),
-                                             len(faces) + edge.ravel())), shape=(size, size))
-    return connected_components(graph, directed=False)[1][:len(faces)]
+        piece_v, piece_n, rim = vertices[used], normals[used], boundary_edges(tri)
+        if np.bincount(rim.ravel(), minlength=1).max() > 2:   # split_pinched_vertices's test
+            piece_v, tri, piece_n = split_pinched_vertices(piece_v, tri, piece_n)
+            rim = boundary_edges(tri)
+        yield piece_v, tri, piece_n, rim
 
 
 def flat_pieces(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
