@@ -65,6 +65,16 @@ def test_sampled_velocities_match_the_positions(timed):
     assert np.abs(central - timing.velocities[1:-1]).max() < 0.02 * scale
 
 
+def test_timing_reports_progress_between_its_passes():
+    """TOPP-RA and every jerk pass report progress, so a cancelled goal stops between them."""
+    q, steps = wavy_knots()
+    told = []
+    time_spline(joint_spline(q, steps, LIMITS, 20.0), LIMITS, 20.0, 250.0, 0.95, 'fir',
+                told.append)
+    assert len(told) >= 2 and told[0] == 0.5
+    assert all(0.0 < a < b <= 1.0 for a, b in zip(told, told[1:]))
+
+
 def test_tool_runs_at_print_speed_where_the_limits_allow():
     q = np.column_stack([np.linspace(0.0, 0.2, 500), np.zeros(500), np.zeros(500)])
     steps = np.full(499, 0.4)                            # 200 mm straight, gentle joints

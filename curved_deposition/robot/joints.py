@@ -163,7 +163,8 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     notify('timing', 0.3)
     c = robot.config
     timing = time_spline(spline, robot.limits, c.print_speed_mm_s, c.timing_sample_rate_hz,
-                         c.timing_limit_margin, c.timing_jerk_method)
+                         c.timing_limit_margin, c.timing_jerk_method,
+                         lambda fraction: notify('timing', 0.3 + 0.4 * fraction))
     notify('timing', 0.7)
     report, rotations, tips = verify(robot, knots, refined, spline, timing, ik)
     position = path_point_of(timing.parameter, spline.u, *refined.spans())

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import logging
 import math
 import time
-from typing import Optional, Tuple
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 import ruckig
@@ -229,11 +229,13 @@ def joint_spline(q: np.ndarray, tool_steps: np.ndarray, limits: Limits,
 
 
 def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_rate: float,
-                margin: float, jerk_method: str) -> Timing:
+                margin: float, jerk_method: str,
+                progress: Callable[[float], None] = lambda fraction: None) -> Timing:
     """Time a joint spline (TOPP-RA, jerk pass, repairs), sampled at ``sample_rate`` Hz.
 
     jerk_method : one of JERK_METHODS: 'fir' (moving average of u(t)) or 'ruckig' (1-D ruckig
-    on u), see above
+    on u), see above.  ``progress`` is told the share done after TOPP-RA and each pass, so a
+    caller can cancel between them (a pass takes up to a second on a 0.3 mm star).
     """
     start = time.perf_counter()
     grid = timing_grid(path)
@@ -242,9 +244,11 @@ def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_ra
     reach = max(1, int(math.ceil(print_speed * width / sample_rate / np.median(np.diff(grid)))))
     strikes = np.zeros(len(grid), dtype=int)
     speeds = toppra_speeds(path, grid, caps, limits, print_speed, margin)
+    progress(0.5)
     for rounds in range(1, REPAIR_ROUNDS + 1):
         u = jerk_pass(jerk_method, path, grid, speeds, sample_rate, limits, width, reach)
         need = speed_reduction(path(u), sample_rate, limits)
+        progress(0.5 + 0.5 * rounds / (REPAIR_ROUNDS + STRETCH_ROUNDS))
         if need.max() <= 1.0 or rounds == REPAIR_ROUNDS:
             break
         lowered = lowered_caps(grid, caps, speeds, u, need, reach, strikes)
@@ -252,13 +256,14 @@ def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_ra
                          margin)
         caps = lowered
     stretch = 1.0
-    for _ in range(STRETCH_ROUNDS):
+    for extra in range(1, STRETCH_ROUNDS + 1):
         if need.max() <= 1.0:
             break
         stretch *= STRETCH_SLACK * float(need.max())
         u = jerk_pass(jerk_method, path, grid, speeds, sample_rate, limits, width, reach,
                       stretch)
         need = speed_reduction(path(u), sample_rate, limits)
+        progress(0.5 + 0.5 * (REPAIR_ROUNDS + extra) / (REPAIR_ROUNDS + STRETCH_ROUNDS))
     if need.max() > 1.0:
         raise PlanError(f'time parameterisation failed: the joint limits still break by '
                         f'{need.max():.3f}x after slowing the whole trajectory {stretch:.2f}x')
