@@ -299,15 +299,17 @@ def _cut_fans(corners: np.ndarray, slots: np.ndarray, offset: int) -> np.ndarray
 
 
 def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray
-                           ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+                           ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Give each fan of faces around a pinched (non-manifold) vertex its own copy of it.
 
     Clipped iso-surfaces can touch themselves at single vertices; flattening needs a manifold.
+    Returns the vertices, faces and normals, and the rim edges (k, 2) of the result, which the
+    test needs anyway and the ring distance starts from.
     """
-    rim_degree = np.bincount(boundary_edges(faces).ravel(), minlength=len(vertices))
-    pinched = np.flatnonzero(rim_degree > 2)
+    rim = boundary_edges(faces)
+    pinched = np.flatnonzero(np.bincount(rim.ravel(), minlength=len(vertices)) > 2)
     if len(pinched) == 0:
-        return vertices, faces, normals
+        return vertices, faces, normals, rim
     faces = faces.copy()
     extra_v, extra_n = [], []
     for v in pinched:
@@ -320,7 +322,7 @@ def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.
             rows = around[fan]
             faces[rows] = np.where(faces[rows] == v, index, faces[rows])
     return (np.concatenate([vertices, np.asarray(extra_v)]), faces,
-            np.concatenate([normals, np.asarray(extra_n)]))
+            np.concatenate([normals, np.asarray(extra_n)]), boundary_edges(faces))
 
 
 def _fans(around: np.ndarray, v: int) -> List[np.ndarray]:

@@ -28,7 +28,7 @@ import trimesh
 
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import MeshError, PlanError
-from curved_deposition.geometry.meshtools import edge_components, triangle_areas
+from curved_deposition.geometry.meshtools import edge_components, edge_keys, triangle_areas
 
 LOG = logging.getLogger(__name__)
 
@@ -379,12 +379,6 @@ def flip_caps(vertices: np.ndarray, faces: np.ndarray, caps: np.ndarray, apex: n
         used.update((cap, nb))
         done += 1
     return done
-
-
-def edge_keys(faces: np.ndarray, vertex_count: int) -> np.ndarray:
-    """Return (3 m,) int keys of the undirected edges of faces, edge k of face f at 3 f + k."""
-    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    return edges.min(axis=1) * vertex_count + edges.max(axis=1)
 
 
 def check_manifold(vertices: np.ndarray, faces: np.ndarray, name: str) -> bool:

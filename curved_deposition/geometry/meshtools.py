@@ -22,15 +22,19 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     return edges[trimesh.grouping.group_rows(edges, require_count=1)]
 
 
+def edge_keys(faces: np.ndarray, vertex_count: int) -> np.ndarray:
+    """Return (3 m,) int keys of the undirected edges of faces, edge k of face f at 3 f + k."""
+    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    return edges.min(axis=1) * vertex_count + edges.max(axis=1)
+
+
 def edge_components(faces: np.ndarray) -> np.ndarray:
     """Label (m,) the pieces of faces joined through shared edges, numbered by first face.
 
     The faces and their edges as one bipartite graph for scipy: a third of the time of
     trimesh's face adjacency, which pairs the faces first.
     """
-    corners = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    _, edge = np.unique(corners[:, 0] * (int(faces.max()) + 1) + corners[:, 1],
-                        return_inverse=True)
+    _, edge = np.unique(edge_keys(faces, int(faces.max()) + 1), return_inverse=True)
     size = len(faces) + int(edge.max()) + 1
     graph = coo_matrix((np.ones(len(edge)), (np.repeat(np.arange(len(faces)), 3),
                                              len(faces) + edge.ravel())), shape=(size, size))
@@ -44,13 +48,7 @@ def face_components(mesh: trimesh.Trimesh, mask: np.ndarray) -> Tuple[np.ndarray
     returns : the masked face indices (k,) and a patch label (k,) for each
     """
     index = np.flatnonzero(mask)
-    adjacency = mesh.face_adjacency
-    keep = mask[adjacency[:, 0]] & mask[adjacency[:, 1]]
-    remap = np.full(len(mesh.faces), -1)
-    remap[index] = np.arange(len(index))
-    labels = trimesh.graph.connected_component_labels(remap[adjacency[keep]],
-                                                      node_count=len(index))
-    return index, labels
+    return index, (edge_components(mesh.faces[index]) if len(index) else np.zeros(0, int))
 
 
 def triangle_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -29,7 +29,7 @@ from curved_deposition.geometry.flatten import flatten, is_injective, perimeter_
 from curved_deposition.geometry.flatten import signed_areas
 from curved_deposition.geometry.layers import clip_mesh, Layer, split_pinched_vertices
 from curved_deposition.geometry.mapping import FlatMap, PlaneLift, SurfaceNormals
-from curved_deposition.geometry.meshtools import boundary_edges, edge_components
+from curved_deposition.geometry.meshtools import edge_components
 from curved_deposition.geometry.meshtools import triangle_areas
 
 LOG = logging.getLogger(__name__)
@@ -212,11 +212,7 @@ def rimmed_components(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarr
         used = np.zeros(len(vertices), dtype=bool)
         used[faces[rows]] = True
         tri = (np.cumsum(used) - 1)[faces[rows]]               # re-indexed without a sort
-        piece_v, piece_n, rim = vertices[used], normals[used], boundary_edges(tri)
-        if np.bincount(rim.ravel(), minlength=1).max() > 2:   # split_pinched_vertices's test
-            piece_v, tri, piece_n = split_pinched_vertices(piece_v, tri, piece_n)
-            rim = boundary_edges(tri)
-        yield piece_v, tri, piece_n, rim
+        yield split_pinched_vertices(vertices[used], tri, normals[used])
 
 
 def flat_pieces(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
