@@ -36,6 +36,12 @@ planner:
     holder_radius_mm: 12.0      # radius of the holder (heater block, carriage), a cylinder
     travel_lift_mm: 1.0         # a travel move between layers that would pass through printed
     #                             material rises this far above it (0 = straight travel)
+    # --- processes ---
+    workers: 0                  # processes sharing the per-layer work (pieces, rings): 0 = one
+    #                             per usable core (at most 8), 1 = all in the planning process
+    workers_min_path_m: 20.0    # parts whose path is shorter (estimated: volume / (spacing x
+    #                             layer height)) plan in one process: a helper's start (1.3 s
+    #                             of imports) would cost more than it saves
     # --- mode ---
     mode: solid                 # solid (curved layers filling a closed part) | shell (one wall climbing an open surface)
     # --- shell mode (the surface is the wall's mid-surface; see geometry/shell.py) ---

@@ -23,3 +23,10 @@ class StageClock:
         finally:
             self.seconds[stage] += time.perf_counter() - start
             self.peak_mib[stage] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+    def charge(self, spent: Dict[str, float], wall: float) -> None:
+        """Charge ``wall`` seconds to stages in proportion to ``spent`` (work shared out)."""
+        total = sum(spent.values())
+        for stage, seconds in spent.items():
+            self.seconds[stage] += wall * seconds / total
+            self.peak_mib[stage] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

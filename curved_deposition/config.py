@@ -109,6 +109,8 @@ class PlannerConfig:
     nozzle_length_mm: float
     holder_radius_mm: float
     travel_lift_mm: float
+    workers: int
+    workers_min_path_m: float
     mode: str
     walls: int
     min_layer_height_mm: float

@@ -5,30 +5,34 @@
 Each stage lives in its own module; this one only sequences them, times them and reports.
 """
 
+from collections import defaultdict
 from dataclasses import dataclass, field
 import logging
 import math
 from pathlib import Path
-from typing import Callable, List, Optional, Sequence, Tuple
+import time
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import trimesh
 
+from curved_deposition import parallel
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.axis import axis_deviation_summary
-from curved_deposition.geometry.connect import BRIDGE
+from curved_deposition.geometry.connect import BRIDGE, Rings
 from curved_deposition.geometry.decompose import decompose
 from curved_deposition.geometry.layers import Layer
 from curved_deposition.geometry.mesh import load_part, validate_mesh
-from curved_deposition.geometry.path import fill_layers, join_layers, Toolpath
+from curved_deposition.geometry.path import fill_layers, fitted_rings, join_layers, Toolpath
 from curved_deposition.geometry.pieces import layer_pieces, LayerPiece
 from curved_deposition.geometry.shell import plan_shell, ShellPath
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
 MODES = ('solid', 'shell')
+PRELOAD = ('curved_deposition.pipeline',)  # what a helper imports before taking layers
 
 
 @dataclass
@@ -95,10 +99,12 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
           repairs: Sequence[str], clock: StageClock) -> Plan:
     """Plan a validated part with the configured layer method (see ``plan_mesh``)."""
     notify = progress or (lambda stage, fraction: None)
+    workers = layer_workers(mesh, config)
+    parallel.start(workers - 1, PRELOAD)
     notify('layers', 0.0)
     layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify)
-    pieces, stats = all_pieces(layers, config, clock, notify)
-    paths = fill_layers(layers, pieces, config, clock, notify)
+    pieces, stats, rings = all_pieces(layers, config, clock, notify, workers)
+    paths = fill_layers(layers, pieces, rings, config, clock, notify)
     if not paths:
         raise PlanError('no layer is wide enough for one bead: the part is smaller than the '
                         f'nozzle ({config.path_spacing_mm} mm spacing)')
@@ -117,21 +123,44 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
     return Plan(toolpath=toolpath, layers=layers, summary=summary, part=mesh, layer_stats=stats)
 
 
-def all_pieces(layers: List[Layer], config: PlannerConfig, clock: StageClock,
-               notify: Progress) -> Tuple[List[List[LayerPiece]], List[dict]]:
-    """Every layer's pieces and per-layer stats, in layer order.
+def layer_workers(mesh: trimesh.Trimesh, config: PlannerConfig) -> int:
+    """Return the processes for the per-layer work: ``workers``, 1 for a part too small."""
+    path_m = mesh.volume / (config.path_spacing_mm * config.layer_height_mm) / 1000.0
+    return parallel.worker_count(config.workers) if path_m >= config.workers_min_path_m else 1
 
-    Layers are independent once built, but a process pool over them measured slower on the
-    2-core bench machine (50 mm dome shell: fill 2.8-3.6 s in-process, 7-10 s with two
-    workers): pickling the pieces back cost more than the second core gave.
+
+def all_pieces(layers: List[Layer], config: PlannerConfig, clock: StageClock,
+               notify: Progress, workers: int = 1
+               ) -> Tuple[List[List[LayerPiece]], List[dict], List[List[Rings]]]:
+    """Every layer's pieces, per-layer stats and the pieces' fitted rings, in layer order.
+
+    Layers are independent once built, so ``workers`` processes share them (``parallel``);
+    the plan is the same with any number.  The wall time is charged to the stages in
+    proportion to the time the layers spent in each.  An earlier wave measured a process pool
+    slower (pickling the pieces back, with their k-d trees, ring caches and lifts); pieces
+    now come back as their arrays (``LayerPiece.__reduce__``).
     """
-    pieces, stats = [], []
-    for i, layer in enumerate(layers):
-        notify('flatten', i / len(layers))
-        found, info = layer_pieces(layer, config, clock)
-        pieces.append(found)
-        stats.append(info)
-    return pieces, stats
+    start = time.perf_counter()
+    done = parallel.ordered_map(layer_work, [(layer, config) for layer in layers], workers,
+                                lambda fraction: notify('flatten', fraction), PRELOAD)
+    spent: Dict[str, float] = defaultdict(float)
+    for *_, seconds in done:
+        for stage, value in seconds.items():
+            spent[stage] += value
+    clock.charge(spent, time.perf_counter() - start)
+    return [d[0] for d in done], [d[1] for d in done], [d[2] for d in done]
+
+
+def layer_work(job: Tuple[Layer, PlannerConfig]
+               ) -> Tuple[List[LayerPiece], dict, List[Rings], Dict[str, float]]:
+    """One layer's pieces, stats and fitted rings, and the seconds spent per stage on them."""
+    layer, config = job
+    clock = StageClock()
+    start = time.perf_counter()
+    pieces, info = layer_pieces(layer, config, clock)
+    rings = [clock.run('fill', fitted_rings, piece, layer, config) for piece in pieces]
+    clock.seconds['fill'] += time.perf_counter() - start - sum(clock.seconds.values())
+    return pieces, info, rings, dict(clock.seconds)
 
 
 def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],

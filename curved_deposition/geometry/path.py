@@ -263,26 +263,23 @@ def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
     return LayerPath.concatenate(walked, spacing) if walked else None
 
 
-def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], config: PlannerConfig,
-                clock: StageClock, notify: Callable[[str, float], None]) -> List[LayerPath]:
+def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], rings: List[List[Rings]],
+                config: PlannerConfig, clock: StageClock,
+                notify: Callable[[str, float], None]) -> List[LayerPath]:
     """Fill the layers in print order, each starting at its seam point (``SeamSearch``).
 
-    Each piece's rings are spaced to lay the bead over its slab (``fitted_rings``); they
-    are joined with bridges of at most BRIDGE nozzle spacings all the same, so a depositing
-    move never spans more, and the walk ends within that of the next layer's start.
+    Each piece's rings, spaced to lay the bead over its slab (``fitted_rings``), are joined
+    with bridges of at most BRIDGE nozzle spacings all the same, so a depositing move never
+    spans more, and the walk ends within that of the next layer's start.
     """
     spacing = config.path_spacing_mm
-    rings = []
-    for i, (layer, layer_pieces) in enumerate(zip(layers, pieces)):
-        notify('fill', 0.5 * i / len(layers))
-        rings.append([clock.run('fill', fitted_rings, p, layer, config) for p in layer_pieces])
     candidates = [np.concatenate([r.points for r in layer] or [np.zeros((0, 3))])
                   for layer in rings]
     search = SeamSearch(candidates, BRIDGE * spacing)
     starts = clock.run('fill', search.choose)
     paths: List[LayerPath] = []
     for i, layer in enumerate(layers):
-        notify('fill', 0.5 + 0.5 * i / len(layers))
+        notify('fill', i / len(layers))
         end = paths[-1].points[-1] if paths else None
         if _off_seam(starts[i], end, BRIDGE * spacing):
             near = candidates[i][np.linalg.norm(candidates[i] - end, axis=1) <= BRIDGE * spacing]
