@@ -177,7 +177,8 @@ def _feed(helper: _Helper, fn: Callable[[Any], Any], jobs: Sequence[Any], todo: 
           replies: queue.Queue) -> None:
     """Give a helper jobs until none is left, putting (job, kind, value, records) in replies.
 
-    Kind is 'done', 'error' (value the exception) or 'exited' (the helper died or was killed).
+    Kind is 'done', 'error' (value the exception, also one pickling the job or the reply)
+    or 'exited' (the helper died or was killed).
     """
     while True:
         job = _next(todo, last=True)
@@ -188,6 +189,9 @@ def _feed(helper: _Helper, fn: Callable[[Any], Any], jobs: Sequence[Any], todo: 
             replies.put((job, helper) + helper.receive())
         except (EOFError, OSError):
             replies.put((job, helper, 'exited', None, []))
+            return
+        except Exception as exc:  # raised again in the caller's thread
+            replies.put((job, helper, 'error', exc, []))
             return
 
 

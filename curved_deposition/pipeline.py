@@ -135,10 +135,14 @@ def all_pieces(layers: List[Layer], config: PlannerConfig, clock: StageClock,
     """Every layer's pieces, per-layer stats and the pieces' fitted rings, in layer order.
 
     Layers are independent once built, so ``workers`` processes share them (``parallel``);
-    the plan is the same with any number.  The wall time is charged to the stages in
-    proportion to the time the layers spent in each.  An earlier wave measured a process pool
-    slower (pickling the pieces back, with their k-d trees, ring caches and lifts); pieces
-    now come back as their arrays (``LayerPiece.__reduce__``).
+    the plan is the same bit for bit with any number.  The wall time is charged to the stages
+    in proportion to the time the layers spent in each.  An earlier wave measured a pool
+    slower; what pickled heavily were the pieces' k-d trees, ring caches (every spacing tried)
+    and lifts (the dome's 51 MB, now 28 MB of arrays: ``LayerPiece.__reduce__``); the rings
+    keep their k-d trees (94 MB, loaded in 0.12 s, cheaper than rebuilding them, 0.25 s).
+    Measured on the 2-core machine with other jobs on it (load 2.5-3.9), the dome's layers
+    took 5.0 s CPU here alone; shared, 2.5-2.9 s here and 2.7-2.9 s in one helper (+14 %:
+    pickles and pipes), and the helper's start costs 1.3 s CPU, overlapped with the layers.
     """
     start = time.perf_counter()
     done = parallel.ordered_map(layer_work, [(layer, config) for layer in layers], workers,
