@@ -92,7 +92,10 @@ def start(helpers: int, preload: Sequence[str] = ()) -> None:
 def _top_up(helpers: int, preload: Sequence[str]) -> List[_Helper]:
     """Drop helpers that exited, start more up to ``helpers``; return the first ``helpers``."""
     _HELPERS[:] = [h for h in _HELPERS if h.owner == os.getpid() and h.process.poll() is None]
-    _HELPERS.extend(_Helper(preload) for _ in range(helpers - len(_HELPERS)))
+    try:
+        _HELPERS.extend(_Helper(preload) for _ in range(helpers - len(_HELPERS)))
+    except OSError as exc:     # no interpreter to start (embedded Python): work here alone
+        LOG.warning('cannot start a planning helper (%s); planning in one process', exc)
     return _HELPERS[:helpers]
 
 
