@@ -16,11 +16,11 @@ are travel.
 """
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Callable, List, Optional, Tuple
 
 import numpy as np
-from scipy.sparse import coo_matrix, diags
+from scipy.sparse import coo_matrix, csr_matrix, diags
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial import cKDTree
@@ -82,32 +82,34 @@ class _Loop:
         return cKDTree(self.points)
 
     @cached_property
-    def _columns(self) -> np.ndarray:
-        """Layer then flat coordinates (5, k + 1), closed on the first sample, for ``at``."""
+    def rows(self) -> np.ndarray:
+        """Layer then flat coordinates (k + 1, c), closed on the first sample (``at``)."""
         both = np.column_stack([self.points, self.flat])
-        return np.ascontiguousarray(np.vstack([both, both[:1]]).T)
+        return np.vstack([both, both[:1]])
 
     def at(self, s: np.ndarray, flat: bool = False) -> np.ndarray:
         """Return layer points (k, 3), or flat ones (k, 2), at arc positions s (modulo length)."""
         s = np.mod(np.asarray(s, dtype=float), self.length)
-        columns = self._columns[3:] if flat else self._columns[:3]
-        return np.column_stack([np.interp(s, self.arc, column) for column in columns])
+        after = np.searchsorted(self.arc, s, side='right') - 1
+        rows = self.rows[:, 3:] if flat else self.rows[:, :3]
+        return _lerp(self.arc, rows, s, after, np.minimum(after, len(self.arc) - 2))
 
-    def walk(self, start: float, direction: int, length: float) -> Tuple[np.ndarray, np.ndarray]:
-        """Flat and layer points from arc ``start`` along ``direction`` (+1/-1) for ``length``.
 
-        The samples passed are taken as they are; only the two ends are interpolated.
-        """
-        count = len(self.points)
-        first = np.searchsorted(self.arc[:-1], np.mod(start, self.length),
-                                side='left' if direction > 0 else 'right')
-        order = np.mod(first + direction * np.arange(count) - (direction < 0), count)
-        offsets = np.mod(direction * (self.arc[order] - start), self.length)
-        order = order[(offsets > 1e-9) & (offsets < length - 1e-9)]
-        ends = [start, start + direction * length]
-        flat, xyz = self.at(ends, flat=True), self.at(ends)
-        return (np.concatenate([flat[:1], self.flat[order], flat[1:]]),
-                np.concatenate([xyz[:1], self.points[order], xyz[1:]]))
+def _lerp(arc: np.ndarray, rows: np.ndarray, s: np.ndarray, after: np.ndarray,
+          segment: np.ndarray) -> np.ndarray:
+    """Interpolate ``rows`` (n, c) at arc positions s (m,): np.interp's arithmetic, all columns.
+
+    ``after`` indexes the last sample at or before s, ``segment`` the one a segment starts
+    from (``after`` but short of the closing sample); a position on a sample takes it as it is
+    (as only there can a segment have no length).
+    """
+    begin, base = arc[segment], rows[segment]
+    exact = arc[after] == s
+    width = np.where(exact, 1.0, arc[segment + 1] - begin)
+    out = (rows[segment + 1] - base) / width[:, None] * (s - begin)[:, None] + base
+    if exact.any():
+        out[exact] = rows[after[exact]]
+    return out
 
 
 def _loop(points: np.ndarray, depth: int, step: float, lift: Lift) -> _Loop:
@@ -170,6 +172,13 @@ class Rings:
         """Count the walks the rings need: groups that no bridge joins (each more is travel)."""
         return connected_components(self.forest)[0] if self.loops else 0
 
+    @cached_property
+    def _table(self) -> Tuple[np.ndarray, ...]:
+        """Every ring's arc and rows end to end, and where each ring begins (``_trace``)."""
+        return (np.concatenate([loop.arc for loop in self.loops]),
+                np.concatenate([loop.rows for loop in self.loops]),
+                np.cumsum([0] + [len(loop.arc) for loop in self.loops[:-1]]))
+
     @property
     def points(self) -> np.ndarray:
         """All ring samples on the layer (k, 3), mm: where a walk may start."""
@@ -196,17 +205,24 @@ class Rings:
         pieces: List[Tuple[np.ndarray, ...]] = []
         while not done.all():
             root, s = _nearest(loops, np.flatnonzero(~done), position)
-            keep = diags((~done).astype(float))
-            order, parents = breadth_first_order(keep @ self.forest @ keep, root, directed=False)
+            order, parents = breadth_first_order(_undone(self.forest, done), root, directed=False)
             children = {int(i): [] for i in order}
             for i in order[1:]:
                 children[int(parents[i])].append(int(i))
             gap = _closing_gap(loops[root], s, arrive, leaving_to, spacing)
-            parts: List[Tuple[np.ndarray, ...]] = []
-            _walk(loops, children, root, s, 1, loops[root].span(gap), spacing, done, parts)
-            pieces.append(tuple(np.concatenate(column) for column in zip(*parts)))
+            stretches: List[tuple] = []
+            _walk(loops, children, root, s, 1, loops[root].span(gap), spacing, done, stretches)
+            pieces.append(_trace(loops, self._table, stretches))
             position = arrive = pieces[-1][1][-1]
         return _assemble(pieces, spacing)
+
+
+def _undone(forest: csr_matrix, done: np.ndarray) -> csr_matrix:
+    """Return the forest without the rings walked already (all of it before any walk)."""
+    if not done.any():
+        return forest
+    keep = diags((~done).astype(float))
+    return keep @ forest @ keep
 
 
 def _closing_gap(loop: _Loop, start: float, arrive: Optional[np.ndarray],
@@ -242,39 +258,65 @@ def _nearest(loops: List[_Loop], todo: np.ndarray,
 
 
 def _walk(loops: List[_Loop], children: dict, index: int, start: float, direction: int,
-          span: float, spacing: float, done: np.ndarray, parts: List[Tuple[np.ndarray, ...]],
+          span: float, spacing: float, done: np.ndarray, stretches: List[tuple],
           entered: bool = False) -> None:
     """Walk ring ``index`` from arc ``start`` for ``span`` mm, splicing in its subtree.
 
-    Appends the walk's stretches, (flat, layer points, depth, bridge), to ``parts`` (once, not
-    copied again at every level of the tree) and marks the rings walked in ``done``; a child
-    that cannot be spliced stays unmarked for a later walk.  ``entered``: the walk's first
-    move is the bridge from its parent.
+    Appends the walk's stretches of ring, (ring, start, direction, length, bridged), to
+    ``stretches`` for ``_trace``, and marks the rings walked in ``done``; a child that cannot
+    be spliced stays unmarked for a later walk.  ``entered``: the walk's first move is the
+    bridge from its parent, as is the first move of each stretch that returns from a splice.
     """
     done[index] = True
     loop = loops[index]
     walked = 0.0
     for offset, skip, child, child_start, child_direction, child_span in _splice_sites(
             loops, children[index], loop, start, direction, span, spacing):
-        parts.append(_stretch(loop, start + direction * walked, direction,
-                              max(offset - walked, 0.0), walked > 0 or entered))
+        stretches.append((index, start + direction * walked, direction,
+                          max(offset - walked, 0.0), walked > 0 or entered))
         _walk(loops, children, child, child_start, child_direction, child_span, spacing, done,
-              parts, True)
+              stretches, True)
         walked = min(offset + skip, span)
-    parts.append(_stretch(loop, start + direction * walked, direction, max(span - walked, 0.0),
-                          walked > 0 or entered))
+    stretches.append((index, start + direction * walked, direction, max(span - walked, 0.0),
+                      walked > 0 or entered))
 
 
-def _stretch(loop: _Loop, start: float, direction: int, length: float,
-             bridged: bool) -> Tuple[np.ndarray, ...]:
-    """Return a stretch of ring as (flat, layer, depth, bridge).
+def _trace(loops: List[_Loop], table: Tuple[np.ndarray, ...],
+           stretches: List[tuple]) -> Tuple[np.ndarray, ...]:
+    """Return a walk's stretches of ring end to end as (flat, layer, depth, bridge) points.
 
-    Its first move is a bridge when it returns from a splice.
+    Each stretch is its two ends, interpolated, and the ring samples strictly between them
+    in its direction, as they are; all stretches in one pass over ``table`` (``Rings``), not
+    one small pass each.  A stretch's first move is a bridge where it says so.
     """
-    flat, xyz = loop.walk(start, direction, length)
-    flags = np.zeros(len(flat), dtype=bool)
-    flags[0] = bridged
-    return flat, xyz, np.full(len(flat), loop.depth), flags
+    arcs, rows, base = table
+    ring, start, direction, length, bridged = (np.array(column) for column in zip(*stretches))
+    total = np.array([loops[i].length for i in ring])
+    count = np.array([len(loops[i].points) for i in ring])
+    ends = np.mod(np.column_stack([start, start + direction * length]), total[:, None])
+    first = np.array([np.searchsorted(loops[i].arc[:-1], s, side='left' if d > 0 else 'right')
+                      for i, s, d in zip(ring, ends[:, 0], direction)])
+    after = np.array([np.searchsorted(loops[i].arc, s, side='right') - 1
+                      for i, s in zip(ring, ends)])
+    window = np.where(length < 0.5 * total, np.minimum(
+        np.mod(direction * (after[:, 1] - first + 1), count) + 3, count), count)
+    owner = np.repeat(np.arange(len(ring)), window)
+    step = np.arange(len(owner)) - np.repeat(np.cumsum(window) - window, window)
+    sign = direction[owner]
+    sample = base[ring][owner] + np.mod(first[owner] + sign * step - (sign < 0), count[owner])
+    offset = np.mod(sign * (arcs[sample] - start[owner]), total[owner])
+    inside = (offset > 1e-9) & (offset < length[owner] - 1e-9)
+    sample, owner = sample[inside], owner[inside]
+    tips = _lerp(arcs, rows, ends.ravel(), (after + base[ring][:, None]).ravel(),
+                 (np.minimum(after, count[:, None] - 1) + base[ring][:, None]).ravel())
+    tips = tips.reshape(len(ring), 2, -1)
+    key = np.concatenate([3 * np.arange(len(ring)), 3 * owner + 1, 3 * np.arange(len(ring)) + 2])
+    walk = np.concatenate([tips[:, 0], rows[sample], tips[:, 1]])[np.argsort(key, kind='stable')]
+    sizes = np.bincount(owner, minlength=len(ring)) + 2
+    flags = np.zeros(len(walk), dtype=bool)
+    flags[np.cumsum(sizes) - sizes] = bridged
+    depth = np.repeat([loops[i].depth for i in ring], sizes)
+    return walk[:, 3:], walk[:, :3], depth, flags
 
 
 def _splice_sites(loops: List[_Loop], kids: List[int], loop: _Loop, start: float,
@@ -330,24 +372,42 @@ def _splices(ring: np.ndarray, child: _Loop, spacing: float) -> Tuple[np.ndarray
     skips = _skips()
     gap, nearest = child.tree.query(ring)
     count = len(ring) - skips
-    later = np.arange(count)[None] + np.arange(1, skips + 1)[:, None]      # (skips, k)
-    reach, enter_at = gap[:count], child.arc[nearest[:count]]
-    back, leave = gap[later], ring[later]
-    forward = np.mod(child.arc[nearest[later]] - enter_at, child.length)
-    e = np.where(forward >= 0.5 * child.length, 1, -1)
-    span = np.where(e > 0, forward, child.length - forward)
-    whole = (forward < 1e-9) | (child.length - forward < 1e-9)
+    later = _later(count, skips)
+    arc = child.arc[nearest]
+    reach, enter_at = gap[:count], arc[:count]
+    back = gap[later]
+    forward = arc[later] - enter_at           # both in [0, length): np.mod's result, cheaper
+    forward = np.where(forward < 0.0, forward + child.length, forward)
+    rest = child.length - forward
+    longway = forward >= 0.5 * child.length
+    span = np.where(longway, forward, rest)
+    whole = (forward < 1e-9) | (rest < 1e-9)
     if whole.any():                # the child is walked round to just short of where it began
         span[whole] = child.span(CLOSE * spacing)
-        e[whole] = 1
-        back[whole] = np.linalg.norm(child.at((enter_at + span)[whole]) - leave[whole], axis=1)
+        longway |= whole
+        back[whole] = np.linalg.norm(child.at((enter_at + span)[whole]) - ring[later[whole]],
+                                     axis=1)
     skip = SAMPLE * spacing * np.arange(1, skips + 1)[:, None]
     child_skip = child.length - span
     bridge = np.maximum(reach, back)
-    cost = bridge + 2.0 * np.abs(child_skip + skip - reach - back)
+    cost = child_skip + skip
+    cost -= reach
+    cost -= back
+    np.abs(cost, out=cost)
+    cost *= 2.0
+    cost += bridge
     cost[(bridge > BRIDGE * spacing) | (child_skip > SKIP * spacing)] = np.inf
-    pick, column = np.argmin(cost, axis=0), np.arange(count)  # the shortest skip on ties
-    return (cost[pick, column], skip[pick, 0], enter_at, e[pick, column], span[pick, column])
+    pick = np.argmin(cost, axis=0) * count + np.arange(count)  # the shortest skip on ties
+    return (cost.ravel()[pick], skip.ravel()[pick // count], enter_at,
+            np.where(longway.ravel()[pick], 1, -1), span.ravel()[pick])
+
+
+@lru_cache(maxsize=None)
+def _later(count: int, skips: int) -> np.ndarray:
+    """Offsets (skips, count) each splice may leave from: 1 to ``skips`` offsets on (shared)."""
+    later = np.arange(count)[None] + np.arange(1, skips + 1)[:, None]
+    later.setflags(write=False)
+    return later
 
 
 def _assemble(pieces: List[Tuple[np.ndarray, ...]], spacing: float) -> JoinedPath:
