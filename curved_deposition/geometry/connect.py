@@ -213,7 +213,7 @@ class Rings:
             stretches: List[tuple] = []
             _walk(loops, children, root, s, 1, loops[root].span(gap), spacing, done, stretches)
             pieces.append(_trace(loops, self._table, stretches))
-            position = arrive = pieces[-1][1][-1]
+            position = arrive = pieces[-1][4][-1, 1]
         return _assemble(pieces, spacing)
 
 
@@ -283,23 +283,26 @@ def _walk(loops: List[_Loop], children: dict, index: int, start: float, directio
 
 def _trace(loops: List[_Loop], table: Tuple[np.ndarray, ...],
            stretches: List[tuple]) -> Tuple[np.ndarray, ...]:
-    """Return a walk's stretches of ring end to end as (flat, layer, depth, bridge) points.
+    """Lay a walk's stretches of ring end to end: flat points and depths, and per stretch.
 
     Each stretch is its two ends, interpolated, and the ring samples strictly between them
     in its direction, as they are; all stretches in one pass over ``table`` (``Rings``), not
-    one small pass each.  A stretch's first move is a bridge where it says so.
+    one small pass each.  Returns flat points (n, c), depth (n,), and per stretch the index
+    of its first point, whether the move into it is a bridge, and its ends on the layer
+    (k, 2, 3): the bridges, and so the travel, are measured there (``_assemble``).
     """
     arcs, rows, base = table
     ring, start, direction, length, bridged = (np.array(column) for column in zip(*stretches))
     total = np.array([loops[i].length for i in ring])
-    count = np.array([len(loops[i].points) for i in ring])
+    count = np.array([len(loops[i].arc) - 1 for i in ring])
     ends = np.mod(np.column_stack([start, start + direction * length]), total[:, None])
     first = np.array([np.searchsorted(loops[i].arc[:-1], s, side='left' if d > 0 else 'right')
                       for i, s, d in zip(ring, ends[:, 0], direction)])
     after = np.array([np.searchsorted(loops[i].arc, s, side='right') - 1
                       for i, s in zip(ring, ends)])
-    window = np.where(length < 0.5 * total, np.minimum(
-        np.mod(direction * (after[:, 1] - first + 1), count) + 3, count), count)
+    between = np.mod(direction * (after[:, 1] - first + 1), count)   # samples passed, mod count
+    window = np.where((length >= 0.5 * total) & (2 * between < count), count,
+                      np.minimum(between + 3, count))       # all of them, when that wrapped
     owner = np.repeat(np.arange(len(ring)), window)
     step = np.arange(len(owner)) - np.repeat(np.cumsum(window) - window, window)
     sign = direction[owner]
@@ -310,13 +313,13 @@ def _trace(loops: List[_Loop], table: Tuple[np.ndarray, ...],
     tips = _lerp(arcs, rows, ends.ravel(), (after + base[ring][:, None]).ravel(),
                  (np.minimum(after, count[:, None] - 1) + base[ring][:, None]).ravel())
     tips = tips.reshape(len(ring), 2, -1)
-    key = np.concatenate([3 * np.arange(len(ring)), 3 * owner + 1, 3 * np.arange(len(ring)) + 2])
-    walk = np.concatenate([tips[:, 0], rows[sample], tips[:, 1]])[np.argsort(key, kind='stable')]
     sizes = np.bincount(owner, minlength=len(ring)) + 2
-    flags = np.zeros(len(walk), dtype=bool)
-    flags[np.cumsum(sizes) - sizes] = bridged
+    head = np.cumsum(sizes) - sizes
+    flat = np.empty((sizes.sum(), rows.shape[1] - 3))
+    flat[head], flat[head + sizes - 1] = tips[:, 0, 3:], tips[:, 1, 3:]
+    flat[np.arange(len(sample)) + 2 * owner + 1] = rows[sample, 3:]
     depth = np.repeat([loops[i].depth for i in ring], sizes)
-    return walk[:, 3:], walk[:, :3], depth, flags
+    return flat, depth, head, bridged, tips[:, :, :3]
 
 
 def _splice_sites(loops: List[_Loop], kids: List[int], loop: _Loop, start: float,
@@ -411,13 +414,21 @@ def _later(count: int, skips: int) -> np.ndarray:
 
 
 def _assemble(pieces: List[Tuple[np.ndarray, ...]], spacing: float) -> JoinedPath:
-    """Concatenate the walks; a connection longer than a bridge on the layer is travel."""
-    flat, xyz, depth, bridge = (np.concatenate(column) for column in zip(*pieces))
-    starts = np.cumsum([0] + [len(p[0]) for p in pieces[:-1]])
-    bridge[starts[1:]] = True
-    bridge[0] = False
-    chord = np.concatenate([[0.0], np.linalg.norm(np.diff(xyz, axis=0), axis=1)])
-    travel = bridge & (chord > BRIDGE * spacing)
-    deposited = chord[bridge & ~travel]
+    """Concatenate the walks; a connection longer than a bridge on the layer is travel.
+
+    Connections only lead into a stretch of ring (``_trace``), from the stretch before.
+    """
+    flat, depth = (np.concatenate([piece[i] for piece in pieces]) for i in (0, 1))
+    starts = np.cumsum([0] + [len(piece[0]) for piece in pieces[:-1]])
+    head = np.concatenate([piece[2] + start for piece, start in zip(pieces, starts)])
+    bridged = np.concatenate([piece[3] for piece in pieces])
+    bridged[np.cumsum([0] + [len(piece[2]) for piece in pieces[:-1]])] = True
+    bridged[0] = False
+    tips = np.concatenate([piece[4] for piece in pieces])
+    chord = np.concatenate([[0.0], np.linalg.norm(tips[1:, 0] - tips[:-1, 1], axis=1)])
+    long = chord > BRIDGE * spacing
+    travel = np.zeros(len(flat), dtype=bool)
+    travel[head] = bridged & long
+    deposited = chord[bridged & ~long]
     return JoinedPath(points=flat, travel=travel, ring=depth,
                       longest_bridge_mm=float(deposited.max()) if len(deposited) else 0.0)
