@@ -25,7 +25,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components
 from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial import cKDTree
 
-from curved_deposition.geometry.meshtools import sample_segments
+from curved_deposition.geometry.meshtools import split_segments
 
 BRIDGE = 1.5        # a depositing connection spans at most this × spacing (one bead over)
 SAMPLE = 0.25       # rings are resampled, and splices scored, this × spacing apart
@@ -56,16 +56,26 @@ Lift = Callable[[np.ndarray], np.ndarray]
 
 @dataclass(eq=False)
 class _Loop:
-    """A closed ring sampled densely: flat (k, 2) and on the layer (k, 3), mm.
+    """A closed ring sampled densely: ``rows`` (k + 1, c), layer then flat coordinates, mm.
 
-    ``arc`` (k + 1,) is the arc length on the layer, arc[-1] the ring's length, so spans,
-    skips and bridges are measured where the bead is laid, not in the flattening.
+    The last row repeats the first, closing the ring.  ``arc`` (k + 1,) is the arc length on
+    the layer, arc[-1] the ring's length, so spans, skips and bridges are measured where the
+    bead is laid, not in the flattening.  Both are views of their ``Rings``' table.
     """
 
-    flat: np.ndarray
-    points: np.ndarray
+    rows: np.ndarray
     arc: np.ndarray
     depth: int
+
+    @property
+    def points(self) -> np.ndarray:
+        """Return the samples on the layer, (k, 3) mm."""
+        return self.rows[:-1, :3]
+
+    @property
+    def flat(self) -> np.ndarray:
+        """Return the samples in the flat domain, (k, 2) mm."""
+        return self.rows[:-1, 3:]
 
     @property
     def length(self) -> float:
@@ -80,12 +90,6 @@ class _Loop:
     def tree(self) -> cKDTree:
         """k-d tree of the layer samples, built once for the ring graph and the splices."""
         return cKDTree(self.points)
-
-    @cached_property
-    def rows(self) -> np.ndarray:
-        """Layer then flat coordinates (k + 1, c), closed on the first sample (``at``)."""
-        both = np.column_stack([self.points, self.flat])
-        return np.vstack([both, both[:1]])
 
     def at(self, s: np.ndarray, flat: bool = False) -> np.ndarray:
         """Return layer points (k, 3), or flat ones (k, 2), at arc positions s (modulo length)."""
@@ -112,13 +116,35 @@ def _lerp(arc: np.ndarray, rows: np.ndarray, s: np.ndarray, after: np.ndarray,
     return out
 
 
-def _loop(points: np.ndarray, depth: int, step: float, lift: Lift) -> _Loop:
-    """Sample a closed flat polyline (k, 2) at most ``step`` apart and lift it to the layer."""
-    flat = sample_segments(points, np.roll(points, -1, axis=0), step)
-    xyz = lift(flat)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(
-        np.diff(np.vstack([xyz, xyz[:1]]), axis=0), axis=1))])
-    return _Loop(flat=flat, points=xyz, arc=arc, depth=depth)
+def _sample(levels: List[List[np.ndarray]], step: float,
+            lift: Lift) -> Tuple[np.ndarray, np.ndarray, List[Tuple[int, int, int]]]:
+    """Sample closed flat loops at most ``step`` apart and lift them to the layer, in one pass.
+
+    ``levels``: level k holds loops (m, 2) at depth k; loops of fewer than 3 points are
+    dropped.  Returns the loops' arcs (n,) and rows (n, c), layer then flat coordinates,
+    each loop closed on its first sample, end to end; and per loop its first row, sample
+    count and depth.
+    """
+    polygons = [(np.asarray(p, dtype=float), depth)
+                for depth, level in enumerate(levels) for p in level if len(p) >= 3]
+    corners = np.concatenate([p for p, _ in polygons])
+    sizes = np.array([len(p) for p, _ in polygons])
+    following = np.arange(1, len(corners) + 1)
+    following[np.cumsum(sizes) - 1] = np.cumsum(sizes) - sizes   # the last back to the first
+    chords = corners[following] - corners
+    segment, t = split_segments(np.ceil(np.linalg.norm(chords, axis=1) / step))
+    flat = corners[segment] + t[:, None] * chords[segment]
+    counts = np.bincount(np.repeat(np.arange(len(sizes)), sizes)[segment], minlength=len(sizes))
+    base = np.cumsum(counts + 1) - (counts + 1)
+    local = np.arange(base[-1] + counts[-1] + 1) - np.repeat(base, counts + 1)
+    local[base + counts] = 0                                     # each closes on its first
+    rows = np.column_stack([lift(flat), flat])[local + np.repeat(np.cumsum(counts) - counts,
+                                                                 counts + 1)]
+    hops = np.linalg.norm(np.diff(rows[:, :3], axis=0), axis=1)
+    arcs = np.zeros(len(rows))
+    for first, count in zip(base, counts):
+        np.cumsum(hops[first:first + count], out=arcs[first + 1:first + count + 1])
+    return arcs, rows, [(int(b), int(c), d) for b, c, (_, d) in zip(base, counts, polygons)]
 
 
 def flat_lift(points: np.ndarray) -> np.ndarray:
@@ -153,8 +179,12 @@ class Rings:
         ``lift`` maps flat points (k, 2) onto the layer (k, 3); lengths are measured there.
         """
         self.spacing = spacing
-        self.loops = [_loop(np.asarray(p, dtype=float), depth, SAMPLE * spacing, lift)
-                      for depth, level in enumerate(levels) for p in level if len(p) >= 3]
+        self.loops: List[_Loop] = []
+        if any(len(p) >= 3 for level in levels for p in level):
+            arcs, rows, where = _sample(levels, SAMPLE * spacing, lift)
+            self.loops = [_Loop(rows[b:b + c + 1], arcs[b:b + c + 1], depth)
+                          for b, c, depth in where]
+            self._table = (arcs, rows, np.array([b for b, _, _ in where]))
         self.forest = _ring_graph(self.loops, BRIDGE * spacing) if self.loops else None
 
     @cached_property
@@ -171,13 +201,6 @@ class Rings:
     def walks(self) -> int:
         """Count the walks the rings need: groups that no bridge joins (each more is travel)."""
         return connected_components(self.forest)[0] if self.loops else 0
-
-    @cached_property
-    def _table(self) -> Tuple[np.ndarray, ...]:
-        """Every ring's arc and rows end to end, and where each ring begins (``_trace``)."""
-        return (np.concatenate([loop.arc for loop in self.loops]),
-                np.concatenate([loop.rows for loop in self.loops]),
-                np.cumsum([0] + [len(loop.arc) for loop in self.loops[:-1]]))
 
     @property
     def points(self) -> np.ndarray:
