@@ -5,11 +5,12 @@
 import numpy as np
 import pytest
 from shapely.affinity import rotate
+from scipy.spatial.distance import cdist
 from shapely.geometry import box, Point
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
-from curved_deposition.geometry.connect import BRIDGE, join_rings
+from curved_deposition.geometry.connect import BRIDGE, join_rings, Rings
 from curved_deposition.geometry.fill import offset_rings
 from curved_deposition.geometry.path import join_layers, LayerPath
 from curved_deposition.geometry.quality import coverage, max_outside_depositing
@@ -47,6 +48,24 @@ def test_split_rings_are_joined_into_one_walk_that_keeps_the_spacing(shape):
     assert steps.max() <= BRIDGE * SPACING
     assert steps.sum() * SPACING == pytest.approx(region.area, rel=0.03)
     assert np.linalg.norm(walk.points[-1] - walk.points[0]) <= 0.1 * SPACING  # closes on start
+
+
+def test_rings_that_close_a_cycle_keep_their_nearest_links():
+    """Three rings within reach of each other: the forest drops the farthest pair.
+
+    The ring graph finds links on a few samples; where they close a cycle the weights
+    decide, so they must be the rings' least distances over all samples.
+    """
+    triangles = [[(-1.6, 0.56), (-0.81, -0.13), (-0.03, 0.19)],
+                 [(0.55, 0.6), (-0.89, 0.31), (-0.97, -0.32)],
+                 [(0.09, 0.55), (-0.15, 0.32), (-0.1, -0.4), (0.15, -0.59), (0.31, -0.63)]]
+    rings = Rings([[np.array(t) for t in triangles]], 1.0)
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    gaps = [cdist(rings.loops[i].points, rings.loops[j].points).min() for i, j in pairs]
+    assert max(gaps) <= BRIDGE                                 # all in reach: a cycle
+    links = rings.forest.tocoo()
+    kept = {(int(min(i, j)), int(max(i, j))) for i, j in zip(links.row, links.col)}
+    assert kept == set(pairs) - {pairs[int(np.argmax(gaps))]}
 
 
 def test_islands_are_joined_by_counted_travel():

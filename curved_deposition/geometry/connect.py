@@ -33,6 +33,7 @@ SKIP = 1.5          # a splice skips at most this × spacing of the child ring i
 MARGIN = 0.5        # splices keep this × spacing clear of one another on a ring
 REACH = 0.95        # a shortened walk ends this share of a bridge from the next start
 CLOSE = 0.05       # the root ring closes to within this × spacing of where the walk began
+GLANCE = 4          # the ring graph first asks every this-th sample whether rings are in reach
 
 
 @dataclass(frozen=True)
@@ -153,20 +154,36 @@ def flat_lift(points: np.ndarray) -> np.ndarray:
 
 
 def _ring_graph(loops: List[_Loop], reach: float) -> np.ndarray:
-    """Minimum spanning forest (sparse, symmetric) over rings closer than ``reach``."""
-    rows, cols, weights = [], [], []
+    """Minimum spanning forest (sparse, symmetric) over rings closer than ``reach``.
+
+    Whether two rings come that close is asked of every GLANCE-th sample first (all of them
+    only where those stay out of reach); the weights, the rings' least distances, are
+    measured on all samples only where they matter: where the rings in reach close a cycle.
+    """
+    pairs, weights = [], []
     for i, loop in enumerate(loops):
         for j in range(i + 1, len(loops)):
             if abs(loops[j].depth - loop.depth) > 1:
                 continue
-            gap = float(loops[j].tree.query(loop.points, distance_upper_bound=reach)[0].min())
+            gap = _gap(loop.points[::GLANCE], loops[j], reach)
+            if gap > reach:
+                gap = _gap(loop.points, loops[j], reach)
             if gap <= reach:
-                rows.append(i)
-                cols.append(j)
-                weights.append(gap + 1e-9)
-    graph = coo_matrix((weights, (rows, cols)), shape=(len(loops),) * 2).tocsr()
+                pairs.append((i, j))
+                weights.append(gap)
+    rows, cols = (list(column) for column in zip(*pairs)) if pairs else ([], [])
+    shape = (len(loops),) * 2
+    if len(pairs) > len(loops) - connected_components(coo_matrix(
+            (np.ones(len(pairs)), (rows, cols)), shape=shape))[0]:
+        weights = [_gap(loops[i].points, loops[j], reach) for i, j in pairs]
+    graph = coo_matrix(([w + 1e-9 for w in weights], (rows, cols)), shape=shape).tocsr()
     forest = minimum_spanning_tree(graph)
     return (forest + forest.T).tocsr()
+
+
+def _gap(points: np.ndarray, loop: _Loop, reach: float) -> float:
+    """Least distance from points (k, 3) to a ring's samples, mm (inf beyond ``reach``)."""
+    return float(loop.tree.query(points, distance_upper_bound=reach)[0].min())
 
 
 class Rings:
