@@ -4,8 +4,8 @@
 
 import numpy as np
 import pytest
-from shapely.affinity import rotate
 from scipy.spatial.distance import cdist
+from shapely.affinity import rotate
 from shapely.geometry import box, Point
 
 from curved_deposition.config import PlannerConfig
