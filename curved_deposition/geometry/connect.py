@@ -445,9 +445,12 @@ def _splices(ring: np.ndarray, child: _Loop, spacing: float) -> Tuple[np.ndarray
             np.where(longway.ravel()[pick], 1, -1), span.ravel()[pick])
 
 
-@lru_cache(maxsize=None)
+@lru_cache(maxsize=256)
 def _later(count: int, skips: int) -> np.ndarray:
-    """Offsets (skips, count) each splice may leave from: 1 to ``skips`` offsets on (shared)."""
+    """Offsets (skips, count) each splice may leave from: 1 to ``skips`` offsets on (shared).
+
+    The cache is bounded: a planner node serves parts for as long as it runs.
+    """
     later = np.arange(count)[None] + np.arange(1, skips + 1)[:, None]
     later.setflags(write=False)
     return later
