@@ -16,16 +16,16 @@ are travel.
 """
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Callable, List, Optional, Tuple
 
 import numpy as np
-from scipy.sparse import coo_matrix, diags
+from scipy.sparse import coo_matrix, csr_matrix, diags
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial import cKDTree
 
-from curved_deposition.geometry.meshtools import sample_segments
+from curved_deposition.geometry.meshtools import split_segments
 
 BRIDGE = 1.5        # a depositing connection spans at most this × spacing (one bead over)
 SAMPLE = 0.25       # rings are resampled, and splices scored, this × spacing apart
@@ -33,6 +33,7 @@ SKIP = 1.5          # a splice skips at most this × spacing of the child ring i
 MARGIN = 0.5        # splices keep this × spacing clear of one another on a ring
 REACH = 0.95        # a shortened walk ends this share of a bridge from the next start
 CLOSE = 0.05       # the root ring closes to within this × spacing of where the walk began
+GLANCE = 4          # the ring graph first asks every this-th sample whether rings are in reach
 
 
 @dataclass(frozen=True)
@@ -56,16 +57,26 @@ Lift = Callable[[np.ndarray], np.ndarray]
 
 @dataclass(eq=False)
 class _Loop:
-    """A closed ring sampled densely: flat (k, 2) and on the layer (k, 3), mm.
+    """A closed ring sampled densely: ``rows`` (k + 1, c), layer then flat coordinates, mm.
 
-    ``arc`` (k + 1,) is the arc length on the layer, arc[-1] the ring's length, so spans,
-    skips and bridges are measured where the bead is laid, not in the flattening.
+    The last row repeats the first, closing the ring.  ``arc`` (k + 1,) is the arc length on
+    the layer, arc[-1] the ring's length, so spans, skips and bridges are measured where the
+    bead is laid, not in the flattening.  Both are views of their ``Rings``' table.
     """
 
-    flat: np.ndarray
-    points: np.ndarray
+    rows: np.ndarray
     arc: np.ndarray
     depth: int
+
+    @property
+    def points(self) -> np.ndarray:
+        """Return the samples on the layer, (k, 3) mm."""
+        return self.rows[:-1, :3]
+
+    @property
+    def flat(self) -> np.ndarray:
+        """Return the samples in the flat domain, (k, 2) mm."""
+        return self.rows[:-1, 3:]
 
     @property
     def length(self) -> float:
@@ -81,42 +92,60 @@ class _Loop:
         """k-d tree of the layer samples, built once for the ring graph and the splices."""
         return cKDTree(self.points)
 
-    @cached_property
-    def _columns(self) -> np.ndarray:
-        """Layer then flat coordinates (5, k + 1), closed on the first sample, for ``at``."""
-        both = np.column_stack([self.points, self.flat])
-        return np.ascontiguousarray(np.vstack([both, both[:1]]).T)
-
     def at(self, s: np.ndarray, flat: bool = False) -> np.ndarray:
         """Return layer points (k, 3), or flat ones (k, 2), at arc positions s (modulo length)."""
         s = np.mod(np.asarray(s, dtype=float), self.length)
-        columns = self._columns[3:] if flat else self._columns[:3]
-        return np.column_stack([np.interp(s, self.arc, column) for column in columns])
-
-    def walk(self, start: float, direction: int, length: float) -> Tuple[np.ndarray, np.ndarray]:
-        """Flat and layer points from arc ``start`` along ``direction`` (+1/-1) for ``length``.
-
-        The samples passed are taken as they are; only the two ends are interpolated.
-        """
-        count = len(self.points)
-        first = np.searchsorted(self.arc[:-1], np.mod(start, self.length),
-                                side='left' if direction > 0 else 'right')
-        order = np.mod(first + direction * np.arange(count) - (direction < 0), count)
-        offsets = np.mod(direction * (self.arc[order] - start), self.length)
-        order = order[(offsets > 1e-9) & (offsets < length - 1e-9)]
-        ends = [start, start + direction * length]
-        flat, xyz = self.at(ends, flat=True), self.at(ends)
-        return (np.concatenate([flat[:1], self.flat[order], flat[1:]]),
-                np.concatenate([xyz[:1], self.points[order], xyz[1:]]))
+        after = np.searchsorted(self.arc, s, side='right') - 1
+        rows = self.rows[:, 3:] if flat else self.rows[:, :3]
+        return _lerp(self.arc, rows, s, after, np.minimum(after, len(self.arc) - 2))
 
 
-def _loop(points: np.ndarray, depth: int, step: float, lift: Lift) -> _Loop:
-    """Sample a closed flat polyline (k, 2) at most ``step`` apart and lift it to the layer."""
-    flat = sample_segments(points, np.roll(points, -1, axis=0), step)
-    xyz = lift(flat)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(
-        np.diff(np.vstack([xyz, xyz[:1]]), axis=0), axis=1))])
-    return _Loop(flat=flat, points=xyz, arc=arc, depth=depth)
+def _lerp(arc: np.ndarray, rows: np.ndarray, s: np.ndarray, after: np.ndarray,
+          segment: np.ndarray) -> np.ndarray:
+    """Interpolate ``rows`` (n, c) at arc positions s (m,): np.interp's arithmetic, all columns.
+
+    ``after`` indexes the last sample at or before s, ``segment`` the one a segment starts
+    from (``after`` but short of the closing sample); a position on a sample takes it as it is
+    (as only there can a segment have no length).
+    """
+    begin, base = arc[segment], rows[segment]
+    exact = arc[after] == s
+    width = np.where(exact, 1.0, arc[segment + 1] - begin)
+    out = (rows[segment + 1] - base) / width[:, None] * (s - begin)[:, None] + base
+    if exact.any():
+        out[exact] = rows[after[exact]]
+    return out
+
+
+def _sample(levels: List[List[np.ndarray]], step: float,
+            lift: Lift) -> Tuple[np.ndarray, np.ndarray, List[Tuple[int, int, int]]]:
+    """Sample closed flat loops at most ``step`` apart and lift them to the layer, in one pass.
+
+    ``levels``: level k holds loops (m, 2) at depth k; loops of fewer than 3 points are
+    dropped.  Returns the loops' arcs (n,) and rows (n, c), layer then flat coordinates,
+    each loop closed on its first sample, end to end; and per loop its first row, sample
+    count and depth.
+    """
+    polygons = [(np.asarray(p, dtype=float), depth)
+                for depth, level in enumerate(levels) for p in level if len(p) >= 3]
+    corners = np.concatenate([p for p, _ in polygons])
+    sizes = np.array([len(p) for p, _ in polygons])
+    following = np.arange(1, len(corners) + 1)
+    following[np.cumsum(sizes) - 1] = np.cumsum(sizes) - sizes   # the last back to the first
+    chords = corners[following] - corners
+    segment, t = split_segments(np.ceil(np.linalg.norm(chords, axis=1) / step))
+    flat = corners[segment] + t[:, None] * chords[segment]
+    counts = np.bincount(np.repeat(np.arange(len(sizes)), sizes)[segment], minlength=len(sizes))
+    base = np.cumsum(counts + 1) - (counts + 1)
+    local = np.arange(base[-1] + counts[-1] + 1) - np.repeat(base, counts + 1)
+    local[base + counts] = 0                                     # each closes on its first
+    rows = np.column_stack([lift(flat), flat])[local + np.repeat(np.cumsum(counts) - counts,
+                                                                 counts + 1)]
+    hops = np.linalg.norm(np.diff(rows[:, :3], axis=0), axis=1)
+    arcs = np.zeros(len(rows))
+    for first, count in zip(base, counts):
+        np.cumsum(hops[first:first + count], out=arcs[first + 1:first + count + 1])
+    return arcs, rows, [(int(b), int(c), d) for b, c, (_, d) in zip(base, counts, polygons)]
 
 
 def flat_lift(points: np.ndarray) -> np.ndarray:
@@ -125,20 +154,36 @@ def flat_lift(points: np.ndarray) -> np.ndarray:
 
 
 def _ring_graph(loops: List[_Loop], reach: float) -> np.ndarray:
-    """Minimum spanning forest (sparse, symmetric) over rings closer than ``reach``."""
-    rows, cols, weights = [], [], []
+    """Minimum spanning forest (sparse, symmetric) over rings closer than ``reach``.
+
+    Whether two rings come that close is asked of every GLANCE-th sample first (all of them
+    only where those stay out of reach); the weights, the rings' least distances, are
+    measured on all samples only where they matter: where the rings in reach close a cycle.
+    """
+    pairs, weights = [], []
     for i, loop in enumerate(loops):
         for j in range(i + 1, len(loops)):
             if abs(loops[j].depth - loop.depth) > 1:
                 continue
-            gap = float(loops[j].tree.query(loop.points, distance_upper_bound=reach)[0].min())
+            gap = _gap(loop.points[::GLANCE], loops[j], reach)
+            if gap > reach:
+                gap = _gap(loop.points, loops[j], reach)
             if gap <= reach:
-                rows.append(i)
-                cols.append(j)
-                weights.append(gap + 1e-9)
-    graph = coo_matrix((weights, (rows, cols)), shape=(len(loops),) * 2).tocsr()
+                pairs.append((i, j))
+                weights.append(gap)
+    rows, cols = (list(column) for column in zip(*pairs)) if pairs else ([], [])
+    shape = (len(loops),) * 2
+    if len(pairs) > len(loops) - connected_components(coo_matrix(
+            (np.ones(len(pairs)), (rows, cols)), shape=shape))[0]:
+        weights = [_gap(loops[i].points, loops[j], reach) for i, j in pairs]
+    graph = coo_matrix(([w + 1e-9 for w in weights], (rows, cols)), shape=shape).tocsr()
     forest = minimum_spanning_tree(graph)
     return (forest + forest.T).tocsr()
+
+
+def _gap(points: np.ndarray, loop: _Loop, reach: float) -> float:
+    """Least distance from points (k, 3) to a ring's samples, mm (inf beyond ``reach``)."""
+    return float(loop.tree.query(points, distance_upper_bound=reach)[0].min())
 
 
 class Rings:
@@ -151,8 +196,12 @@ class Rings:
         ``lift`` maps flat points (k, 2) onto the layer (k, 3); lengths are measured there.
         """
         self.spacing = spacing
-        self.loops = [_loop(np.asarray(p, dtype=float), depth, SAMPLE * spacing, lift)
-                      for depth, level in enumerate(levels) for p in level if len(p) >= 3]
+        self.loops: List[_Loop] = []
+        if any(len(p) >= 3 for level in levels for p in level):
+            arcs, rows, where = _sample(levels, SAMPLE * spacing, lift)
+            self.loops = [_Loop(rows[b:b + c + 1], arcs[b:b + c + 1], depth)
+                          for b, c, depth in where]
+            self._table = (arcs, rows, np.array([b for b, _, _ in where]))
         self.forest = _ring_graph(self.loops, BRIDGE * spacing) if self.loops else None
 
     @cached_property
@@ -196,17 +245,24 @@ class Rings:
         pieces: List[Tuple[np.ndarray, ...]] = []
         while not done.all():
             root, s = _nearest(loops, np.flatnonzero(~done), position)
-            keep = diags((~done).astype(float))
-            order, parents = breadth_first_order(keep @ self.forest @ keep, root, directed=False)
+            order, parents = breadth_first_order(_undone(self.forest, done), root, directed=False)
             children = {int(i): [] for i in order}
             for i in order[1:]:
                 children[int(parents[i])].append(int(i))
             gap = _closing_gap(loops[root], s, arrive, leaving_to, spacing)
-            parts: List[Tuple[np.ndarray, ...]] = []
-            _walk(loops, children, root, s, 1, loops[root].span(gap), spacing, done, parts)
-            pieces.append(tuple(np.concatenate(column) for column in zip(*parts)))
-            position = arrive = pieces[-1][1][-1]
+            stretches: List[tuple] = []
+            _walk(loops, children, root, s, 1, loops[root].span(gap), spacing, done, stretches)
+            pieces.append(_trace(loops, self._table, stretches))
+            position = arrive = pieces[-1][4][-1, 1]
         return _assemble(pieces, spacing)
+
+
+def _undone(forest: csr_matrix, done: np.ndarray) -> csr_matrix:
+    """Return the forest without the rings walked already (all of it before any walk)."""
+    if not done.any():
+        return forest
+    keep = diags((~done).astype(float))
+    return keep @ forest @ keep
 
 
 def _closing_gap(loop: _Loop, start: float, arrive: Optional[np.ndarray],
@@ -242,39 +298,68 @@ def _nearest(loops: List[_Loop], todo: np.ndarray,
 
 
 def _walk(loops: List[_Loop], children: dict, index: int, start: float, direction: int,
-          span: float, spacing: float, done: np.ndarray, parts: List[Tuple[np.ndarray, ...]],
+          span: float, spacing: float, done: np.ndarray, stretches: List[tuple],
           entered: bool = False) -> None:
     """Walk ring ``index`` from arc ``start`` for ``span`` mm, splicing in its subtree.
 
-    Appends the walk's stretches, (flat, layer points, depth, bridge), to ``parts`` (once, not
-    copied again at every level of the tree) and marks the rings walked in ``done``; a child
-    that cannot be spliced stays unmarked for a later walk.  ``entered``: the walk's first
-    move is the bridge from its parent.
+    Appends the walk's stretches of ring, (ring, start, direction, length, bridged), to
+    ``stretches`` for ``_trace``, and marks the rings walked in ``done``; a child that cannot
+    be spliced stays unmarked for a later walk.  ``entered``: the walk's first move is the
+    bridge from its parent, as is the first move of each stretch that returns from a splice.
     """
     done[index] = True
     loop = loops[index]
     walked = 0.0
     for offset, skip, child, child_start, child_direction, child_span in _splice_sites(
             loops, children[index], loop, start, direction, span, spacing):
-        parts.append(_stretch(loop, start + direction * walked, direction,
-                              max(offset - walked, 0.0), walked > 0 or entered))
+        stretches.append((index, start + direction * walked, direction,
+                          max(offset - walked, 0.0), walked > 0 or entered))
         _walk(loops, children, child, child_start, child_direction, child_span, spacing, done,
-              parts, True)
+              stretches, True)
         walked = min(offset + skip, span)
-    parts.append(_stretch(loop, start + direction * walked, direction, max(span - walked, 0.0),
-                          walked > 0 or entered))
+    stretches.append((index, start + direction * walked, direction, max(span - walked, 0.0),
+                      walked > 0 or entered))
 
 
-def _stretch(loop: _Loop, start: float, direction: int, length: float,
-             bridged: bool) -> Tuple[np.ndarray, ...]:
-    """Return a stretch of ring as (flat, layer, depth, bridge).
+def _trace(loops: List[_Loop], table: Tuple[np.ndarray, ...],
+           stretches: List[tuple]) -> Tuple[np.ndarray, ...]:
+    """Lay a walk's stretches of ring end to end: flat points and depths, and per stretch.
 
-    Its first move is a bridge when it returns from a splice.
+    Each stretch is its two ends, interpolated, and the ring samples strictly between them
+    in its direction, as they are; all stretches in one pass over ``table`` (``Rings``), not
+    one small pass each.  Returns flat points (n, c), depth (n,), and per stretch the index
+    of its first point, whether the move into it is a bridge, and its ends on the layer
+    (k, 2, 3): the bridges, and so the travel, are measured there (``_assemble``).
     """
-    flat, xyz = loop.walk(start, direction, length)
-    flags = np.zeros(len(flat), dtype=bool)
-    flags[0] = bridged
-    return flat, xyz, np.full(len(flat), loop.depth), flags
+    arcs, rows, base = table
+    ring, start, direction, length, bridged = (np.array(column) for column in zip(*stretches))
+    total = np.array([loops[i].length for i in ring])
+    count = np.array([len(loops[i].arc) - 1 for i in ring])
+    ends = np.mod(np.column_stack([start, start + direction * length]), total[:, None])
+    first = np.array([np.searchsorted(loops[i].arc[:-1], s, side='left' if d > 0 else 'right')
+                      for i, s, d in zip(ring, ends[:, 0], direction)])
+    after = np.array([np.searchsorted(loops[i].arc, s, side='right') - 1
+                      for i, s in zip(ring, ends)])
+    between = np.mod(direction * (after[:, 1] - first + 1), count)   # samples passed, mod count
+    window = np.where((length >= 0.5 * total) & (2 * between < count), count,
+                      np.minimum(between + 3, count))       # all of them, when that wrapped
+    owner = np.repeat(np.arange(len(ring)), window)
+    step = np.arange(len(owner)) - np.repeat(np.cumsum(window) - window, window)
+    sign = direction[owner]
+    sample = base[ring][owner] + np.mod(first[owner] + sign * step - (sign < 0), count[owner])
+    offset = np.mod(sign * (arcs[sample] - start[owner]), total[owner])
+    inside = (offset > 1e-9) & (offset < length[owner] - 1e-9)
+    sample, owner = sample[inside], owner[inside]
+    tips = _lerp(arcs, rows, ends.ravel(), (after + base[ring][:, None]).ravel(),
+                 (np.minimum(after, count[:, None] - 1) + base[ring][:, None]).ravel())
+    tips = tips.reshape(len(ring), 2, -1)
+    sizes = np.bincount(owner, minlength=len(ring)) + 2
+    head = np.cumsum(sizes) - sizes
+    flat = np.empty((sizes.sum(), rows.shape[1] - 3))
+    flat[head], flat[head + sizes - 1] = tips[:, 0, 3:], tips[:, 1, 3:]
+    flat[np.arange(len(sample)) + 2 * owner + 1] = rows[sample, 3:]
+    depth = np.repeat([loops[i].depth for i in ring], sizes)
+    return flat, depth, head, bridged, tips[:, :, :3]
 
 
 def _splice_sites(loops: List[_Loop], kids: List[int], loop: _Loop, start: float,
@@ -330,34 +415,63 @@ def _splices(ring: np.ndarray, child: _Loop, spacing: float) -> Tuple[np.ndarray
     skips = _skips()
     gap, nearest = child.tree.query(ring)
     count = len(ring) - skips
-    later = np.arange(count)[None] + np.arange(1, skips + 1)[:, None]      # (skips, k)
-    reach, enter_at = gap[:count], child.arc[nearest[:count]]
-    back, leave = gap[later], ring[later]
-    forward = np.mod(child.arc[nearest[later]] - enter_at, child.length)
-    e = np.where(forward >= 0.5 * child.length, 1, -1)
-    span = np.where(e > 0, forward, child.length - forward)
-    whole = (forward < 1e-9) | (child.length - forward < 1e-9)
+    later = _later(count, skips)
+    arc = child.arc[nearest]
+    reach, enter_at = gap[:count], arc[:count]
+    back = gap[later]
+    forward = arc[later] - enter_at           # both in [0, length): np.mod's result, cheaper
+    forward = np.where(forward < 0.0, forward + child.length, forward)
+    rest = child.length - forward
+    longway = forward >= 0.5 * child.length
+    span = np.where(longway, forward, rest)
+    whole = (forward < 1e-9) | (rest < 1e-9)
     if whole.any():                # the child is walked round to just short of where it began
         span[whole] = child.span(CLOSE * spacing)
-        e[whole] = 1
-        back[whole] = np.linalg.norm(child.at((enter_at + span)[whole]) - leave[whole], axis=1)
+        longway |= whole
+        back[whole] = np.linalg.norm(child.at((enter_at + span)[whole]) - ring[later[whole]],
+                                     axis=1)
     skip = SAMPLE * spacing * np.arange(1, skips + 1)[:, None]
     child_skip = child.length - span
     bridge = np.maximum(reach, back)
-    cost = bridge + 2.0 * np.abs(child_skip + skip - reach - back)
+    cost = child_skip + skip
+    cost -= reach
+    cost -= back
+    np.abs(cost, out=cost)
+    cost *= 2.0
+    cost += bridge
     cost[(bridge > BRIDGE * spacing) | (child_skip > SKIP * spacing)] = np.inf
-    pick, column = np.argmin(cost, axis=0), np.arange(count)  # the shortest skip on ties
-    return (cost[pick, column], skip[pick, 0], enter_at, e[pick, column], span[pick, column])
+    pick = np.argmin(cost, axis=0) * count + np.arange(count)  # the shortest skip on ties
+    return (cost.ravel()[pick], skip.ravel()[pick // count], enter_at,
+            np.where(longway.ravel()[pick], 1, -1), span.ravel()[pick])
+
+
+@lru_cache(maxsize=256)
+def _later(count: int, skips: int) -> np.ndarray:
+    """Offsets (skips, count) each splice may leave from: 1 to ``skips`` offsets on (shared).
+
+    The cache is bounded: a planner node serves parts for as long as it runs.
+    """
+    later = np.arange(count)[None] + np.arange(1, skips + 1)[:, None]
+    later.setflags(write=False)
+    return later
 
 
 def _assemble(pieces: List[Tuple[np.ndarray, ...]], spacing: float) -> JoinedPath:
-    """Concatenate the walks; a connection longer than a bridge on the layer is travel."""
-    flat, xyz, depth, bridge = (np.concatenate(column) for column in zip(*pieces))
-    starts = np.cumsum([0] + [len(p[0]) for p in pieces[:-1]])
-    bridge[starts[1:]] = True
-    bridge[0] = False
-    chord = np.concatenate([[0.0], np.linalg.norm(np.diff(xyz, axis=0), axis=1)])
-    travel = bridge & (chord > BRIDGE * spacing)
-    deposited = chord[bridge & ~travel]
+    """Concatenate the walks; a connection longer than a bridge on the layer is travel.
+
+    Connections only lead into a stretch of ring (``_trace``), from the stretch before.
+    """
+    flat, depth = (np.concatenate([piece[i] for piece in pieces]) for i in (0, 1))
+    starts = np.cumsum([0] + [len(piece[0]) for piece in pieces[:-1]])
+    head = np.concatenate([piece[2] + start for piece, start in zip(pieces, starts)])
+    bridged = np.concatenate([piece[3] for piece in pieces])
+    bridged[np.cumsum([0] + [len(piece[2]) for piece in pieces[:-1]])] = True
+    bridged[0] = False
+    tips = np.concatenate([piece[4] for piece in pieces])
+    chord = np.concatenate([[0.0], np.linalg.norm(tips[1:, 0] - tips[:-1, 1], axis=1)])
+    long = chord > BRIDGE * spacing
+    travel = np.zeros(len(flat), dtype=bool)
+    travel[head] = bridged & long
+    deposited = chord[bridged & ~long]
     return JoinedPath(points=flat, travel=travel, ring=depth,
                       longest_bridge_mm=float(deposited.max()) if len(deposited) else 0.0)
