@@ -34,7 +34,7 @@ from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.layers import (build_layers, Column, curved_layers, Layer,
                                                section_polygons, upper_surface)
 from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
-from curved_deposition.geometry.pieces import components
+from curved_deposition.geometry.pieces import rimmed_components
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
@@ -342,11 +342,17 @@ def _column_stacks(layers: List[Layer], rests: List[int], first: int,
 
 
 def _pieces(layer: Layer) -> List[Layer]:
-    """Return the connected pieces of a curved layer, each a layer with its own vertices."""
-    pieces = list(components(layer.vertices, layer.faces, layer.normals))
-    if len(pieces) == 1:
-        return [layer]
-    return [replace(layer, vertices=v, faces=f, normals=n) for v, f, n in pieces]
+    """Return the connected pieces of a curved layer, each a layer with its own vertices.
+
+    Each knows its rim, so that filling it does not look for its pieces again; a layer that is
+    one piece stays as it is (it knows its rim only where it has no pinched or unused vertex).
+    """
+    pieces = list(rimmed_components(layer.vertices, layer.faces, layer.normals))
+    if len(pieces) > 1:
+        return [replace(layer, vertices=v, faces=f, normals=n, rim=rim) for v, f, n, rim in pieces]
+    vertices, faces, _, rim = pieces[0]
+    same = len(vertices) == len(layer.vertices) and np.array_equal(faces, layer.faces)
+    return [replace(layer, rim=rim) if same else layer]
 
 
 def _flat_section(polygons: Tuple[Polygon, ...], z: float,

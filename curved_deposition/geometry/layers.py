@@ -62,6 +62,8 @@ class Layer:
         height is not a whole number of layer heights is split evenly instead of leaving a
         partial slab on top (``stack_levels``), and its rings widen to keep the bead's
         cross-section (``ring_spacing``).
+    rim : the rim edges (k, 2) of a curved layer that is one manifold piece, when known
+        (:mod:`decompose` finds them); None otherwise.
     """
 
     index: int
@@ -74,6 +76,7 @@ class Layer:
     normals: Optional[np.ndarray] = None
     method: str = ''
     thickness_mm: Optional[float] = None
+    rim: Optional[np.ndarray] = None
 
     def slab_mm(self, height: float) -> float:
         """Return the slab the layer fills, mm: its own thickness, else the layer height."""
@@ -298,15 +301,17 @@ def _cut_fans(corners: np.ndarray, slots: np.ndarray, offset: int) -> np.ndarray
     return fans[np.stack([count >= 3, count >= 4], axis=1)].reshape(-1, 3)
 
 
-def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray
+def split_pinched_vertices(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
+                           rim: Optional[np.ndarray] = None
                            ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Give each fan of faces around a pinched (non-manifold) vertex its own copy of it.
 
     Clipped iso-surfaces can touch themselves at single vertices; flattening needs a manifold.
     Returns the vertices, faces and normals, and the rim edges (k, 2) of the result, which the
-    test needs anyway and the ring distance starts from.
+    test needs anyway and the ring distance starts from; ``rim`` is the input's rim
+    (``boundary_edges``) when the caller has it.
     """
-    rim = boundary_edges(faces)
+    rim = boundary_edges(faces) if rim is None else rim
     pinched = np.flatnonzero(np.bincount(rim.ravel(), minlength=len(vertices)) > 2)
     if len(pinched) == 0:
         return vertices, faces, normals, rim

@@ -7,7 +7,7 @@ Rims of triangle meshes, triangle areas, polylines resampled along their segment
 distance from points to segments. Units are the caller's (mm in the geometry core).
 """
 
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -15,11 +15,16 @@ from scipy.sparse.csgraph import connected_components
 import trimesh
 
 
+NEXT_CORNER = np.array([1, 2, 0])  # edge k of a face runs from corner k to corner k + 1
+
+
 def boundary_edges(faces: np.ndarray) -> np.ndarray:
-    """Edges (k, 2) used by exactly one face: the rim of a triangle mesh, vertex pairs sorted."""
-    edges = trimesh.geometry.faces_to_edges(np.asarray(faces))
-    edges = np.sort(edges, axis=1)
-    return edges[trimesh.grouping.group_rows(edges, require_count=1)]
+    """Edges (k, 2) used by exactly one face: the rim of a triangle mesh, vertex pairs sorted.
+
+    They come ordered by their larger vertex, then their smaller one (as trimesh's
+    ``group_rows`` gave them).
+    """
+    return components_and_rim(faces, labels=False)[1]
 
 
 def edge_keys(faces: np.ndarray, vertex_count: int) -> np.ndarray:
@@ -29,16 +34,38 @@ def edge_keys(faces: np.ndarray, vertex_count: int) -> np.ndarray:
 
 
 def edge_components(faces: np.ndarray) -> np.ndarray:
-    """Label (m,) the pieces of faces joined through shared edges, numbered by first face.
+    """Label (m,) the pieces of faces joined through shared edges, numbered by first face."""
+    return components_and_rim(faces)[0]
 
-    The faces and their edges as one bipartite graph for scipy: a third of the time of
-    trimesh's face adjacency, which pairs the faces first.
+
+def components_and_rim(faces: np.ndarray, labels: bool = True
+                       ) -> Tuple[Optional[np.ndarray], np.ndarray, np.ndarray]:
+    """Label the edge-joined pieces of faces and find their rim, from one sort of the edges.
+
+    Faces listed next to each other under one edge key share that edge: those pairs are the
+    graph scipy labels (numbered by first face; a third of the time of the faces-and-edges
+    graph, which needed the edges numbered too).  A key listed once is a rim edge.  Returns
+    the labels (m,) (None unless ``labels``), the rim edges (k, 2) as ``boundary_edges``
+    orders them and the face (k,) of each.
     """
-    _, edge = np.unique(edge_keys(faces, int(faces.max()) + 1), return_inverse=True)
-    size = len(faces) + int(edge.max()) + 1
-    graph = coo_matrix((np.ones(len(edge)), (np.repeat(np.arange(len(faces)), 3),
-                                             len(faces) + edge.ravel())), shape=(size, size))
-    return connected_components(graph, directed=False)[1][:len(faces)]
+    faces = np.asarray(faces, dtype=np.int64)
+    if len(faces) == 0:
+        return np.zeros(0, dtype=np.int32), np.zeros((0, 2), dtype=np.int64), np.zeros(0, int)
+    count = int(faces.max()) + 1
+    ahead = faces[:, NEXT_CORNER]
+    keys = (np.maximum(faces, ahead) * count + np.minimum(faces, ahead)).ravel()
+    order = np.argsort(keys)
+    keys = keys[order]
+    same = keys[1:] == keys[:-1]
+    face = order // 3
+    once = np.append(True, ~same) & np.append(~same, True)
+    rim = np.stack([keys[once] % count, keys[once] // count], axis=1)
+    if not labels:
+        return None, rim, face[once]
+    pairs = np.flatnonzero(same)
+    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (face[pairs], face[pairs + 1])),
+                       shape=(len(faces), len(faces)))
+    return connected_components(graph, directed=False)[1], rim, face[once]
 
 
 def face_components(mesh: trimesh.Trimesh, mask: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:

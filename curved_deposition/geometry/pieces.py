@@ -29,7 +29,7 @@ from curved_deposition.geometry.flatten import flatten, is_injective, perimeter_
 from curved_deposition.geometry.flatten import signed_areas
 from curved_deposition.geometry.layers import clip_mesh, Layer, split_pinched_vertices
 from curved_deposition.geometry.mapping import FlatMap, PlaneLift, SurfaceNormals
-from curved_deposition.geometry.meshtools import edge_components
+from curved_deposition.geometry.meshtools import components_and_rim
 from curved_deposition.geometry.meshtools import triangle_areas
 
 LOG = logging.getLogger(__name__)
@@ -130,9 +130,14 @@ def layer_pieces(layer: Layer, config: PlannerConfig,
 
 def surface_pieces(layer: Layer, config: PlannerConfig, clock: StageClock,
                    info: dict) -> Tuple[List[LayerPiece], dict]:
-    """Pieces of a curved layer whose geodesic rings are traced on the layer itself."""
+    """Pieces of a curved layer whose geodesic rings are traced on the layer itself.
+
+    A layer that knows its rim is one piece already (:mod:`decompose` split it).
+    """
     pieces = []
-    for piece in rimmed_components(layer.vertices, layer.faces, layer.normals):
+    parts = [(layer.vertices, layer.faces, layer.normals, layer.rim)] if layer.rim is not None \
+        else rimmed_components(layer.vertices, layer.faces, layer.normals)
+    for piece in parts:
         for vertices, faces, normals, rim in with_rim(*piece):
             distance = clock.run('fill', boundary_distance, vertices, faces,
                                  config.path_spacing_mm, rim)
@@ -206,13 +211,15 @@ def rimmed_components(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarr
     piece is closed and where its ring distance starts, so it is passed on rather than found
     three times.
     """
-    labels = edge_components(faces)
+    labels, rim, rim_face = components_and_rim(faces)
     order = np.argsort(labels, kind='stable')
-    for rows in np.split(order, np.cumsum(np.bincount(labels))[:-1]):
+    for label, rows in enumerate(np.split(order, np.cumsum(np.bincount(labels))[:-1])):
         used = np.zeros(len(vertices), dtype=bool)
         used[faces[rows]] = True
-        tri = (np.cumsum(used) - 1)[faces[rows]]               # re-indexed without a sort
-        yield split_pinched_vertices(vertices[used], tri, normals[used])
+        index = np.cumsum(used) - 1                            # re-indexed without a sort,
+        tri = index[faces[rows]]                               # which keeps the rim's order
+        yield split_pinched_vertices(vertices[used], tri, normals[used],
+                                     index[rim[labels[rim_face] == label]])
 
 
 def flat_pieces(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
