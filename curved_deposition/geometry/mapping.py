@@ -136,27 +136,48 @@ def densify(points: np.ndarray, labels: np.ndarray, max_step: float,
     """Subdivide flat moves until every lifted 3D move is at most ``max_step`` long.
 
     points : (n, 2) flat points; labels : (n, ...) per-point labels of the move into each point
-    (e.g. travel flag, ring depth), copied onto every part of a subdivided move.
+    (e.g. travel flag, ring depth), copied onto every part of a subdivided move.  After a
+    round only the points it made are lifted (a point lifts the same alone or in a batch).
     Returns (xyz (k, 3), normals (k, 3), labels (k, ...)).
     """
     points = np.asarray(points, dtype=float)
+    xyz, normals = lift(points)
     for _ in range(rounds):
-        xyz, normals = lift(points)
         steps = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
         pieces = np.ceil(steps / (0.98 * max_step)).astype(int)
         if (pieces <= 1).all():
-            return xyz, normals, labels
-        points, labels = _subdivide(points, labels, pieces)
-    xyz, normals = lift(points)
+            break
+        points, labels, source = _subdivide(points, labels, pieces)
+        xyz, normals = _relift(points, source, xyz, normals, lift)
     return xyz, normals, labels
 
 
+def _relift(points: np.ndarray, source: np.ndarray, xyz: np.ndarray, normals: np.ndarray,
+            lift: Callable[[np.ndarray], Tuple[np.ndarray, np.ndarray]]
+            ) -> Tuple[np.ndarray, np.ndarray]:
+    """Lift subdivided points (k, d), reusing the lift of those lifted before.
+
+    ``source`` (k,) is the row in ``xyz``, ``normals`` of the old point a new one equals
+    exactly, else -1 (lifted now).
+    """
+    new = source < 0
+    lifted = lift(points[new])
+    out_xyz, out_normals = xyz[source], normals[source]
+    out_xyz[new], out_normals[new] = lifted
+    return out_xyz, out_normals
+
+
 def _subdivide(points: np.ndarray, labels: np.ndarray,
-               pieces: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Split move i into pieces[i] equal flat parts, each labelled like the whole move."""
+               pieces: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Split move i into pieces[i] equal flat parts, each labelled like the whole move.
+
+    Also returns, per new point, the row of the old point it equals exactly, else -1.
+    """
     pieces = np.maximum(pieces, 1)
     seg_index, t = split_segments(pieces)
     t = (t + 1.0 / pieces[seg_index])[:, None]          # the end of each part
     new = points[seg_index] + t * (points[seg_index + 1] - points[seg_index])
+    same = (new == points[seg_index + 1]).all(axis=1)                # mostly each move's end
+    source = np.concatenate([[0], np.where(same, seg_index + 1, -1)])
     return (np.concatenate([points[:1], new]),
-            np.concatenate([labels[:1], labels[seg_index + 1]]))
+            np.concatenate([labels[:1], labels[seg_index + 1]]), source)
