@@ -246,19 +246,19 @@ def clip_mesh(vertices: np.ndarray, faces: np.ndarray,
     edge = np.linalg.norm(vertices[faces[:, 1]] - vertices[faces[:, 0]], axis=1).mean()
     field[np.abs(field) < TOL.snap_fraction * edge] = 0.0
     inside = field >= 0
-    face_in = inside[faces]
-    keep = faces[face_in.all(axis=1)]
-    cut = faces[face_in.any(axis=1) & ~face_in.all(axis=1)]
+    corner = [inside[faces[:, k]] for k in range(3)]   # not reductions over an axis of 3
+    every = corner[0] & corner[1] & corner[2]
+    keep = faces[every]
+    cut = faces[(corner[0] | corner[1] | corner[2]) & ~every]
     points, slots = _cut_points(np.asarray(vertices, dtype=float), field, cut)
     all_v = np.concatenate([np.asarray(vertices, dtype=float), points])
     all_f = np.concatenate([keep, _cut_fans(np.where(inside[cut], cut, -1), slots, len(vertices))])
     all_f = all_f.astype(np.int64)
     all_f = all_f[(all_f[:, 0] != all_f[:, 1]) & (all_f[:, 1] != all_f[:, 2])
                   & (all_f[:, 0] != all_f[:, 2])]
-    used = np.unique(all_f)
-    remap = np.full(len(all_v), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return all_v[used], remap[all_f]
+    used = np.zeros(len(all_v), dtype=bool)
+    used[all_f] = True
+    return all_v[used], (np.cumsum(used) - 1)[all_f]   # re-indexed without a sort
 
 
 def _cut_points(vertices: np.ndarray, field: np.ndarray,
@@ -661,11 +661,27 @@ def orient_layer(vertices: np.ndarray, faces: np.ndarray,
     Level-set faces are flipped if their normals mostly climb the sampled distance field;
     propagated faces keep the upper surface's outward orientation.
     """
-    mesh = trimesh.Trimesh(vertices, faces, process=False)
-    normals = np.asarray(mesh.vertex_normals, dtype=float)
-    if grid is not None and np.mean(grid.slope(mesh.triangles_center, mesh.face_normals)) > 0:
+    corners = vertices[faces]
+    face_normals = _face_normals(corners)
+    normals = trimesh.geometry.weighted_vertex_normals(len(vertices), faces, face_normals,
+                                                       trimesh.triangles.angles(corners))
+    if grid is not None and np.mean(grid.slope(corners.mean(axis=1), face_normals)) > 0:
         return faces[:, ::-1], -normals  # the same angle weights: no second mesh to build
     return faces, normals
+
+
+def _face_normals(corners: np.ndarray) -> np.ndarray:
+    """Return the unit normals (m, 3) of triangles (m, 3, 3), zero where degenerate.
+
+    trimesh's own steps without a Trimesh, whose cache hashes the arrays on every read.
+    """
+    normals, valid = trimesh.triangles.normals(triangles=corners,
+                                               crosses=trimesh.triangles.cross(corners))
+    if valid.all():
+        return normals
+    padded = np.zeros((len(corners), 3))
+    padded[valid] = normals
+    return padded
 
 
 def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
