@@ -142,7 +142,12 @@ def turn_splits(axes: np.ndarray, max_turn_deg: float) -> Tuple[np.ndarray, np.n
 
 
 def split_rows(values: np.ndarray, move: np.ndarray, fraction: np.ndarray) -> np.ndarray:
-    """Values (n, d) at the split points: linear along each move, then the last row."""
-    start, end = values[move], values[np.minimum(move + 1, len(values) - 1)]
-    inner = start + fraction[:, None] * (end - start)
-    return np.concatenate([inner, values[-1:]])
+    """Values (n, d) at the split points: linear along each move, then the last row.
+
+    Only the points added inside moves are interpolated; the others are the moves' starts.
+    """
+    rows = values[np.append(move, len(values) - 1)]
+    inner = np.flatnonzero(fraction > 0.0)
+    start, end = values[move[inner]], values[move[inner] + 1]
+    rows[inner] = start + fraction[inner, None] * (end - start)
+    return rows
