@@ -124,9 +124,9 @@ def _level_bands(faces: np.ndarray, field: np.ndarray,
     a pass over the whole layer per level.  Returns face indices and levels (k,), each
     level's faces in mesh order.
     """
-    corner = field[faces]
-    first = np.searchsorted(values, corner.min(axis=1) - 1e-9, side='left')
-    last = np.searchsorted(values, corner.max(axis=1) + 1e-9, side='right')
+    a, b, c = (field[faces[:, k]] for k in range(3))   # not reductions over an axis of 3
+    first = np.searchsorted(values, np.minimum(np.minimum(a, b), c) - 1e-9, side='left')
+    last = np.searchsorted(values, np.maximum(np.maximum(a, b), c) + 1e-9, side='right')
     count = np.maximum(last - first, 0)
     face = np.repeat(np.arange(len(faces)), count)
     level = np.arange(len(face)) - np.repeat(np.cumsum(count) - count, count) + first[face]
@@ -194,9 +194,10 @@ def iso_levels(coords: np.ndarray, faces: np.ndarray, field: np.ndarray,
     f = field[faces[face]] - np.asarray(values, dtype=float)[level][:, None]
     f = np.where(np.abs(f) < 1e-12, 1e-12, f)               # (k, 3) at the face corners
     above = f > 0
-    crossed = above.any(axis=1) & ~above.all(axis=1)
-    tri, f, level, above = faces[face[crossed]], f[crossed], level[crossed], above[crossed]
-    uncrossed = np.argmin(above != above[:, NEXT_CORNER], axis=1)  # edge (i, i + 1) of three
+    same = [above[:, k] == above[:, NEXT_CORNER[k]] for k in range(3)]
+    crossed = ~(same[0] & same[1])                          # some corner differs
+    tri, f, level = faces[face[crossed]], f[crossed], level[crossed]
+    uncrossed = np.where(same[0][crossed], 0, np.where(same[1][crossed], 1, 2))
     edges = CROSSED_EDGES[uncrossed]                        # the other two, in corner order
     p0, p1 = (_crossings(coords, tri, f, edges[:, i]) for i in (0, 1))
     k0, k1 = (level * len(coords) ** 2 + _edge_keys(tri, edges[:, i], len(coords))
@@ -268,10 +269,18 @@ def _right_of_gradient(points: np.ndarray, tri: np.ndarray, f: np.ndarray, q0: n
     if points.shape[1] == 2:
         gradient = _face_gradients(points[tri], f)
         return direction[:, 0] * gradient[:, 1] - direction[:, 1] * gradient[:, 0] < 0
-    corners = points[tri]
-    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    high = corners[np.arange(len(tri)), np.argmax(f, axis=1)]
-    return np.einsum('ij,ij->i', np.cross(normal, direction), high - q0) < 0
+    first, second, third = (points[tri[:, k]] for k in range(3))
+    normal = _cross(second - first, third - first)
+    f0, f1, f2 = f[:, 0], f[:, 1], f[:, 2]                # the first highest, as argmax
+    highest = np.where(f0 >= f1, np.where(f0 >= f2, 0, 2), np.where(f1 >= f2, 1, 2))
+    high = points[tri[np.arange(len(tri)), highest]]
+    return np.einsum('ij,ij->i', _cross(normal, direction), high - q0) < 0
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Cross products (k, 3) of rows, as np.cross computes them (a third of its time)."""
+    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
 
 
 def _face_gradients(corners: np.ndarray, values: np.ndarray) -> np.ndarray:
