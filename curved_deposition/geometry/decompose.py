@@ -309,11 +309,12 @@ def _contacts(height: float) -> Supports:
     A vertex is held when a vertex of the piece under it lies within 1.5 layer heights (the
     next level set is one layer height away along its normal); the piece holding most counts
     too.  Measured in 3D, as a steep rim sliver beside a column's main layer has next to no
-    XY shadow to overlap.
+    XY shadow to overlap; the k-d trees, built for one query each, are unbalanced with leaves
+    of 32 (the same distances, a fifth less time on the dome).
     """
     def supports(piece: Layer, under: List[Layer]) -> List[Tuple[int, float]]:
         reach = 1.5 * height
-        share = np.array([float((cKDTree(p.vertices).query(
+        share = np.array([float((cKDTree(p.vertices, leafsize=32, balanced_tree=False).query(
             piece.vertices, distance_upper_bound=reach)[0] <= reach).mean()) for p in under])
         keep = (share >= CONTACT) | ((share == share.max(initial=0.0)) & (share > 0))
         return [(j, float(share[j])) for j in np.flatnonzero(keep)]

@@ -665,7 +665,8 @@ def orient_layer(vertices: np.ndarray, faces: np.ndarray,
     face_normals = _face_normals(corners)
     normals = trimesh.geometry.weighted_vertex_normals(len(vertices), faces, face_normals,
                                                        trimesh.triangles.angles(corners))
-    if grid is not None and np.mean(grid.slope(corners.mean(axis=1), face_normals)) > 0:
+    centres = (corners[:, 0] + corners[:, 1] + corners[:, 2]) / 3.0  # = mean(axis=1), faster
+    if grid is not None and np.mean(grid.slope(centres, face_normals)) > 0:
         return faces[:, ::-1], -normals  # the same angle weights: no second mesh to build
     return faces, normals
 
