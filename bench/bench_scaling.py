@@ -6,7 +6,7 @@ Usage: nice -n 10 .venv/bin/python bench/bench_scaling.py [--faces 1000 10000 ..
 Two families of the same geometry at growing resolution: a 20 mm geodesic sphere and a 200 mm
 bar (10 mm wide, a 2 mm slab under a 3 mm half-elliptic top: a 200 mm part whose path, ~55 m,
 plans in seconds).  Each plan runs in its own fresh process, so its peak RSS is that plan's
-alone.  Per
+alone, plus the peaks of the helper processes it shares layers with (``parallel``).  Per
 family it prints the least-squares slope of log(seconds) over log(faces) for the sizes from 10k
 faces up (the acceptance: at most 1.2) and the largest peak RSS (under 4 GB at 1M faces).  The
 time of a part of fixed shape is mostly the path, which the volume sets, not the faces.
@@ -16,6 +16,8 @@ import argparse
 from concurrent.futures import ProcessPoolExecutor
 import json
 import math
+from pathlib import Path
+import re
 import resource
 import time
 
@@ -56,11 +58,27 @@ def run(job) -> dict:
     mesh = make(family, faces)
     start = time.perf_counter()
     s = plan_mesh(mesh, PlannerConfig.load()).summary
+    seconds, helpers = time.perf_counter() - start, helpers_peak_mib()
     return {'part': family, 'faces': s['faces'], 'layers': s['layers'],
             'path_points': s['path_points'], 'volume_ratio': round(s['volume_ratio'], 4),
-            'travel': s['travel_moves'], 'seconds': round(time.perf_counter() - start, 2),
-            'peak_rss_MiB': round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024),
+            'travel': s['travel_moves'], 'seconds': round(seconds, 2),
+            'peak_rss_MiB': round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+                                  + helpers),
+            'helpers_peak_rss_MiB': round(helpers),
             'stage_seconds': s['stage_seconds']}
+
+
+def helpers_peak_mib() -> float:
+    """Sum of the peak RSS (VmHWM) of this process's live children, the planning helpers, MiB.
+
+    A sum of peaks: at most what they held at once.
+    """
+    total = 0.0
+    for task in Path('/proc/self/task').iterdir():
+        for pid in (task / 'children').read_text().split():
+            status = Path(f'/proc/{pid}/status').read_text()
+            total += int(re.search(r'VmHWM:\s+(\d+) kB', status).group(1)) / 1024
+    return total
 
 
 def exponent(rows: list) -> float:
