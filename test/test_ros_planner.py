@@ -148,9 +148,26 @@ def test_service_plans_publishes_latched_and_executor_tracks(start_node, ros_cli
     assert 'max tracking error' in executor.output()
 
 
-def test_action_feedback_cancel_and_busy_refusal(start_node, ros_client, tmp_path):
+def helper_processes(pid: int) -> set:
+    """Return the PIDs of a process's children (the planner's helpers, ``parallel``)."""
+    return {int(child) for task in Path(f'/proc/{pid}/task').iterdir()
+            for child in (task / 'children').read_text().split()}
+
+
+def running(pid: int) -> bool:
+    """Tell whether a process is alive (not gone, not a zombie left to be reaped)."""
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] != 'Z'
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.parametrize('helpers', [False, True], ids=['one_process', 'with_helpers'])
+def test_action_feedback_cancel_and_busy_refusal(start_node, ros_client, tmp_path, helpers):
+    # with_helpers: the star's layers shared with a helper process, as a big part's are
     part = bundled_part(tmp_path)
-    planner = start_node(PLANNER, *planner_args(tmp_path, part.parent))
+    extra = ('-p', 'workers:=2', '-p', 'workers_min_path_m:=0.0') if helpers else ()
+    planner = start_node(PLANNER, *planner_args(tmp_path, part.parent, extra=extra))
     client = ActionClient(ros_client.node, PlanAction, 'plan_deposition')
     assert client.wait_for_server(timeout_sec=30.0), planner.tail()
     # The client sees the server before the server has matched the client's response reader
@@ -195,6 +212,13 @@ def test_action_feedback_cancel_and_busy_refusal(start_node, ros_client, tmp_pat
     # The node still plans afterwards.
     ok = call(ros_client, PlanDeposition.Request(part_path=str(part), **COARSE), 120, planner)
     assert ok.success, ok.message
+    children = helper_processes(planner.process.pid)
+    assert len(children) == (1 if helpers else 0), children
+    planner.stop()
+    deadline = time.monotonic() + 5.0
+    while any(map(running, children)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(map(running, children))      # the helpers stop with the node
 
 
 def write_bad_parts(folder: Path) -> dict:
