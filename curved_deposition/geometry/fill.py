@@ -23,7 +23,7 @@ from shapely.geometry import Polygon
 
 from curved_deposition.config import TOL
 from curved_deposition.geometry.flatten import heat_solver
-from curved_deposition.geometry.meshtools import boundary_edges
+from curved_deposition.geometry.meshtools import boundary_edges, cross_rows
 from curved_deposition.geometry.meshtools import sample_segments
 
 SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are degenerate
@@ -270,17 +270,11 @@ def _right_of_gradient(points: np.ndarray, tri: np.ndarray, f: np.ndarray, q0: n
         gradient = _face_gradients(points[tri], f)
         return direction[:, 0] * gradient[:, 1] - direction[:, 1] * gradient[:, 0] < 0
     first, second, third = (points[tri[:, k]] for k in range(3))
-    normal = _cross(second - first, third - first)
+    normal = cross_rows(second - first, third - first)
     f0, f1, f2 = f[:, 0], f[:, 1], f[:, 2]                # the first highest, as argmax
     highest = np.where(f0 >= f1, np.where(f0 >= f2, 0, 2), np.where(f1 >= f2, 1, 2))
     high = points[tri[np.arange(len(tri)), highest]]
-    return np.einsum('ij,ij->i', _cross(normal, direction), high - q0) < 0
-
-
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Cross products (k, 3) of rows, as np.cross computes them (a third of its time)."""
-    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
-                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
+    return np.einsum('ij,ij->i', cross_rows(normal, direction), high - q0) < 0
 
 
 def _face_gradients(corners: np.ndarray, values: np.ndarray) -> np.ndarray:
