@@ -11,7 +11,8 @@ threaded ROS node; unlike multiprocessing's spawn and forkserver they never re-r
 from its stdin, so it exits when the caller does, even one that was killed.  A job's exception
 is raised here as it was raised there (type and message; the helper's traceback is a note);
 when the caller stops early (an exception from ``progress``: a cancel), busy helpers are
-killed so that none works on for nothing.
+killed so that none works on for nothing.  A ``Pool`` holds the helpers for several job lists whose
+later jobs run where the earlier ones did, and find there what those kept (``keep``).
 """
 
 import atexit
@@ -29,7 +30,8 @@ import subprocess
 import sys
 import threading
 import traceback
-from typing import Any, Callable, Dict, List, Optional, Sequence
+from typing import Any, Callable, Dict, Hashable, List, Optional, Sequence, Tuple
+import uuid
 
 HEARTBEAT_S = 0.1     # progress is reported at least this often while only helpers work
 AUTO_MAX_WORKERS = 8  # ``workers: 0`` takes the usable cores, at most this many
@@ -77,6 +79,7 @@ class _Helper:
 
 _LOCK = threading.Lock()
 _HELPERS: List[_Helper] = []
+_KEPT: Dict[Tuple[str, Hashable], Any] = {}   # what jobs of a pool kept in this process
 
 
 def start(helpers: int, preload: Sequence[str] = ()) -> None:
@@ -108,11 +111,89 @@ def ordered_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int,
     One process when ``workers`` is 1, when there is one job, or when another thread of this
     process is using the helpers.
     """
-    if workers > 1 and len(jobs) > 1 and _LOCK.acquire(blocking=False):
-        try:
-            return _shared(fn, jobs, _top_up(workers - 1, preload), progress)
-        finally:
+    with Pool(workers, preload) as pool:
+        return pool.run(fn, jobs, progress)
+
+
+def keep(pool: str, key: Hashable, value: Any) -> None:
+    """Keep a job's ``value`` in this process for later jobs of ``pool`` (``Pool.run_where``)."""
+    _KEPT[pool, key] = value
+
+
+def kept(pool: str, key: Hashable) -> Any:
+    """Return what a job of ``pool`` kept here under ``key``; None if none did (here)."""
+    return _KEPT.get((pool, key))
+
+
+def _forget(pool: str) -> None:
+    """Drop what the jobs of ``pool`` kept in this process."""
+    for key in [key for key in _KEPT if key[0] == pool]:
+        del _KEPT[key]
+
+
+class Pool:
+    """This process and helpers for the job lists of one plan, later jobs where earlier ones ran.
+
+    ``run`` shares jobs as ``ordered_map`` says and notes which process ran each; a job may
+    ``keep`` what a later one needs under the pool's ``token``, so that it never travels (a
+    layer's pieces and rings: tens of MB), and ``map_where`` runs job i where job i of that
+    ``run`` ran.  A job whose helper has died runs here and finds nothing kept, so jobs must
+    then redo the work.  The helpers are the pool's until it is left; then what its jobs kept
+    is dropped everywhere.
+    """
+
+    def __init__(self, workers: int, preload: Sequence[str] = ()) -> None:
+        """Ask for ``workers`` processes (this one included); they are taken on entry."""
+        self.token = uuid.uuid4().hex
+        self.workers, self.preload = workers, preload
+        self.helpers: List[_Helper] = []
+        self.places: List[Optional[_Helper]] = []
+        self.locked = False
+
+    def __enter__(self) -> 'Pool':
+        """Take the helpers, unless another thread of this process holds them (work here)."""
+        if self.workers > 1 and _LOCK.acquire(blocking=False):
+            self.locked = True
+            self.helpers = _top_up(self.workers - 1, self.preload)
+        return self
+
+    def __exit__(self, *_: Any) -> None:
+        """Drop what the jobs kept, here and in the helpers, and give the helpers back."""
+        _forget(self.token)
+        for helper in [h for h in self.helpers if h.ready and h in self.places]:
+            try:
+                helper.send((_forget, self.token))
+                helper.receive()
+            except (EOFError, OSError):       # killed by a cancel, or died
+                pass
+        if self.locked:
             _LOCK.release()
+
+    @property
+    def shared(self) -> bool:
+        """Tell whether helpers ran jobs of the last ``run``."""
+        return any(place is not None for place in self.places)
+
+    def run(self, fn: Callable[[Any], Any], jobs: Sequence[Any],
+            progress: Callable[[float], None]) -> List[Any]:
+        """Return [fn(job) for job in jobs] (see ``ordered_map``), noting where each ran."""
+        self.places = [None] * len(jobs)
+        if not self.helpers or len(jobs) < 2:
+            return _here(fn, jobs, progress)
+        return _shared(fn, jobs, self.helpers, progress, self.places)
+
+    def run_where(self, fn: Callable[[Any], Any], jobs: Sequence[Tuple[int, Any]],
+                  progress: Callable[[float], None]) -> List[Any]:
+        """Return [fn(job) for i, job in jobs], each run where job i of the last ``run`` ran."""
+        places = [self.places[i] for i, _ in jobs]
+        if all(place is None for place in places):
+            return _here(fn, [job for _, job in jobs], progress)
+        return _shared(fn, [job for _, job in jobs], self.helpers, progress, places, sticky=True)
+
+
+def _here(fn: Callable[[Any], Any], jobs: Sequence[Any],
+          progress: Callable[[float], None]) -> List[Any]:
+    """Return [fn(job) for job in jobs], all in this process."""
     results = []
     for job in jobs:
         results.append(fn(job))
@@ -121,32 +202,39 @@ def ordered_map(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int,
 
 
 def _shared(fn: Callable[[Any], Any], jobs: Sequence[Any], helpers: List[_Helper],
-            progress: Callable[[float], None]) -> List[Any]:
+            progress: Callable[[float], None], places: Optional[List[Optional[_Helper]]] = None,
+            sticky: bool = False) -> List[Any]:
     """Run the jobs here and on the helpers as they get ready; kill them if this stops early.
 
     This process takes jobs from the first, helpers from the last (in a part of mixed layers,
     curved ones).  Each ready helper is fed by a thread of its own, so it gets its next job
-    (and its reply is read) while this thread works on one.
+    (and its reply is read) while this thread works on one.  ``places`` gets the helper that
+    ran each job (None: this process); with ``sticky`` it says where each must run, and a
+    helper's jobs come here only if it dies.
     """
     results: List[Any] = [None] * len(jobs)
-    todo, replies, done = deque(range(len(jobs))), queue.Queue(), 0
+    queues = _queues(len(jobs), helpers, places if sticky else None)
+    replies, done = queue.Queue(), 0
     fed: Dict[_Helper, threading.Thread] = {}
     try:
         while done < len(jobs):
             for helper in _got_ready(helpers):
                 if helper not in fed:
-                    fed[helper] = threading.Thread(target=_feed, daemon=True,
-                                                   args=(helper, fn, jobs, todo, replies))
+                    fed[helper] = threading.Thread(
+                        target=_feed, daemon=True,
+                        args=(helper, fn, jobs, queues.get(helper, queues[None]),
+                              helper not in queues, replies))
                     fed[helper].start()
-            job = _next(todo)
+            job = _next(queues[None])
             if job is not None:
                 results[job] = fn(jobs[job])
                 done += 1
             for reply in _replies(replies, HEARTBEAT_S if job is None else 0.0):
-                done += _take(reply, results, todo, helpers)
+                done += _take(reply, results, queues, helpers, places)
             progress(done / len(jobs))
     except BaseException:
-        todo.clear()
+        for todo in queues.values():
+            todo.clear()
         for helper in helpers:
             helper.stop()
         raise
@@ -154,6 +242,21 @@ def _shared(fn: Callable[[Any], Any], jobs: Sequence[Any], helpers: List[_Helper
         for thread in fed.values():
             thread.join()
     return results
+
+
+def _queues(count: int, helpers: List[_Helper],
+            places: Optional[List[Optional[_Helper]]]) -> Dict[Optional[_Helper], deque]:
+    """Return the jobs to do by process: all in one queue (key None), or each where placed.
+
+    A job placed on a helper that has died since is this process's.
+    """
+    if places is None:
+        return {None: deque(range(count))}
+    queues: Dict[Optional[_Helper], deque] = {None: deque()}
+    queues.update((helper, deque()) for helper in helpers)
+    for job, place in enumerate(places):
+        queues[place if place in queues else None].append(job)
+    return queues
 
 
 def _next(todo: deque, last: bool = False) -> Optional[int]:
@@ -177,14 +280,15 @@ def _got_ready(helpers: List[_Helper]) -> List[_Helper]:
 
 
 def _feed(helper: _Helper, fn: Callable[[Any], Any], jobs: Sequence[Any], todo: deque,
-          replies: queue.Queue) -> None:
-    """Give a helper jobs until none is left, putting (job, kind, value, records) in replies.
+          last: bool, replies: queue.Queue) -> None:
+    """Give a helper jobs from ``todo`` (its ``last``) until none is left, replying to replies.
 
-    Kind is 'done', 'error' (value the exception, also one pickling the job or the reply)
-    or 'exited' (the helper died or was killed).
+    A reply is (job, helper, kind, value, records); kind is 'done', 'error' (value the
+    exception, also one pickling the job or the reply) or 'exited' (the helper died or was
+    killed).
     """
     while True:
-        job = _next(todo, last=True)
+        job = _next(todo, last)
         if job is None:
             return
         try:
@@ -209,10 +313,11 @@ def _replies(replies: queue.Queue, wait: float) -> List[tuple]:
         return found
 
 
-def _take(reply: tuple, results: List[Any], todo: deque, helpers: List[_Helper]) -> int:
-    """Take a helper's reply: 1 when it finished a job, else 0 (its job is back in ``todo``).
+def _take(reply: tuple, results: List[Any], queues: Dict[Optional[_Helper], deque],
+          helpers: List[_Helper], places: Optional[List[Optional[_Helper]]]) -> int:
+    """Take a helper's reply: 1 when it finished a job, else 0 (its jobs are now this process's).
 
-    Its log records are logged here; an error is raised here.
+    Its log records are logged here; an error is raised here; ``places`` notes where a job ran.
     """
     job, helper, kind, value, records = reply
     for record in records:
@@ -225,9 +330,12 @@ def _take(reply: tuple, results: List[Any], todo: deque, helpers: List[_Helper])
         LOG.warning('a planning helper exited (status %s); its work is done here instead',
                     helper.process.wait())
         helpers.remove(helper)
-        todo.appendleft(job)
+        queues[None].appendleft(job)
+        queues[None].extend(queues.pop(helper, ()))
         return 0
     results[job] = value
+    if places is not None:
+        places[job] = helper
     return 1
 
 

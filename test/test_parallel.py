@@ -4,9 +4,11 @@
 
 from functools import partial
 import os
+import signal
 import time
 
 import numpy as np
+from parallel_jobs import keep_pid, kept_pid
 import pytest
 
 from curved_deposition import parallel
@@ -64,6 +66,34 @@ def test_a_cancel_stops_a_busy_helper_at_once_and_progress_goes_on_meanwhile():
     with pytest.raises(ProcessLookupError):
         os.kill(helper, 0)                      # killed and reaped, not sleeping on
     assert calls == [0.5, 0.5, 0.5]
+
+
+def test_later_jobs_run_where_the_earlier_ones_did_and_find_what_they_kept():
+    helper = ready_helper()
+    with parallel.Pool(2) as pool:
+        pids = pool.run(keep_pid, [(pool.token, k) for k in range(12)], lambda f: None)
+        assert pool.shared and set(pids) == {helper, os.getpid()}
+        picked = (11, 0, 5, 6)
+        again = pool.run_where(kept_pid, [(k, (pool.token, k)) for k in picked], lambda f: None)
+        assert again == [(pids[k], pids[k]) for k in picked]
+    with parallel.Pool(2) as later:                   # what they kept is dropped everywhere
+        found = later.run(kept_pid, [(pool.token, k) for k in range(12)], lambda f: None)
+    assert {pid for pid, _ in found} == {helper, os.getpid()}
+    assert all(kept is None for _, kept in found)
+
+
+def test_a_dead_helpers_later_jobs_run_here_and_find_nothing_kept():
+    helper = ready_helper()
+    with parallel.Pool(2) as pool:
+        pids = pool.run(keep_pid, [(pool.token, k) for k in range(12)], lambda f: None)
+        os.kill(helper, signal.SIGKILL)
+        again = pool.run_where(kept_pid, [(k, (pool.token, k)) for k in range(12)],
+                               lambda f: None)
+    here = [k for k in range(12) if pids[k] == os.getpid()]
+    there = [k for k in range(12) if pids[k] == helper]
+    assert here and there
+    assert all(again[k] == (os.getpid(), os.getpid()) for k in here)
+    assert all(again[k] == (os.getpid(), None) for k in there)   # run here: to be redone
 
 
 @pytest.mark.parametrize('make, kind', [(parts.domed_star, 'curved'),
