@@ -21,12 +21,13 @@ from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.axis import axis_deviation_summary
-from curved_deposition.geometry.connect import BRIDGE, Rings
+from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.decompose import decompose
 from curved_deposition.geometry.layers import Layer
 from curved_deposition.geometry.mesh import load_part, validate_mesh
-from curved_deposition.geometry.path import fill_layers, fitted_rings, join_layers, Toolpath
-from curved_deposition.geometry.pieces import layer_pieces, LayerPiece
+from curved_deposition.geometry.path import (
+    fill_layer, fill_layers, FillJob, fitted_rings, join_layers, LayerPath, Toolpath)
+from curved_deposition.geometry.pieces import layer_pieces
 from curved_deposition.geometry.shell import plan_shell, ShellPath
 
 LOG = logging.getLogger(__name__)
@@ -103,8 +104,10 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
     parallel.start(workers - 1, PRELOAD)
     notify('layers', 0.0)
     layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify)
-    pieces, stats, rings = all_pieces(layers, config, clock, notify, workers)
-    paths = fill_layers(layers, pieces, rings, config, clock, notify)
+    with parallel.Pool(workers, PRELOAD) as pool:
+        stats, candidates, sizes = all_rings(layers, config, clock, notify, pool)
+        paths = fill_layers(layers, candidates, sizes, config, clock, notify,
+                            LayerFill(pool, layers, config, clock), ahead=pool.shared)
     if not paths:
         raise PlanError('no layer is wide enough for one bead: the part is smaller than the '
                         f'nozzle ({config.path_spacing_mm} mm spacing)')
@@ -129,42 +132,77 @@ def layer_workers(mesh: trimesh.Trimesh, config: PlannerConfig) -> int:
     return parallel.worker_count(config.workers) if path_m >= config.workers_min_path_m else 1
 
 
-def all_pieces(layers: List[Layer], config: PlannerConfig, clock: StageClock,
-               notify: Progress, workers: int = 1
-               ) -> Tuple[List[List[LayerPiece]], List[dict], List[List[Rings]]]:
-    """Every layer's pieces, per-layer stats and the pieces' fitted rings, in layer order.
+def all_rings(layers: List[Layer], config: PlannerConfig, clock: StageClock, notify: Progress,
+              pool: parallel.Pool) -> Tuple[List[dict], List[np.ndarray], List[np.ndarray]]:
+    """Every layer's stats, ring samples (where its walk may start) and their counts per ring.
 
-    Layers are independent once built, so ``workers`` processes share them (``parallel``);
-    the plan is the same bit for bit with any number.  The wall time is charged to the stages
-    in proportion to the time the layers spent in each.  An earlier wave measured a pool
-    slower; what pickled heavily were the pieces' k-d trees, ring caches (every spacing tried)
-    and lifts (the dome's 51 MB, now 28 MB of arrays: ``LayerPiece.__reduce__``); the rings
-    keep their k-d trees (94 MB, loaded in 0.12 s, cheaper than rebuilding them, 0.25 s).
-    Measured on the 2-core machine with other jobs on it (load 2.5-3.9), the dome's layers
-    took 5.0 s CPU here alone; shared, 2.5-2.9 s here and 2.7-2.9 s in one helper (+14 %:
-    pickles and pipes), and the helper's start costs 1.3 s CPU, overlapped with the layers.
+    Layers are independent once built, so the pool's processes share them; each keeps the
+    pieces and rings it made for the layer's fill (``LayerFill``), so they never travel back,
+    and the plan is the same bit for bit with any number of processes.  The wall time is
+    charged to the stages in proportion to the time the layers spent in each.
     """
     start = time.perf_counter()
-    done = parallel.ordered_map(layer_work, [(layer, config) for layer in layers], workers,
-                                lambda fraction: notify('flatten', fraction), PRELOAD)
-    spent: Dict[str, float] = defaultdict(float)
-    for *_, seconds in done:
-        for stage, value in seconds.items():
-            spent[stage] += value
-    clock.charge(spent, time.perf_counter() - start)
-    return [d[0] for d in done], [d[1] for d in done], [d[2] for d in done]
+    jobs = [(pool.token, i, layer, config) for i, layer in enumerate(layers)]
+    done = pool.run(layer_work, jobs, lambda fraction: notify('flatten', fraction))
+    _charge(clock, [d[2] for d in done], time.perf_counter() - start)
+    return [d[0] for d in done], [d[1] for d in done], [d[3] for d in done]
 
 
-def layer_work(job: Tuple[Layer, PlannerConfig]
-               ) -> Tuple[List[LayerPiece], dict, List[Rings], Dict[str, float]]:
-    """One layer's pieces, stats and fitted rings, and the seconds spent per stage on them."""
-    layer, config = job
+def layer_work(job: Tuple[str, int, Layer, PlannerConfig]
+               ) -> Tuple[dict, np.ndarray, Dict[str, float], np.ndarray]:
+    """One layer's stats, ring samples, seconds per stage and samples per ring.
+
+    Its pieces and rings are kept in this process for its fill (``fill_work``).
+    """
+    token, key, layer, config = job
     clock = StageClock()
     start = time.perf_counter()
     pieces, info = layer_pieces(layer, config, clock)
     rings = [clock.run('fill', fitted_rings, piece, layer, config) for piece in pieces]
     clock.seconds['fill'] += time.perf_counter() - start - sum(clock.seconds.values())
-    return pieces, info, rings, dict(clock.seconds)
+    parallel.keep(token, key, (pieces, rings))
+    points = np.concatenate([r.points for r in rings] or [np.zeros((0, 3))])
+    sizes = np.concatenate([r.sizes for r in rings] or [np.zeros(0, dtype=np.int64)])
+    return info, points, dict(clock.seconds), sizes
+
+
+class LayerFill:
+    """Fills layers (``fill_layers``' jobs) in the processes that made their rings."""
+
+    def __init__(self, pool: parallel.Pool, layers: List[Layer], config: PlannerConfig,
+                 clock: StageClock) -> None:
+        """Fill ``layers`` with ``pool``, whose last run made their rings; time goes to clock."""
+        self.pool, self.layers, self.config, self.clock = pool, layers, config, clock
+
+    def __call__(self, jobs: List[FillJob], progress: Callable[[float], None]
+                 ) -> List[Optional[LayerPath]]:
+        """Return each job's layer path (None for a layer without rings)."""
+        start = time.perf_counter()
+        done = self.pool.run_where(fill_work, [
+            (i, (self.pool.token, self.layers[i], self.config) + (i, *rest))
+            for i, *rest in jobs], progress)
+        _charge(self.clock, [d[1] for d in done], time.perf_counter() - start)
+        return [d[0] for d in done]
+
+
+def fill_work(job: tuple) -> Tuple[Optional[LayerPath], Dict[str, float]]:
+    """Fill one layer from the pieces and rings kept here (made again where a helper died)."""
+    token, layer, config, key, start, arrive, leave = job
+    if parallel.kept(token, key) is None:
+        layer_work((token, key, layer, config))
+    pieces, rings = parallel.kept(token, key)
+    clock = StageClock()
+    path = fill_layer(pieces, rings, layer.index, config, start, clock, arrive, leave)
+    return path, dict(clock.seconds)
+
+
+def _charge(clock: StageClock, spent: List[Dict[str, float]], wall: float) -> None:
+    """Charge ``wall`` seconds to the stages in proportion to the jobs' ``spent`` seconds."""
+    total: Dict[str, float] = defaultdict(float)
+    for seconds in spent:
+        for stage, value in seconds.items():
+            total[stage] += value
+    clock.charge(total, wall)
 
 
 def summarise(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],

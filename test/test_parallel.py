@@ -97,8 +97,11 @@ def test_a_dead_helpers_later_jobs_run_here_and_find_nothing_kept():
 
 
 @pytest.mark.parametrize('make, kind', [(parts.domed_star, 'curved'),
-                                        (partial(parts.box, 12.0, 8.0, 4.2), 'flat')])
+                                        (partial(parts.box, 12.0, 8.0, 4.2), 'flat'),
+                                        (partial(parts.cone_with_peg, 20.0, 15.0, 4.0),
+                                         'curved')])
 def test_the_plan_is_the_same_with_a_helper_bit_for_bit(make, kind):
+    """Also where layers end off their seams (the big cone's): the layers above are redone."""
     mesh = make()
     alone = plan_mesh(mesh, PlannerConfig.load(workers=1))
     ready_helper()

@@ -221,9 +221,14 @@ class Rings:
 
     @property
     def points(self) -> np.ndarray:
-        """All ring samples on the layer (k, 3), mm: where a walk may start."""
+        """All ring samples on the layer (k, 3), mm, ring by ring: where a walk may start."""
         return (np.concatenate([loop.points for loop in self.loops]) if self.loops
                 else np.zeros((0, 3)))
+
+    @property
+    def sizes(self) -> np.ndarray:
+        """Count (rings,) each ring's samples in ``points``."""
+        return np.array([len(loop.points) for loop in self.loops], dtype=np.int64)
 
     def join(self, start_near: Optional[np.ndarray] = None,
              arriving_from: Optional[np.ndarray] = None,
@@ -276,6 +281,29 @@ def _closing_gap(loop: _Loop, start: float, arrive: Optional[np.ndarray],
                 REACH * BRIDGE * spacing:
             return max(float(gap), CLOSE * spacing)
     return CLOSE * spacing
+
+
+def walk_end(points: np.ndarray, sizes: np.ndarray, start: Optional[np.ndarray],
+             arriving_from: Optional[np.ndarray], leaving_to: Optional[np.ndarray],
+             spacing: float) -> Optional[np.ndarray]:
+    """Where a layer's walk from ring sample ``start`` ends (3,) if its rings take one walk.
+
+    ``points`` (n, 3) are the layer's ring samples ring by ring (``Rings.points``), ``sizes``
+    the count of each ring's.  Such a walk ends on its root ring, short of its start by the
+    closing gap (``Rings.join``); this finds it from the samples alone, the same arcs and
+    gap, as the rings themselves may be in another process.  None without a ``start``.
+    """
+    if start is None:
+        return None
+    sample = int(np.argmin(np.linalg.norm(points - start, axis=1)))
+    ends = np.cumsum(sizes)
+    ring = int(np.searchsorted(ends, sample, side='right'))
+    first = ends[ring] - sizes[ring]
+    rows = np.concatenate([points[first:ends[ring]], points[first:first + 1]])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rows, axis=0), axis=1))])
+    loop = _Loop(rows, arc, 0)
+    s = float(arc[sample - first])
+    return loop.at([s + loop.span(_closing_gap(loop, s, arriving_from, leaving_to, spacing))])[0]
 
 
 def join_rings(levels: List[List[np.ndarray]], spacing: float,

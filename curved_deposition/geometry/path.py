@@ -13,7 +13,7 @@ from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry.axis import (
     MAX_TURN_DEG, smooth_axes, split_rows, turn_splits, unit)
-from curved_deposition.geometry.connect import BRIDGE, Rings
+from curved_deposition.geometry.connect import BRIDGE, Rings, walk_end
 from curved_deposition.geometry.layers import Layer, RING_SQUEEZE, RING_STRETCH
 from curved_deposition.geometry.mapping import densify, thin
 from curved_deposition.geometry.meshtools import split_segments
@@ -77,6 +77,8 @@ SPACING_TRIES = 5  # ring spacings tried across the bead's spread when fitting a
 FIT_TOLERANCE = 0.03  # a piece whose rings miss its slab volume by more has its spacing fitted
 CHORD_TOLERANCE = 0.025  # x spacing: how far a thinned walk may stray from its samples
 THIN_STEP = 0.95  # x spacing: the longest move thinning makes (densify splits longer ones)
+ARRIVE_TOLERANCE = 0.025  # x spacing: a walk arrives from where the layer below was foreseen
+#                           to end if that one ended this near it (``fill_layers``)
 
 
 @dataclass(frozen=True)
@@ -233,6 +235,10 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
                     extrude=~all_travel[owner], normals=unit(rows[:, 6:])), hops
 
 
+FillJob = Tuple[int, Optional[np.ndarray], Optional[np.ndarray], Optional[np.ndarray]]
+Fill = Callable[[List[FillJob], Callable[[float], None]], List[Optional[LayerPath]]]
+
+
 def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
                config: PlannerConfig, position: Optional[np.ndarray],
                clock: StageClock, arriving_from: Optional[np.ndarray] = None,
@@ -241,8 +247,8 @@ def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
 
     Each piece's rings are joined into one walk (:mod:`connect`) that closes where it started,
     thinned where a chord replaces its samples (``thin``) and lifted to 3D; ``arriving_from``
-    is where the nozzle comes from (the previous layer's end), ``leaving_to`` where it goes
-    next (the next layer's start).
+    is where the nozzle comes from (next to the previous layer's end), ``leaving_to`` where it
+    goes next (the next layer's start).
     """
     spacing = config.path_spacing_mm
     walked: List[LayerPath] = []
@@ -263,34 +269,88 @@ def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
     return LayerPath.concatenate(walked, spacing) if walked else None
 
 
-def fill_layers(layers: List[Layer], pieces: List[List[LayerPiece]], rings: List[List[Rings]],
-                config: PlannerConfig, clock: StageClock,
-                notify: Callable[[str, float], None]) -> List[LayerPath]:
+def fill_layers(layers: List[Layer], candidates: List[np.ndarray], sizes: List[np.ndarray],
+                config: PlannerConfig, clock: StageClock, notify: Callable[[str, float], None],
+                fill: Fill, ahead: bool = False) -> List[LayerPath]:
     """Fill the layers in print order, each starting at its seam point (``SeamSearch``).
 
-    Each piece's rings, spaced to lay the bead over its slab (``fitted_rings``), are joined
-    with bridges of at most BRIDGE nozzle spacings all the same, so a depositing move never
-    spans more, and the walk ends within that of the next layer's start.
+    ``candidates`` are each layer's ring samples, ring by ring, ``sizes`` their counts per
+    ring; ``fill`` fills layers from ``FillJob``s (``fill_layer`` on the rings spaced to lay
+    the bead over the piece's slab, ``fitted_rings``, joined with bridges of at most BRIDGE
+    nozzle spacings all the same, so a depositing move never spans more, and the walk ends
+    within that of the next layer's start).  A walk arrives from where the layer below ends,
+    foreseen from that layer's samples (``walk_end``), so with ``ahead`` every layer is filled
+    at once first (in parallel).  Where the layer below ended more than ARRIVE_TOLERANCE
+    spacings from where foreseen (its rings took more than one walk, or it has pieces), the
+    walk arrives from where it ended and the layer is filled again; where it ended off this
+    layer's seam, the seams from here up are chosen again first.
     """
     spacing = config.path_spacing_mm
-    candidates = [np.concatenate([r.points for r in layer] or [np.zeros((0, 3))])
-                  for layer in rings]
-    search = SeamSearch(candidates, BRIDGE * spacing)
+    reach = BRIDGE * spacing
+    search = SeamSearch(candidates, reach)
     starts = clock.run('fill', search.choose)
+    first = _foreseen_jobs(starts, candidates, sizes, spacing) if ahead else []
+    early = fill(first, lambda fraction: notify('fill', fraction)) if ahead else []
     paths: List[LayerPath] = []
-    for i, layer in enumerate(layers):
-        notify('fill', i / len(layers))
+    below: Optional[FillJob] = None                      # the job of the last layer filled
+    for i in range(len(layers)):
+        notify('fill', 1.0 if ahead else i / len(layers))
         end = paths[-1].points[-1] if paths else None
-        if _off_seam(starts[i], end, BRIDGE * spacing):
-            near = candidates[i][np.linalg.norm(candidates[i] - end, axis=1) <= BRIDGE * spacing]
+        if _off_seam(starts[i], end, reach):
+            near = candidates[i][np.linalg.norm(candidates[i] - end, axis=1) <= reach]
             if len(near):
                 starts[i:] = clock.run('fill', search.choose, i, near)
-        following = next((p for p in starts[i + 1:] if p is not None), None)
-        path = fill_layer(pieces[i], rings[i], layer.index, config, starts[i], clock, end,
-                          following)
+        arrive = None if below is None else _arrival(below, candidates, sizes, spacing, end)
+        job = (i, starts[i], arrive, _above(starts, i))
+        path = early[i] if ahead and _same(job, first[i]) else fill([job], lambda _: None)[0]
         if path is not None:
             paths.append(path)
+            below = job
     return paths
+
+
+def _foreseen_jobs(starts: List[Optional[np.ndarray]], candidates: List[np.ndarray],
+                   sizes: List[np.ndarray], spacing: float) -> List[FillJob]:
+    """Every layer's fill job, each arriving from where the layer below is foreseen to end."""
+    jobs: List[FillJob] = []
+    below: Optional[FillJob] = None
+    for i, start in enumerate(starts):
+        arrive = None if below is None else _foreseen(below, candidates, sizes, spacing)
+        jobs.append((i, start, arrive, _above(starts, i)))
+        if start is not None:       # a layer with ring samples gets a path
+            below = jobs[-1]
+    return jobs
+
+
+def _foreseen(job: FillJob, candidates: List[np.ndarray], sizes: List[np.ndarray],
+              spacing: float) -> Optional[np.ndarray]:
+    """Where a layer's walk is foreseen to end (3,): see ``walk_end``."""
+    i, start, arrive, leave = job
+    return walk_end(candidates[i], sizes[i], start, arrive, leave, spacing)
+
+
+def _arrival(below: FillJob, candidates: List[np.ndarray], sizes: List[np.ndarray],
+             spacing: float, end: np.ndarray) -> np.ndarray:
+    """Where a walk arrives from: where the layer below was foreseen to end, if it ended there.
+
+    Else (more than ARRIVE_TOLERANCE spacings from it) where it ended, ``end``.
+    """
+    foreseen = _foreseen(below, candidates, sizes, spacing)
+    if foreseen is not None and np.linalg.norm(foreseen - end) <= ARRIVE_TOLERANCE * spacing:
+        return foreseen
+    return end
+
+
+def _above(starts: List[Optional[np.ndarray]], i: int) -> Optional[np.ndarray]:
+    """Return the seam of the first layer above layer i that has one, or None."""
+    return next((p for p in starts[i + 1:] if p is not None), None)
+
+
+def _same(job: FillJob, other: FillJob) -> bool:
+    """Tell whether two fill jobs are the same (points compared exactly, None with None)."""
+    return all((a is None and b is None) or (a is not None and b is not None
+                                             and np.array_equal(a, b))
+               for a, b in zip(job, other))
 
 
 def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Rings:
