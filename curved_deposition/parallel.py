@@ -82,16 +82,6 @@ _HELPERS: List[_Helper] = []
 _KEPT: Dict[Tuple[str, Hashable], Any] = {}   # what jobs of a pool kept in this process
 
 
-def start(helpers: int, preload: Sequence[str] = ()) -> None:
-    """Start helpers up to ``helpers`` without waiting for them: call early, they are slow."""
-    if helpers < 1 or not _LOCK.acquire(blocking=False):
-        return
-    try:
-        _top_up(helpers, preload)
-    finally:
-        _LOCK.release()
-
-
 def _top_up(helpers: int, preload: Sequence[str]) -> List[_Helper]:
     """Drop helpers that exited, start more up to ``helpers``; return the first ``helpers``."""
     _HELPERS[:] = [h for h in _HELPERS if h.owner == os.getpid() and h.process.poll() is None]
@@ -168,6 +158,11 @@ class Pool:
                 pass
         if self.locked:
             _LOCK.release()
+
+    @property
+    def width(self) -> int:
+        """Count the processes the pool has: this one and its helpers (ready or not)."""
+        return 1 + len(self.helpers)
 
     @property
     def shared(self) -> bool:

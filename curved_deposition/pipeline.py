@@ -23,7 +23,7 @@ from curved_deposition.errors import PlanError
 from curved_deposition.geometry.axis import axis_deviation_summary
 from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.decompose import decompose
-from curved_deposition.geometry.layers import Layer
+from curved_deposition.geometry.layers import Layer, Share
 from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import (
     fill_layer, fill_layers, FillJob, fitted_rings, join_layers, LayerPath, Toolpath)
@@ -100,11 +100,10 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
           repairs: Sequence[str], clock: StageClock) -> Plan:
     """Plan a validated part with the configured layer method (see ``plan_mesh``)."""
     notify = progress or (lambda stage, fraction: None)
-    workers = layer_workers(mesh, config)
-    parallel.start(workers - 1, PRELOAD)
     notify('layers', 0.0)
-    layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify)
-    with parallel.Pool(workers, PRELOAD) as pool:
+    with parallel.Pool(layer_workers(mesh, config), PRELOAD) as pool:
+        share = Share(lambda fn, jobs: pool.run(fn, jobs, lambda _: None), pool.width)
+        layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify, share)
         stats, candidates, sizes = all_rings(layers, config, clock, notify, pool)
         paths = fill_layers(layers, candidates, sizes, config, clock, notify,
                             LayerFill(pool, layers, config, clock), ahead=pool.shared)

@@ -31,8 +31,8 @@ import trimesh
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.connect import BRIDGE
-from curved_deposition.geometry.layers import (build_layers, Column, curved_layers, Layer,
-                                               section_polygons, upper_surface)
+from curved_deposition.geometry.layers import (ALONE, build_layers, Column, curved_layers,
+                                               Layer, section_polygons, Share, upper_surface)
 from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 from curved_deposition.geometry.pieces import rimmed_components
 
@@ -75,17 +75,20 @@ class SubVolume:
         return points[np.linspace(0, len(points) - 1, min(count, len(points))).astype(int)]
 
 
-def decompose(mesh: trimesh.Trimesh, config: PlannerConfig,
-              progress: Optional[Progress] = None) -> Tuple[List[Layer], List[dict], dict]:
-    """All layers in print order, the sub-volumes they form (summary rows) and build stats."""
+def decompose(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progress] = None,
+              share: Share = ALONE) -> Tuple[List[Layer], List[dict], dict]:
+    """All layers in print order, the sub-volumes they form (summary rows) and build stats.
+
+    ``share`` shares the curved layers' work out (``layers.curved_layers``).
+    """
     columns = _columns(mesh, config) if config.layer_method != 'flat' else []
     if len(columns) < 2:
-        return _mixed(mesh, config, progress)
+        return _mixed(mesh, config, progress, share)
     volumes = _stacks([[_flat(z, p) for p in polygons]
                        for z, polygons in _flat_sections(mesh, columns, config)],
                       _overlaps(config.path_spacing_mm))
     for column, z_f in columns:
-        layers, _ = curved_layers(mesh, z_f, config, progress, column=column)
+        layers, _ = curved_layers(mesh, z_f, config, progress, column=column, share=share)
         layers = [kept for kept in (_without_specks(layer, config) for layer in layers)
                   if kept is not None]
         rests = [v.index for v in volumes
@@ -100,15 +103,15 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig,
                           'clearance_conflicts': conflicts}
 
 
-def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig,
-           progress: Optional[Progress]) -> Tuple[List[Layer], List[dict], dict]:
+def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progress],
+           share: Share) -> Tuple[List[Layer], List[dict], dict]:
     """Return the paper's mixed layers, their flat part in stacks printed depth first.
 
     The layers are those of :func:`layers.build_layers`; where a flat section falls apart (the
     legs of a letter, separate bodies) each leg is a stack of its own, so it is printed up to
     where the legs meet before the nozzle moves to the next, instead of once per layer.
     """
-    layers, stats = build_layers(mesh, config, progress)
+    layers, stats = build_layers(mesh, config, progress, share)
     flat = [layer for layer in layers if layer.kind == 'flat']
     flats = [(layer.height_mm, list(layer.polygons)) for layer in flat]
     thickness = flat[0].thickness_mm if flat else None

@@ -23,7 +23,7 @@ Both give layers that are equidistant along their normal, which is what makes pa
 from dataclasses import dataclass
 import logging
 import math
-from typing import Callable, List, Optional, Tuple
+from typing import Any, Callable, List, Optional, Tuple
 
 import igl
 import numpy as np
@@ -47,6 +47,26 @@ SEED_SAMPLES = 150     # points per round refining the deepest point from a coar
 COARSE = 4             # that coarse grid's step, in steps of the finest level-set grid
 RING_STRETCH = 4.0 / 3.0  # rings widen at most this much (the thinnest slab of 2+ is 0.75 h)
 RING_SQUEEZE = 0.9  # and narrow at most this much, to fit a narrow piece's rings to its slab
+
+
+def in_turn(fn: Callable[[Any], Any], jobs: List[Any]) -> List[Any]:
+    """Return [fn(job) for job in jobs]: work shared with no one."""
+    return [fn(job) for job in jobs]
+
+
+@dataclass(frozen=True)
+class Share:
+    """How the layers' work may be shared out between processes.
+
+    ``run`` maps a module-level function over jobs, in ``width`` processes, the caller's
+    included (the pipeline's ``parallel.Pool``).
+    """
+
+    run: Callable[[Callable[[Any], Any], List[Any]], List[Any]] = in_turn
+    width: int = 1
+
+
+ALONE = Share()
 
 
 @dataclass(frozen=True)
@@ -356,6 +376,10 @@ class SurfaceDistance:
         self.tree.init(self.vertices, self.faces)
         self.winding: Optional[igl.FastWindingNumberBVH] = None
 
+    def __reduce__(self) -> tuple:
+        """Pickle the surface alone: the trees are built again where it is unpickled."""
+        return SurfaceDistance, (trimesh.Trimesh(self.vertices, self.faces, process=False),)
+
     def inside(self, points: np.ndarray) -> np.ndarray:
         """Inside test (k,) bool by the fast generalised winding number (robust to defects)."""
         if self.winding is None:
@@ -479,8 +503,7 @@ def propagated_surface(upper: trimesh.Trimesh, directions: np.ndarray,
     return moved, upper.faces, folded
 
 
-def level_set_surface(upper: trimesh.Trimesh, grid: 'DistanceGrid',
-                      depth: float) -> Tuple[np.ndarray, np.ndarray]:
+def level_set_surface(grid: 'DistanceGrid', depth: float) -> Tuple[np.ndarray, np.ndarray]:
     """Mesh the iso-surface at ``depth`` of the distance to the upper surface (marching cubes)."""
     values = grid.values
     if not (values.min() < depth < values.max()):
@@ -687,10 +710,13 @@ def _face_normals(corners: np.ndarray) -> np.ndarray:
 
 def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
                   progress: Optional[Progress] = None, first_index: int = 0,
-                  column: Optional[Column] = None) -> Tuple[List[Layer], dict]:
+                  column: Optional[Column] = None,
+                  share: Share = ALONE) -> Tuple[List[Layer], dict]:
     """Curved layers above z_f, deepest first (print order); plus build statistics.
 
-    With a ``column`` the layers follow that region only and stay inside its footprint.
+    With a ``column`` the layers follow that region only and stay inside its footprint.  The
+    level sets are meshed, clipped and oriented in ``share.width`` shares of every other depth
+    (``level_set_layers``), each share in a process of its own when there are several.
     """
     up = upper_surface(mesh, config) if column is None else column.faces.copy()
     up &= mesh.vertices[mesh.faces][:, :, 2].max(axis=1) > z_f
@@ -705,12 +731,15 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     depths, thickness = stack_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)
-    grid = None
+    grid, surfaces = None, []
+    method = 'propagation' if config.layer_method == 'propagation' else 'level_set'
+    if method == 'level_set' and len(depths):
+        grid = distance_grid(mesh, to_upper, z_f, phi_max, config, column)
+        surfaces = level_set_layers(to_part, grid, depths[::-1], z_f, config, column, share)
     layers, folded_layers = [], 0
     for i, depth in enumerate(depths[::-1]):
         if progress:
             progress('layers', i / max(len(depths), 1))
-        method = config.layer_method
         if method == 'propagation':
             verts, faces, folded = propagated_surface(upper, directions, depth)
             verts, faces = _clip_to_region(to_part, verts, faces[~folded], z_f, config,
@@ -718,11 +747,7 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
             if folded.any():
                 folded_layers += 1
         else:
-            method = 'level_set'
-            if grid is None:
-                grid = distance_grid(mesh, to_upper, z_f, phi_max, config, column)
-            verts, faces = level_set_surface(upper, grid, depth)
-            verts, faces = _clip_to_region(to_part, verts, faces, z_f, config, grid, column)
+            verts, faces, normals = surfaces[i]
         if len(faces) == 0:
             continue
         if i == 0 and grid is not None and _thin_remainder(grid, z_f, depths, verts, faces,
@@ -730,13 +755,44 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
             LOG.info('deepest curved layer at %.3f mm dropped: too little material below it',
                      depth)
             continue
-        faces, normals = orient_layer(verts, faces, grid if method == 'level_set' else None)
+        if method == 'propagation':
+            faces, normals = orient_layer(verts, faces, None)
         layers.append(Layer(index=first_index + len(layers), kind='curved', depth_mm=float(depth),
                             vertices=verts, faces=faces, normals=normals, method=method,
                             thickness_mm=thickness))
     return layers, {'curved_method': config.layer_method, 'folded_layers': folded_layers,
                     'max_depth_mm': phi_max,
                     'grid_step_mm': None if grid is None else grid.step}
+
+
+def level_set_layers(to_part: SurfaceDistance, grid: 'DistanceGrid', depths: np.ndarray,
+                     z_f: float, config: PlannerConfig, column: Optional[Column],
+                     share: Share = ALONE) -> List[Tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Mesh, clip and orient the level sets at ``depths``: (vertices, faces, normals) each.
+
+    The depths are dealt out to ``share.width`` shares, every width-th depth, so that each
+    share has deep and shallow ones; a share in another process builds its own trees of the
+    part (``SurfaceDistance`` pickles its surface alone).
+    """
+    width = max(1, min(share.width, len(depths)))
+    jobs = [(to_part, grid, depths[k::width], z_f, config, column) for k in range(width)]
+    done = share.run(_level_set_share, jobs) if width > 1 else in_turn(_level_set_share, jobs)
+    surfaces: List[Tuple[np.ndarray, np.ndarray, np.ndarray]] = [None] * len(depths)
+    for k, share_surfaces in enumerate(done):
+        surfaces[k::width] = share_surfaces
+    return surfaces
+
+
+def _level_set_share(job: tuple) -> List[tuple]:
+    """One share of ``level_set_layers``: each depth's layer meshed, clipped and oriented."""
+    to_part, grid, depths, z_f, config, column = job
+    surfaces = []
+    for depth in depths:
+        verts, faces = level_set_surface(grid, depth)
+        verts, faces = _clip_to_region(to_part, verts, faces, z_f, config, grid, column)
+        faces, normals = orient_layer(verts, faces, grid) if len(faces) else (faces, None)
+        surfaces.append((verts, faces, normals))
+    return surfaces
 
 
 def _thin_remainder(grid: DistanceGrid, z_f: float, depths: np.ndarray, vertices: np.ndarray,
@@ -756,7 +812,8 @@ def _thin_remainder(grid: DistanceGrid, z_f: float, depths: np.ndarray, vertices
 
 
 def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,
-                 progress: Optional[Progress] = None) -> Tuple[List[Layer], dict]:
+                 progress: Optional[Progress] = None,
+                 share: Share = ALONE) -> Tuple[List[Layer], dict]:
     """All layers of the part in print order: flat ones up to z_f, then curved ones."""
     if config.layer_method not in ('level_set', 'propagation', 'flat'):
         raise PlanError(f'unknown layer_method {config.layer_method!r}: '
@@ -764,7 +821,8 @@ def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,
     up = upper_surface(mesh, config)
     z_f = split_height(mesh, up, config)
     flats = flat_layers(mesh, z_f, config)
-    curved, stats = curved_layers(mesh, z_f, config, progress, first_index=len(flats))
+    curved, stats = curved_layers(mesh, z_f, config, progress, first_index=len(flats),
+                                  share=share)
     stats['split_height_mm'] = z_f
     layers = flats + curved
     if not layers:
