@@ -1,6 +1,6 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Independent jobs (a layer's pieces and rings) shared between this process and helpers.
+"""Independent jobs (a plan's layers, their rings, their fills) shared with helper processes.
 
 ``ordered_map`` calls a module-level function on every job and returns the results in job
 order, the same as in one process: this process takes jobs itself and hands the others to the
@@ -11,8 +11,8 @@ threaded ROS node; unlike multiprocessing's spawn and forkserver they never re-r
 from its stdin, so it exits when the caller does, even one that was killed.  A job's exception
 is raised here as it was raised there (type and message; the helper's traceback is a note);
 when the caller stops early (an exception from ``progress``: a cancel), busy helpers are
-killed so that none works on for nothing.  A ``Pool`` holds the helpers for several job lists whose
-later jobs run where the earlier ones did, and find there what those kept (``keep``).
+killed so that none works on for nothing.  A ``Pool`` holds the helpers for several job lists
+whose later jobs run where the earlier ones did, and find there what those kept (``keep``).
 """
 
 import atexit
@@ -125,8 +125,8 @@ class Pool:
     """This process and helpers for the job lists of one plan, later jobs where earlier ones ran.
 
     ``run`` shares jobs as ``ordered_map`` says and notes which process ran each; a job may
-    ``keep`` what a later one needs under the pool's ``token``, so that it never travels (a
-    layer's pieces and rings: tens of MB), and ``map_where`` runs job i where job i of that
+    ``keep`` what a later one needs under the pool's ``token``, so that it never travels (the
+    dome's pieces and rings pickle to 209 MB), and ``run_where`` runs job i where job i of that
     ``run`` ran.  A job whose helper has died runs here and finds nothing kept, so jobs must
     then redo the work.  The helpers are the pool's until it is left; then what its jobs kept
     is dropped everywhere.

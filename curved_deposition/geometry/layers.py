@@ -715,8 +715,8 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     """Curved layers above z_f, deepest first (print order); plus build statistics.
 
     With a ``column`` the layers follow that region only and stay inside its footprint.  The
-    level sets are meshed, clipped and oriented in ``share.width`` shares of every other depth
-    (``level_set_layers``), each share in a process of its own when there are several.
+    level sets are meshed, clipped and oriented in ``share.width`` shares of the depths, each in
+    a process of its own when there are several (``level_set_layers``).
     """
     up = upper_surface(mesh, config) if column is None else column.faces.copy()
     up &= mesh.vertices[mesh.faces][:, :, 2].max(axis=1) > z_f
@@ -767,7 +767,7 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
 
 def level_set_layers(to_part: SurfaceDistance, grid: 'DistanceGrid', depths: np.ndarray,
                      z_f: float, config: PlannerConfig, column: Optional[Column],
-                     share: Share = ALONE) -> List[Tuple[np.ndarray, np.ndarray, np.ndarray]]:
+                     share: Share = ALONE) -> List[tuple]:
     """Mesh, clip and orient the level sets at ``depths``: (vertices, faces, normals) each.
 
     The depths are dealt out to ``share.width`` shares, every width-th depth, so that each
@@ -776,9 +776,8 @@ def level_set_layers(to_part: SurfaceDistance, grid: 'DistanceGrid', depths: np.
     """
     width = max(1, min(share.width, len(depths)))
     jobs = [(to_part, grid, depths[k::width], z_f, config, column) for k in range(width)]
-    done = share.run(_level_set_share, jobs) if width > 1 else in_turn(_level_set_share, jobs)
-    surfaces: List[Tuple[np.ndarray, np.ndarray, np.ndarray]] = [None] * len(depths)
-    for k, share_surfaces in enumerate(done):
+    surfaces: List[tuple] = [()] * len(depths)
+    for k, share_surfaces in enumerate(share.run(_level_set_share, jobs)):
         surfaces[k::width] = share_surfaces
     return surfaces
 
