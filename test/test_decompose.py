@@ -10,7 +10,7 @@ from shapely.geometry import box, Point
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
-from curved_deposition.geometry.connect import BRIDGE, join_rings, Rings
+from curved_deposition.geometry.connect import BRIDGE, join_rings, Rings, walk_end
 from curved_deposition.geometry.fill import offset_rings
 from curved_deposition.geometry.path import join_layers, LayerPath
 from curved_deposition.geometry.quality import coverage, max_outside_depositing
@@ -48,6 +48,22 @@ def test_split_rings_are_joined_into_one_walk_that_keeps_the_spacing(shape):
     assert steps.max() <= BRIDGE * SPACING
     assert steps.sum() * SPACING == pytest.approx(region.area, rel=0.03)
     assert np.linalg.norm(walk.points[-1] - walk.points[0]) <= 0.1 * SPACING  # closes on start
+
+
+@pytest.mark.parametrize('shape', [ribbed_disk, two_holes], ids=lambda f: f.__name__)
+def test_where_a_walk_ends_is_foreseen_from_its_ring_samples_alone(shape):
+    # how every layer is filled at once: the layer above arrives from where this one ends
+    rings = Rings(offset_rings([shape()], SPACING), SPACING)
+    assert rings.walks == 1 and rings.sizes.sum() == len(rings.points)
+    rng = np.random.default_rng(7)
+    for start in rings.points[rng.choice(len(rings.points), 12, replace=False)]:
+        for hop in (0.0, 0.3, 0.9 * BRIDGE, 3.0 * BRIDGE):        # the last: travel, no gap
+            arrive = start + hop * SPACING * np.array([0.6, 0.0, 0.8])
+            leave = start + rng.uniform(-1.0, 1.0, 3) * SPACING
+            walk = rings.join(start, arrive, leave)
+            end = walk_end(rings.points, rings.sizes, start, arrive, leave, SPACING)
+            assert np.allclose(end, [*walk.points[-1], 0.0], atol=1e-9)
+    assert walk_end(rings.points, rings.sizes, None, None, None, SPACING) is None
 
 
 def test_rings_that_close_a_cycle_keep_their_nearest_links():

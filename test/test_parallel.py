@@ -10,6 +10,7 @@ import time
 import numpy as np
 from parallel_jobs import keep_pid, kept_pid
 import pytest
+import trimesh
 
 from curved_deposition import parallel
 from curved_deposition.config import PlannerConfig, typed_value
@@ -111,3 +112,25 @@ def test_the_plan_is_the_same_with_a_helper_bit_for_bit(make, kind):
     assert shared.summary['volume_ratio'] == alone.summary['volume_ratio']
     for name in ('points', 'axes', 'layer', 'extrude'):
         assert np.array_equal(getattr(shared.toolpath, name), getattr(alone.toolpath, name))
+
+
+def random_part(seed: int) -> trimesh.Trimesh:
+    """Return a seeded random torus, box or ellipsoid of 4-10 mm, turned at random, on the bed."""
+    rng = np.random.default_rng(seed)
+    size = rng.uniform(4.0, 10.0)
+    mesh = [trimesh.creation.torus(major_radius=size / 2, minor_radius=size / 6),
+            trimesh.creation.box(extents=rng.uniform(3.0, 10.0, 3)),
+            trimesh.creation.icosphere(subdivisions=3, radius=size / 2)][seed % 3]
+    mesh.apply_scale(rng.uniform(0.6, 1.4, 3))
+    mesh.apply_transform(trimesh.transformations.random_rotation_matrix(rng.random(3)))
+    return mesh.apply_translation(-mesh.bounds[0])
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_random_parts_plan_the_same_with_a_helper(seed):
+    mesh = random_part(seed)
+    alone = plan_mesh(mesh, PlannerConfig.load(workers=1))
+    ready_helper()
+    shared = plan_mesh(mesh, PlannerConfig.load(workers=2, workers_min_path_m=0.0))
+    assert np.array_equal(shared.toolpath.points, alone.toolpath.points)
+    assert np.array_equal(shared.toolpath.extrude, alone.toolpath.extrude)
