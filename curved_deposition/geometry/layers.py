@@ -129,11 +129,18 @@ class Column:
     faces: np.ndarray
     footprint: Polygon
 
-    def field(self, points: np.ndarray) -> np.ndarray:
-        """Signed XY distance (k,) of points (k, 2 or 3) to the footprint edge, positive inside."""
-        xy = shapely.points(np.asarray(points)[:, :2])
-        distance = shapely.distance(self.footprint.boundary, xy)
-        return np.where(shapely.contains(self.footprint, xy), distance, -distance)
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Tell which points (k, 2 or 3) lie inside the footprint, seen from above: (k,) bool.
+
+        The footprint is prepared (indexed) on first use: a column's layers ask for every
+        vertex, and the footprint of a fine part has thousands of corners.
+        """
+        shapely.prepare(self.footprint)
+        return shapely.contains_xy(self.footprint, points[:, 0], points[:, 1])
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Return how far points (k, 2 or 3) lie from the footprint's edge in XY: (k,) mm."""
+        return shapely.distance(self.footprint.boundary, shapely.points(points[:, :2]))
 
     def box(self, mesh: trimesh.Trimesh, z_f: float) -> np.ndarray:
         """Bounds (2, 3) of the column: the footprint's box from z_f to the part's top."""
@@ -403,7 +410,8 @@ def _clip_to_region(to_part: SurfaceDistance, vertices: np.ndarray, faces: np.nd
     """Clip a layer surface to the solid, to z > z_f and to the column; drop tiny faces."""
     vertices, faces = clip_mesh(vertices, faces, vertices[:, 2] - z_f)
     if len(faces) and column is not None:
-        vertices, faces = clip_mesh(vertices, faces, column.field(vertices))
+        vertices, faces = clip_mesh(vertices, faces, signed_field(
+            column.inside(vertices), faces, vertices, column.distance))
     if len(faces) == 0:
         return vertices, faces
     vertices, faces = clip_mesh(vertices, faces,
@@ -415,17 +423,27 @@ def _clip_to_region(to_part: SurfaceDistance, vertices: np.ndarray, faces: np.nd
 
 def _inside_field(to_part: SurfaceDistance, vertices: np.ndarray, faces: np.ndarray,
                   grid: Optional['DistanceGrid'] = None) -> np.ndarray:
-    """Return a field that is positive inside the solid.
+    """Return a field that is positive inside the solid (``signed_field``).
 
-    It is the winding-number sign (read off the grid where one is given) times the exact
-    distance to the part's surface on faces that cross the boundary (where the clip
-    interpolates it), the sign alone elsewhere.
+    The sign is the winding number's (read off the grid where one is given), the distance the
+    part surface's.
     """
     inside = to_part.inside(vertices) if grid is None else grid.contains(to_part, vertices)
+    return signed_field(inside, faces, vertices, to_part)
+
+
+def signed_field(inside: np.ndarray, faces: np.ndarray, vertices: np.ndarray,
+                 distance: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """Return a field (n,) positive at the vertices ``inside``, to clip a mesh along its zero.
+
+    The sign, times the exact ``distance`` to the boundary at the vertices of faces that cross
+    it (where the clip interpolates the field); the sign alone elsewhere, so that the distance
+    is asked for a few vertices only.
+    """
     field = np.where(inside, 1.0, -1.0)
     crossing = inside[faces].any(axis=1) & ~inside[faces].all(axis=1)
     near = np.unique(faces[crossing])
-    field[near] *= to_part(vertices[near])
+    field[near] *= distance(vertices[near])
     return field
 
 
@@ -453,7 +471,7 @@ def _phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
     for _ in range(4):
         keep = (candidates[:, 2] >= z_f) & inside(candidates)
         if column is not None:
-            keep &= column.field(candidates) >= 0
+            keep &= column.inside(candidates)
         pts = candidates[keep]
         if best is not None:
             pts = np.concatenate([pts, best[None]])
