@@ -201,8 +201,8 @@ def _shared(fn: Callable[[Any], Any], jobs: Sequence[Any], helpers: List[_Helper
             sticky: bool = False) -> List[Any]:
     """Run the jobs here and on the helpers as they get ready; kill them if this stops early.
 
-    This process takes jobs from the first, helpers from the last (in a part of mixed layers,
-    curved ones).  Each ready helper is fed by a thread of its own, so it gets its next job
+    This process takes the even jobs first, from the first, helpers the odd ones, from the
+    last (``_queues``).  Each ready helper is fed by a thread of its own, so it gets its next job
     (and its reply is read) while this thread works on one.  ``places`` gets the helper that
     ran each job (None: this process); with ``sticky`` it says where each must run, and a
     helper's jobs come here only if it dies.
@@ -243,10 +243,15 @@ def _queues(count: int, helpers: List[_Helper],
             places: Optional[List[Optional[_Helper]]]) -> Dict[Optional[_Helper], deque]:
     """Return the jobs to do by process: all in one queue (key None), or each where placed.
 
-    A job placed on a helper that has died since is this process's.
+    The one queue holds the even jobs, then the odd ones backwards: this process takes from
+    its front and helpers from its back, so each gets every other job while both have some,
+    a mix of a part's flat and curved layers (the flat ones come first), and the later jobs
+    placed where these ran are as evenly shared (the dome's fills were 1.05 s here against
+    0.67 s in the helper when this process took the first half).  A job placed on a helper
+    that has died since is this process's.
     """
     if places is None:
-        return {None: deque(range(count))}
+        return {None: deque([*range(0, count, 2), *range(count - 1 - count % 2, 0, -2)])}
     queues: Dict[Optional[_Helper], deque] = {None: deque()}
     queues.update((helper, deque()) for helper in helpers)
     for job, place in enumerate(places):

@@ -27,7 +27,7 @@ def ready_helper() -> int:
     while time.monotonic() < deadline:
         last = parallel.ordered_map(os.readlink, [SELF, SELF], 2, lambda fraction: None,
                                     PRELOAD)[-1]
-        if int(last) != os.getpid():        # a ready helper takes the last job
+        if int(last) != os.getpid():        # a ready helper takes the last (odd) job
             return int(last)
         time.sleep(0.2)
     raise AssertionError('no helper got ready within 60 s')
@@ -37,7 +37,7 @@ def test_jobs_are_shared_and_come_back_in_order():
     helper = ready_helper()
     done = []
     pids = parallel.ordered_map(os.readlink, [SELF] * 40, 2, done.append)
-    assert int(pids[-1]) == helper and int(pids[0]) == os.getpid()
+    assert int(pids[1]) == helper and int(pids[0]) == os.getpid()   # each takes its first
     assert {int(p) for p in pids} <= {helper, os.getpid()}
     assert done[-1] == 1.0 and done == sorted(done)
     assert parallel.ordered_map(abs, list(range(-20, 20)), 2, done.append) == [
