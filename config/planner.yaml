@@ -37,8 +37,8 @@ planner:
     travel_lift_mm: 1.0         # a travel move between layers that would pass through printed
     #                             material rises this far above it (0 = straight travel)
     # --- processes ---
-    workers: 0                  # processes sharing the per-layer work (pieces, rings): 0 = one
-    #                             per usable core (at most 8), 1 = all in the planning process
+    workers: 0                  # processes sharing the per-layer work (level sets, rings, fills):
+    #                             0 = one per usable core (at most 8), 1 = all in the planning process
     workers_min_path_m: 20.0    # parts whose path is shorter (estimated: volume / (spacing x
     #                             layer height)) plan in one process: a helper's start (1.3 s
     #                             of imports) would cost more than it saves

@@ -178,17 +178,17 @@ class LayerFill:
         """Return each job's layer path (None for a layer without rings)."""
         start = time.perf_counter()
         done = self.pool.run_where(fill_work, [
-            (i, (self.pool.token, self.layers[i], self.config) + (i, *rest))
-            for i, *rest in jobs], progress)
+            (i, (self.pool.token, i, self.layers[i], self.config, *rest)) for i, *rest in jobs],
+            progress)
         _charge(self.clock, [d[1] for d in done], time.perf_counter() - start)
         return [d[0] for d in done]
 
 
 def fill_work(job: tuple) -> Tuple[Optional[LayerPath], Dict[str, float]]:
     """Fill one layer from the pieces and rings kept here (made again where a helper died)."""
-    token, layer, config, key, start, arrive, leave = job
+    token, key, layer, config, start, arrive, leave = job
     if parallel.kept(token, key) is None:
-        layer_work((token, key, layer, config))
+        layer_work(job[:4])
     pieces, rings = parallel.kept(token, key)
     clock = StageClock()
     path = fill_layer(pieces, rings, layer.index, config, start, clock, arrive, leave)

@@ -88,15 +88,6 @@ class LayerPiece:
             lift = SurfaceNormals(self.vertices, self.normals, tree).to_3d
             object.__setattr__(self, 'lift', lift)
 
-    def __reduce__(self):
-        """Pickle the arrays, not the k-d tree, ring cache or lift the unpickling rebuilds.
-
-        Pieces planned in a helper process come back so (:mod:`parallel`).
-        """
-        lift = None if self.uv is None and self.vertices is not None else self.lift
-        return LayerPiece, (self.polygons, lift, self.vertices, self.uv, self.faces,
-                            self.boundary_distance, self.normals)
-
     def place(self, points: np.ndarray) -> np.ndarray:
         """Layer points (k, 3) of ring points: those traced on the layer itself already are."""
         if self.uv is None and self.vertices is not None:
