@@ -4,6 +4,7 @@
 
 import igl
 import numpy as np
+import pytest
 from scipy.spatial import cKDTree
 import trimesh
 
@@ -12,7 +13,8 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.connect import join_rings
 from curved_deposition.geometry.fill import geodesic_rings, iso_loops
-from curved_deposition.geometry.layers import flat_layers, inside_nodes, Layer
+from curved_deposition.geometry.layers import (clear_of_vertices, flat_layers, inside_nodes,
+                                               Layer, OFF_VERTEX, plane_sections)
 from curved_deposition.geometry.meshtools import boundary_edges
 from curved_deposition.geometry.pieces import layer_pieces
 
@@ -96,3 +98,26 @@ def test_flat_layers_cut_in_one_pass_match_single_sections():
         planar, _ = single.to_2D(to_2D=np.eye(4))
         expected = sum(p.area for p in planar.polygons_full)
         assert abs(layer.area_mm2 - expected) < 1e-9
+
+
+def test_flat_sections_through_vertices_keep_every_loop():
+    # trimesh's section at one of these vertex heights drops a loop: 6 polygons where a hair
+    # above has 7, and 18.6 % of the area off
+    mesh = parts.ribbed_dome()
+    z = mesh.vertices[:, 2]
+    low, high = mesh.bounds[:, 2]
+    heights = np.unique(z[(z > low + 0.01) & (z < high - 0.01)])
+    assert len(heights) > 200
+    above = plane_sections(mesh, heights + 3 * OFF_VERTEX)
+    for at, over in zip(plane_sections(mesh, heights), above):
+        assert len(at) == len(over)
+        assert sum(p.area for p in at) == pytest.approx(sum(p.area for p in over), rel=0.05)
+
+
+def test_section_planes_move_clear_of_vertex_heights_only_where_near():
+    z = np.array([0.0, 1.0, 1.0 + 0.5 * OFF_VERTEX, 2.0])
+    planes = np.array([0.5, 1.0, 2.0 + 0.2 * OFF_VERTEX, 3.0])
+    cleared = clear_of_vertices(planes, z)
+    assert cleared[0] == 0.5 and cleared[3] == 3.0
+    assert (cleared[1:3] > planes[1:3]).all()
+    assert np.abs(cleared[:, None] - z[None]).min() >= OFF_VERTEX * (1 - 1e-9)

@@ -32,7 +32,7 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.layers import (ALONE, build_layers, Column, curved_layers,
-                                               Layer, section_polygons, Share, upper_surface)
+                                               Layer, plane_sections, Share, upper_surface)
 from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 from curved_deposition.geometry.pieces import rimmed_components
 
@@ -223,7 +223,7 @@ def _rests(mesh: trimesh.Trimesh, column: Column, z_f: float, config: PlannerCon
     """Tell whether most of the footprint is solid half a layer below the split height."""
     if z_f <= mesh.bounds[0, 2] + 1e-9:
         return True
-    below = shapely.union_all(_sections(mesh, [z_f - 0.5 * config.layer_height_mm])[0])
+    below = shapely.union_all(plane_sections(mesh, [z_f - 0.5 * config.layer_height_mm])[0])
     area = column.footprint.area
     return area > 0 and column.footprint.intersection(below).area >= SUPPORTED * area
 
@@ -235,14 +235,7 @@ def _flat_sections(mesh: trimesh.Trimesh, columns: List[Tuple[Column, float]],
     h = config.layer_height_mm
     heights = z0 + (np.arange(int(math.ceil((z1 - z0) / h))) + 0.5) * h
     return [(float(z), _flat_section(section, z, columns, config))
-            for z, section in zip(heights, _sections(mesh, heights))]
-
-
-def _sections(mesh: trimesh.Trimesh, heights: np.ndarray) -> List[Tuple[Polygon, ...]]:
-    """Cross-sections of the solid at the given heights as XY polygons, cut in one pass."""
-    cuts = mesh.section_multiplane(plane_origin=[0.0, 0.0, 0.0],
-                                   plane_normal=[0.0, 0.0, 1.0], heights=list(heights))
-    return [section_polygons(cut) for cut in cuts]
+            for z, section in zip(heights, plane_sections(mesh, heights))]
 
 
 def _stacks(levels: List[List[Layer]], supports: Supports, kind: str = 'flat', first: int = 0,

@@ -47,6 +47,7 @@ SEED_SAMPLES = 150     # points per round refining the deepest point from a coar
 COARSE = 4             # that coarse grid's step, in steps of the finest level-set grid
 RING_STRETCH = 4.0 / 3.0  # rings widen at most this much (the thinnest slab of 2+ is 0.75 h)
 RING_SQUEEZE = 0.9  # and narrow at most this much, to fit a narrow piece's rings to its slab
+OFF_VERTEX = 1e-5   # mm: a section plane this near a vertex's height is cut this much higher
 
 
 def in_turn(fn: Callable[[Any], Any], jobs: List[Any]) -> List[Any]:
@@ -195,11 +196,8 @@ def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> L
     heights, thickness = stack_levels(z_top - z0, config.layer_height_mm)
     if len(heights) == 0:
         return []
-    sections = mesh.section_multiplane(plane_origin=[0.0, 0.0, z0], plane_normal=[0.0, 0.0, 1.0],
-                                       heights=heights)
     layers = []
-    for height, section in zip(heights, sections):
-        polygons = section_polygons(section)
+    for height, polygons in zip(heights, plane_sections(mesh, z0 + heights)):
         if polygons:
             layers.append(Layer(index=len(layers), kind='flat', height_mm=float(z0 + height),
                                 polygons=polygons, thickness_mm=thickness))
@@ -218,6 +216,33 @@ def stack_levels(total: float, h: float) -> Tuple[np.ndarray, float]:
     count = max(int(round(total / h)), 1)
     thickness = total / count
     return (np.arange(count) + 0.5) * thickness, thickness
+
+
+def plane_sections(mesh: trimesh.Trimesh, heights: np.ndarray) -> List[Tuple[Polygon, ...]]:
+    """Cross-sections of the solid at ``heights`` (mm) as XY polygons, cut in one pass.
+
+    A plane through a vertex touches the outline at a point or runs along a flat face, where
+    trimesh's section can drop a loop (the Staunton pawn as filed, at z = 23.0 mm: one
+    polygon of 42.7 mm² where a hair above gives two of 77.5 mm²), so such a plane is cut
+    OFF_VERTEX above it (``clear_of_vertices``; 1e-6 mm above a pinch of the 10 mm ribbed
+    dome a loop was still lost, 3e-6 mm above it not).
+    """
+    cuts = mesh.section_multiplane(
+        plane_origin=[0.0, 0.0, 0.0], plane_normal=[0.0, 0.0, 1.0],
+        heights=list(clear_of_vertices(np.asarray(heights, dtype=float), mesh.vertices[:, 2])))
+    return [section_polygons(cut) for cut in cuts]
+
+
+def clear_of_vertices(levels: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Return plane heights moved up OFF_VERTEX at a time until none is that near a vertex z."""
+    z, levels = np.sort(z), levels.copy()
+    for _ in range(100):
+        i = np.clip(np.searchsorted(z, levels), 1, len(z) - 1)
+        near = np.minimum(np.abs(z[i] - levels), np.abs(z[i - 1] - levels)) < OFF_VERTEX
+        if not near.any():
+            break
+        levels[near] += OFF_VERTEX
+    return levels
 
 
 def section_polygons(section: Optional[trimesh.path.Path2D]) -> Tuple[Polygon, ...]:
