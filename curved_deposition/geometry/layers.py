@@ -48,6 +48,7 @@ COARSE = 4             # that coarse grid's step, in steps of the finest level-s
 RING_STRETCH = 4.0 / 3.0  # rings widen at most this much (the thinnest slab of 2+ is 0.75 h)
 RING_SQUEEZE = 0.9  # and narrow at most this much, to fit a narrow piece's rings to its slab
 OFF_VERTEX = 1e-5   # mm: a section plane this near a vertex's height is cut this much higher
+CLEAR_STEPS = 100   # at most this many such steps (1e-3 mm)
 
 
 def in_turn(fn: Callable[[Any], Any], jobs: List[Any]) -> List[Any]:
@@ -234,9 +235,13 @@ def plane_sections(mesh: trimesh.Trimesh, heights: np.ndarray) -> List[Tuple[Pol
 
 
 def clear_of_vertices(levels: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Return plane heights moved up OFF_VERTEX at a time until none is that near a vertex z."""
+    """Return plane heights moved up OFF_VERTEX at a time until none is that near a vertex z.
+
+    At most CLEAR_STEPS steps: a mesh whose vertex heights are denser than that leaves the
+    plane where it got to.
+    """
     z, levels = np.sort(z), levels.copy()
-    for _ in range(100):
+    for _ in range(CLEAR_STEPS):
         i = np.clip(np.searchsorted(z, levels), 1, len(z) - 1)
         near = np.minimum(np.abs(z[i] - levels), np.abs(z[i - 1] - levels)) < OFF_VERTEX
         if not near.any():
