@@ -5,6 +5,7 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
+find_package(sensor_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
@@ -12,7 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   msg/ExecutionStatus.msg
   srv/PlanDeposition.srv
   action/PlanDeposition.action
-  DEPENDENCIES geometry_msgs nav_msgs trajectory_msgs
+  DEPENDENCIES geometry_msgs nav_msgs sensor_msgs trajectory_msgs
 )
 
 # ROS 2 from PyPI wheels: the exported *__rosidl_generator_py targets of the message packages list
