@@ -7,7 +7,7 @@ urdf: example-robot-data:robots/ur_description/urdf/ur10_robot.urdf
 base_frame: base_link
 joints: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint,
          wrist_3_joint]
-seed: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]   # IK start and rest posture: tool down
+seed: [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]   # IK start and home (rest) posture: tool down
 tool:
   parent_frame: tool0
   offset_mm: [0.0, 0.0, 120.0]    # nozzle tip in tool0

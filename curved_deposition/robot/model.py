@@ -307,6 +307,11 @@ class Robot:
             positions[k] = placement.translation
         return rotations, positions
 
+    @property
+    def home_joints(self) -> np.ndarray:
+        """Return the home posture (j,) in actuated joints: the config's rest posture (seed)."""
+        return self.actuate(self.seed)[0]
+
     def actuate(self, q_ik: np.ndarray) -> np.ndarray:
         """Actuated joint values (k, j) of IK configurations (k, nq)."""
         return np.atleast_2d(q_ik).copy()
