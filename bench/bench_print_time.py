@@ -30,7 +30,7 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.registry import load_robot
 
 SAMPLE = Path(__file__).resolve().parents[1] / 'samples' / 'domed_star.stl'
 PARTS = {'star': lambda: trimesh.load(SAMPLE), 'sphere': parts.sphere,

@@ -28,7 +28,7 @@ from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.robot.ik import IKSettings, Solver
 from curved_deposition.robot.joints import plan_joints
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.registry import load_robot
 
 ROBOTS = ('ur5', 'hexapod')
 RADIUS_MM = 100.0

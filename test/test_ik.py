@@ -12,7 +12,7 @@ from robot_paths import cap_spiral
 
 from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_base
 from curved_deposition.robot.ik import anchor_indices, blend, IKSettings, Solver
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.registry import load_robot
 
 
 @pytest.fixture(scope='module', params=['ur5', 'hexapod'])

@@ -19,7 +19,7 @@ from curved_deposition.geometry import parts
 from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_base
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints, search_offsets
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.registry import load_robot
 from curved_deposition.ros.loopback import Polyline
 
 ROBOTS = ('ur5', 'hexapod')

@@ -24,7 +24,8 @@ from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.outputs.gcode import MachineConfig, read_gcode, write_gcode
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints
-from curved_deposition.robot.model import load_robot, robot_names, RobotConfig
+from curved_deposition.robot.model import robot_names, RobotConfig
+from curved_deposition.robot.registry import load_robot
 
 ROBOTS = ('ur5', 'hexapod')
 PARTS = {'domed_star': parts.domed_star, 'flat_top_dome': parts.flat_top_dome}

@@ -8,7 +8,8 @@ import pytest
 
 from curved_deposition.errors import PlanError
 from curved_deposition.robot.model import (
-    example_robot_data_dir, load_robot, pose_matrix, robot_names, RobotConfig)
+    example_robot_data_dir, pose_matrix, robot_names, RobotConfig)
+from curved_deposition.robot.registry import load_robot
 
 
 @pytest.fixture(scope='module')

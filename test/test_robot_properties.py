@@ -19,7 +19,8 @@ from curved_deposition.geometry import parts
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints
-from curved_deposition.robot.model import load_robot, pose_matrix
+from curved_deposition.robot.model import pose_matrix
+from curved_deposition.robot.registry import load_robot
 
 CASES = 6
 SEED = 9

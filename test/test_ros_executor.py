@@ -8,7 +8,7 @@ import pytest
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.registry import load_robot
 from curved_deposition.ros import conversions as cv
 from curved_deposition.ros.loopback import Polyline
 from curved_deposition.ros.node_support import LATCHED

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from curved_deposition.errors import PlanError
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.registry import load_robot
 from curved_deposition.robot.timing import (
     filter_width, finite_difference_check, initial_caps, joint_spline, Limits, moving_average,
     ruckig_profile, sample_profile, time_spline, timing_grid, toppra_speeds, usage)

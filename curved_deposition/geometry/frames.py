@@ -13,6 +13,8 @@ from typing import Tuple
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from curved_deposition.errors import PlanError
+
 M_PER_MM = 1e-3
 
 
@@ -74,3 +76,21 @@ def layer_colour(layer: int, layers: int) -> Tuple[float, float, float, float]:
     """Colour a layer (r, g, b, a): blue for the first through green to red for the last."""
     hue = 2.0 / 3.0 * (1.0 - layer / max(layers - 1, 1))
     return (*colorsys.hsv_to_rgb(hue, 1.0, 1.0), 1.0)
+
+
+def check_placement(placement: np.ndarray) -> np.ndarray:
+    """
+    Return a part placement as a (4, 4) float array after checking it is a rigid transform.
+
+    placement : (4, 4) float, pose of the part frame in the robot base frame, translation m
+    """
+    matrix = np.asarray(placement, dtype=float)
+    if matrix.shape != (4, 4) or not np.isfinite(matrix).all():
+        raise PlanError(f'part placement must be a finite 4x4 matrix, got shape {matrix.shape}')
+    rotation = matrix[:3, :3]
+    if (not np.allclose(matrix[3], (0.0, 0.0, 0.0, 1.0))
+            or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6)
+            or np.linalg.det(rotation) <= 0.0):
+        raise PlanError('part placement must be a rigid transform: orthonormal rotation with '
+                        'determinant +1 and last row [0, 0, 0, 1]')
+    return matrix

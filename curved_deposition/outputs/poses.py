@@ -17,33 +17,14 @@ from typing import Optional
 
 import numpy as np
 
-from curved_deposition.errors import PlanError
 from curved_deposition.geometry.frames import (
-    axis_quaternions, part_axes_in_base, part_points_in_base)
+    axis_quaternions, check_placement, part_axes_in_base, part_points_in_base)
 from curved_deposition.geometry.path import Toolpath
 
 LOG = logging.getLogger(__name__)
 
 PART_COLUMNS = ('x_mm', 'y_mm', 'z_mm', 'qx', 'qy', 'qz', 'qw')
 BASE_COLUMNS = ('base_x_m', 'base_y_m', 'base_z_m', 'base_qx', 'base_qy', 'base_qz', 'base_qw')
-
-
-def check_placement(placement: np.ndarray) -> np.ndarray:
-    """
-    Return a part placement as a (4, 4) float array after checking it is a rigid transform.
-
-    placement : (4, 4) float, pose of the part frame in the robot base frame, translation m
-    """
-    matrix = np.asarray(placement, dtype=float)
-    if matrix.shape != (4, 4) or not np.isfinite(matrix).all():
-        raise PlanError(f'part placement must be a finite 4x4 matrix, got shape {matrix.shape}')
-    rotation = matrix[:3, :3]
-    if (not np.allclose(matrix[3], (0.0, 0.0, 0.0, 1.0))
-            or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6)
-            or np.linalg.det(rotation) <= 0.0):
-        raise PlanError('part placement must be a rigid transform: orthonormal rotation with '
-                        'determinant +1 and last row [0, 0, 0, 1]')
-    return matrix
 
 
 def placed_poses(toolpath: Toolpath, placement: Optional[np.ndarray] = None) -> tuple:

@@ -25,15 +25,16 @@ import numpy as np
 
 from curved_deposition.errors import PlanError, UnreachableError
 from curved_deposition.geometry.axis import deviation_deg, unit
-from curved_deposition.geometry.frames import m_to_mm, part_axes_in_base, part_points_in_base
+from curved_deposition.geometry.frames import (check_placement, m_to_mm, part_axes_in_base,
+                                               part_points_in_base)
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
-from curved_deposition.outputs.poses import check_placement
 from curved_deposition.robot.deposit import (
     axis_figures, between_points, binding_limit, Deposit, deposit, part_axes, path_point_of,
     point_times, SLOW_SHARE, speed_figures)
 from curved_deposition.robot.ik import blend, position_axis_errors, Solver
-from curved_deposition.robot.model import load_robot, Robot
+from curved_deposition.robot.model import Robot
+from curved_deposition.robot.registry import load_robot
 from curved_deposition.robot.timing import (
     finite_difference_check, joint_spline, JointSpline, parameter_steps, time_spline, Timing)
 

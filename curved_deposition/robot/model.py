@@ -389,13 +389,3 @@ def _is_revolute(model: pin.Model, name: str) -> bool:
     if 'Revolute' in kind or kind.startswith('JointModelR'):
         return True
     raise PlanError(f'joint {name} is {kind}: only revolute and prismatic IK joints are supported')
-
-
-def load_robot(robot: str, **overrides: Any) -> Robot:
-    """Build the robot named ``robot`` (config/<robot>.yaml), with config overrides."""
-    from curved_deposition.robot.hexapod import Hexapod  # a Robot subclass: imported at use
-    config = RobotConfig.load(robot, **overrides)
-    kinds = {'serial': SerialArm, 'hexapod': Hexapod}
-    if config.kind not in kinds:
-        raise PlanError(f'{config.name}: kind must be one of {sorted(kinds)}, got {config.kind!r}')
-    return kinds[config.kind](config)

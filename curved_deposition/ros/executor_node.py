@@ -27,7 +27,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.frames import m_to_mm
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.registry import load_robot
 from curved_deposition.ros import conversions as cv
 from curved_deposition.ros.loopback import Polyline, TrajectorySampler
 from curved_deposition.ros.node_support import declare_yaml_parameters, LATCHED, spin
