@@ -1,6 +1,6 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""The README's "Jazzy workspace" commands, run in a temporary workspace against the venv's ROS.
+"""The "Jazzy workspace" commands of docs/ros.md, run in a temporary workspace with the venv's ROS.
 
 The repository (its tracked and new files, as a stand-in remote) is cloned into ``ws/src``;
 rosdep resolves every key of both package.xml files for Jazzy on Ubuntu 24.04 against the
@@ -30,17 +30,17 @@ from curved_deposition_interfaces.srv import PlanDeposition
 ROOT = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 ROSDISTRO = ROOT / 'test' / 'data' / 'rosdistro'
-README_SECTION = '### Jazzy workspace'
+WORKSPACE_DOC, WORKSPACE_SECTION = ROOT / 'docs' / 'ros.md', '## In a Jazzy workspace'
 
 
 def readme_block(number: int) -> str:
-    """Return the text of the number-th bash block of the README's Jazzy workspace section."""
-    text = (ROOT / 'README.md').read_text(encoding='utf-8')
-    return text.split(README_SECTION, 1)[1].split('```bash')[number + 1].split('```', 1)[0]
+    """Return the text of the number-th bash block of the docs' Jazzy workspace section."""
+    text = WORKSPACE_DOC.read_text(encoding='utf-8')
+    return text.split(WORKSPACE_SECTION, 1)[1].split('```bash')[number + 1].split('```', 1)[0]
 
 
 def readme_commands() -> list:
-    """Return the commands of the README's Jazzy workspace block, one string each."""
+    """Return the commands of the docs' Jazzy workspace block, one string each."""
     return [line.split('  #', 1)[0].strip() for line in readme_block(0).splitlines()
             if line.strip() and not line.lstrip().startswith('#')]
 
@@ -85,7 +85,7 @@ def run(command: str, cwd: Path, env: dict, timeout: float) -> str:
 
 
 def as_run_here(command: str, ws: Path) -> str:
-    """Adapt one README command to this machine: the local repository, rosdep offline."""
+    """Adapt one workspace command to this machine: the local repository, rosdep offline."""
     command = command.replace('~/ws', str(ws)).replace('<repo>', str(ws.parent / 'remote'))
     if command.split()[:2] == ['rosdep', 'install']:
         # No apt here, no network: print what would be installed for Jazzy on noble.
@@ -98,7 +98,7 @@ def as_run_here(command: str, ws: Path) -> str:
 
 @pytest.fixture(scope='module')
 def workspace(tmp_path_factory) -> dict:
-    """Run the README's Jazzy workspace commands in a new workspace; return paths and outputs."""
+    """Run the Jazzy workspace commands of docs/ros.md in a new workspace; return the outputs."""
     tmp = tmp_path_factory.mktemp('jazzy')
     ws = tmp / 'ws'
     ws.mkdir()
@@ -151,7 +151,7 @@ def test_colcon_lists_both_packages_from_the_workspace_root(workspace):
     listed = run(command.replace('colcon build', 'colcon list --names-only'), workspace['ws'],
                  workspace['env'], 60).split()
     assert sorted(listed) == ['curved_deposition', 'curved_deposition_interfaces']
-    # Without the README's paths colcon stops at the root package (README: Known limits).
+    # Without the documented paths colcon stops at the root package (docs/limits.md).
     plain = run('colcon list --names-only', workspace['ws'], workspace['env'], 60).split()
     assert plain == ['curved_deposition']
 
