@@ -19,6 +19,7 @@ import subprocess
 import tempfile
 import time
 
+import numpy as np
 import trimesh
 
 DEFINITIONS = Path('/usr/share/cura/resources/definitions')
@@ -72,8 +73,7 @@ def definitions_dir() -> Path:
 def _settings(stl: Path, layer_height_mm: float, line_width_mm: float,
               speed_mm_s: float | None) -> dict[str, str]:
     """Return the -s settings: layers, widths, 100 % infill, a build volume that fits the part."""
-    extent = trimesh.load(str(stl), force='mesh').extents
-    size = f'{2 * float(max(extent)) + 20:.0f}'
+    size = str(_settings_size(trimesh.load(str(stl), force='mesh')))
     settings = {'layer_height': layer_height_mm, 'layer_height_0': layer_height_mm,
                 'infill_sparse_density': 100, 'infill_line_distance': line_width_mm,
                 'infill_pattern': 'lines', 'top_layers': 0, 'bottom_layers': 999999,
@@ -113,3 +113,41 @@ def slice_stl(stl_path, out_dir, layer_height_mm: float = 0.4, line_width_mm: fl
     if done.returncode != 0:
         raise RuntimeError(f'CuraEngine failed on {stl}: {done.stderr.strip()[-300:]}')
     return CuraResult(wall_s=wall, print_s=print_seconds(gcode), gcode=gcode)
+
+
+def gcode_beads(gcode: Path, mesh: trimesh.Trimesh, layer_height_mm: float = 0.4,
+                line_width_mm: float = 0.4):
+    """Return CuraEngine's depositing moves as beads in the mesh's frame (surface_error.Beads).
+
+    A G0/G1 move deposits when absolute E grows (M82; G92 resets E).  The bead's centre is the
+    nozzle Z minus half a layer, its axis vertical.  CuraEngine centres the part in XY and puts
+    it on the bed, so the moves are shifted back by the part's XY centre and lowest Z.
+    """
+    from curved_deposition.geometry.surface_error import Beads
+    x = y = z = e = 0.0
+    starts, ends = [], []
+    for line in gcode.read_text().splitlines():
+        if line.startswith('G92'):
+            e = float(re.search(r'E([-0-9.]+)', line).group(1)) if 'E' in line else e
+            continue
+        if not line.startswith(('G0 ', 'G1 ')):
+            continue
+        values = dict(re.findall(r'([XYZE])([-0-9.]+)', line.split(';')[0]))
+        new = (float(values.get('X', x)), float(values.get('Y', y)), float(values.get('Z', z)))
+        new_e = float(values.get('E', e))
+        if new_e > e + 1e-9 and new[:2] != (x, y):
+            starts.append((x, y, z))
+            ends.append(new)
+        (x, y, z), e = new, new_e
+    starts, ends = np.array(starts, dtype=float), np.array(ends, dtype=float)
+    size = float(_settings_size(mesh))
+    shift = np.array([*(0.5 * (mesh.bounds[0, :2] + mesh.bounds[1, :2]) - size / 2.0),
+                      mesh.bounds[0, 2] - 0.5 * layer_height_mm])
+    count = len(starts)
+    return Beads(starts + shift, ends + shift, np.tile([0.0, 0.0, 1.0], (count, 1)),
+                 np.full(count, layer_height_mm), np.full(count, line_width_mm))
+
+
+def _settings_size(mesh: trimesh.Trimesh) -> float:
+    """Return the build plate size that _settings gives CuraEngine for this part, mm."""
+    return round(2 * float(max(mesh.extents)) + 20)

@@ -36,6 +36,9 @@ planner:
     holder_radius_mm: 12.0      # radius of the holder (heater block, carriage), a cylinder
     travel_lift_mm: 1.0         # a travel move between layers that would pass through printed
     #                             material rises this far above it (0 = straight travel)
+    # --- checks ---
+    top_surface_samples: 2000   # points on the followable upward faces for summary.json's
+    #                             top_surface error (geometry/surface_error.py); 0 = not measured
     # --- processes ---
     workers: 0                  # processes sharing the per-layer work (level sets, rings, fills):
     #                             0 = one per usable core (at most 8), 1 = all in the planning process

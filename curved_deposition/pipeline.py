@@ -29,6 +29,8 @@ from curved_deposition.geometry.path import (
     fill_layer, fill_layers, FillJob, fitted_rings, join_layers, LayerPath, Toolpath)
 from curved_deposition.geometry.pieces import layer_pieces
 from curved_deposition.geometry.shell import plan_shell, ShellPath
+from curved_deposition.geometry.surface_error import (layer_bead_sizes, toolpath_beads,
+                                                      top_surface_error)
 
 LOG = logging.getLogger(__name__)
 Progress = Callable[[str, float], None]
@@ -113,7 +115,9 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
     notify('path', 0.0)
     toolpath, hops = clock.run('path', join_layers, paths, config)
     notify('path', 1.0)
+    top = clock.run('top_surface', measure_top_surface, mesh, config, layers, toolpath)
     summary = summarise(mesh, config, layers, toolpath, stats, layer_info, clock, repairs)
+    summary['top_surface'] = top
     summary['max_layer_hop_mm'] = max(hops, default=0.0)
     summary['sub_volumes'] = volumes
     summary['clearance_conflicts'] = layer_info.get('clearance_conflicts', 0)
@@ -123,6 +127,17 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
         raise _DoesNotFit(f"the planned path would deposit {summary['volume_ratio']:.2f} x the "
                           f'part volume with {config.layer_method} layers')
     return Plan(toolpath=toolpath, layers=layers, summary=summary, part=mesh, layer_stats=stats)
+
+
+def measure_top_surface(mesh: trimesh.Trimesh, config: PlannerConfig, layers: List[Layer],
+                        toolpath: Toolpath) -> dict:
+    """Return the top-surface error of the plan's beads (geometry/surface_error.py), or {}."""
+    if config.top_surface_samples <= 0:
+        return {}
+    heights, widths = layer_bead_sizes(toolpath, layers, config.path_spacing_mm,
+                                       config.layer_height_mm)
+    return top_surface_error(mesh, toolpath_beads(toolpath, heights, widths),
+                             config.max_tilt_deg, config.top_surface_samples)
 
 
 def layer_workers(mesh: trimesh.Trimesh, config: PlannerConfig) -> int:
