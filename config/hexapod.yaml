@@ -54,3 +54,9 @@ timing:
   limit_margin: 0.95              # TOPP-RA plans to this fraction of the scaled v/a limits
   jerk_method: fir                # after TOPP-RA: fir (moving average of u(t)) | ruckig
   #                                 (1-D offline ruckig on u; README, Robots: measured)
+approach:                         # moves before and after the path: ruckig (robot/approach.py)
+  distance_mm: 20.0               # from home (or the given start state) to rest this far above
+  #                                 the first path point along its nozzle axis, then down onto
+  #                                 it; after the path, up this far along the last point's axis
+  speed_mm_s: 20.0                # largest nozzle speed on those two lines
+  return_home: true               # then back to the home posture (seed); false: stay above

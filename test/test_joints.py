@@ -5,8 +5,9 @@
 Acceptance (issue 3), for the UR5 and the hexapod on the sphere, the domed star and the dome
 shell: forward kinematics of every IK solution within 0.01 mm and 0.1 deg of its path point;
 the trajectory, sampled at >= 250 Hz, within every joint position, velocity, acceleration and
-jerk limit (finite differences); the nozzle within the path tolerance at every sample (distance
-to the path polyline, not to the planner's own chords); at rest at both ends.
+jerk limit (finite differences); the nozzle within the path tolerance at every sample of the
+path (distance to the path polyline, not to the planner's own chords); at rest at both ends
+(at home: the trajectory now comes from home and returns there, issue 22) and on the path's.
 """
 
 import numpy as np
@@ -78,13 +79,17 @@ def assert_acceptable(robot, toolpath, plan) -> None:
     for bound in (limits.velocity, limits.acceleration, limits.jerk):
         derivative = np.diff(derivative, axis=0) / dt[0]
         assert np.all(np.abs(derivative) <= bound * (1 + MARGIN))
-    # the nozzle stays within the tolerance of the path polyline at every sample
-    sampled, _ = robot.nozzle(plan.positions)
+    # the nozzle stays within the tolerance of the path polyline at every sample on the path
+    # (before it the approach from home, after it the retreat: test_approach.py)
+    sampled, _ = robot.nozzle(plan.positions[plan.on_path])
     distance = Polyline(points, neighbours=32).distances(sampled) * 1e3
     assert distance.max() <= c.timing_path_tolerance_mm
-    # at rest at both ends, on the first and last path points
+    # at rest at both ends, at home; at rest at both ends of the path, on its first and last
+    # points
+    first, last = plan.path_span
     for array in (plan.velocities, plan.accelerations):
-        np.testing.assert_allclose(array[[0, -1]], 0.0, atol=1e-12)
+        np.testing.assert_allclose(array[[0, first, last, -1]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(plan.positions[[0, -1]], [robot.home_joints] * 2, atol=1e-12)
     ik_tolerance_m = c.ik_position_tolerance_mm * 1e-3
     np.testing.assert_allclose(sampled[[0, -1]], points[[0, -1]], rtol=0, atol=ik_tolerance_m)
 
@@ -106,7 +111,7 @@ def test_spiral_plan_is_acceptable(robot, spiral, spiral_plan):
 def test_tool_speed_follows_the_print_speed_where_the_limits_allow(robot):
     gentle = cap_spiral(radius=80.0, max_tilt_deg=10.0, spacing=2.0)   # wide, slowly turning
     plan = plan_joints(gentle, robot)
-    tips, _ = robot.nozzle(plan.positions)
+    tips, _ = robot.nozzle(plan.positions[plan.on_path])     # the approach moves faster
     speed = np.linalg.norm(np.diff(tips, axis=0), axis=1) * 1e3 * 250.0
     print_speed = robot.config.print_speed_mm_s
     assert speed.max() <= print_speed * 1.05      # the cap is per knot segment's chord

@@ -3,7 +3,8 @@
 """Issue 9 acceptance: the domed star and the 20 mm flat-top dome deposit at print speed.
 
 For the UR5 and the hexapod, measured here from the trajectory itself, not from the report:
-bead length / motion time >= 0.8 x the print speed; every 250 Hz sample within the position,
+bead length / time on the path >= 0.8 x the print speed (the approach from home and the
+retreat, issue 22, lay no bead: flat there); every 250 Hz sample within the position,
 velocity, acceleration and jerk limits (finite differences); the nozzle within 0.1 mm of the
 path; the nozzle axis within the cone of the layer normal and within max_tilt_deg of +Z;
 ``bead_mm`` non-decreasing, ending within 0.5 % of the depositing path length, its rate within
@@ -65,8 +66,8 @@ def small_planned(request, small_part):
 
 
 def nozzle_in_part(robot, plan):
-    """Sample tips (k, 3) mm and unit axes (k, 3) in the part frame, by forward kinematics."""
-    tips, axes = robot.nozzle(plan.positions)
+    """Tips (k, 3) mm and unit axes (k, 3), part frame, of the samples on the path (FK)."""
+    tips, axes = robot.nozzle(plan.positions[plan.on_path])
     rotation, origin = plan.part_pose[:3, :3], plan.part_pose[:3, 3]
     return (tips - origin) @ rotation * 1e3, axes @ rotation
 
@@ -87,7 +88,8 @@ def normals_at_sample_times(toolpath, plan):
     at the nearest point in space will not do: where a ring turns tightly (an icosahedron's
     apex) the normal turns 20 deg within the 0.1 mm the nozzle may cut the corner by.
     """
-    position = np.interp(plan.times, plan.path_times, np.arange(len(toolpath.points)))
+    position = np.interp(plan.times[plan.on_path], plan.path_times,
+                         np.arange(len(toolpath.points)))
     point = np.clip(np.floor(position).astype(int), 0, len(toolpath.points) - 2)
     fraction = (position - point)[:, None]
     normals = toolpath.layer_normals
@@ -97,7 +99,9 @@ def normals_at_sample_times(toolpath, plan):
 
 def test_bead_is_laid_at_print_speed(planned):
     robot, toolpath, _, plan = planned
-    ratio = plan.bead_mm[-1] / plan.times[-1] / robot.config.print_speed_mm_s
+    first, last = plan.path_span                  # the approach and retreat lay no bead
+    ratio = plan.bead_mm[-1] / (plan.times[last] - plan.times[first]) / \
+        robot.config.print_speed_mm_s
     assert ratio >= 0.8, plan.summary()['binding']
     assert plan.summary()['print_speed_ratio'] == pytest.approx(ratio)
 
@@ -146,7 +150,10 @@ def assert_on_path_in_cone(robot, toolpath, config, plan):
 
 def test_bead_follows_the_nozzle(planned):
     robot, toolpath, _, plan = planned
-    bead = plan.bead_mm
+    first, last = plan.path_span
+    assert np.all(plan.bead_mm[:first + 1] == 0.0)           # flat during the approach ...
+    assert np.all(plan.bead_mm[last:] == plan.bead_mm[-1])    # ... and the retreat
+    bead = plan.bead_mm[plan.on_path]
     assert bead[0] == 0.0 and np.all(np.diff(bead) >= 0.0)
     assert abs(bead[-1] / toolpath.length_mm - 1.0) <= 0.005
     tips, _ = nozzle_in_part(robot, plan)

@@ -12,7 +12,9 @@ would leave the path, or its axis the planned axis, by more than half the tolera
 smoothed only within it. It times the spline (TOPP-RA and a jerk pass,
 :mod:`curved_deposition.robot.timing`), checks every sample (forward kinematics against the
 path and its axes, finite differences against the joint limits) and measures what it deposits
-(:mod:`curved_deposition.robot.deposit`).
+(:mod:`curved_deposition.robot.deposit`). The approach from home (or a given start state) and
+the retreat after the path are ruckig moves around it (:mod:`curved_deposition.robot.approach`);
+``JointPlan.path_span`` says which samples follow the path.
 """
 
 from dataclasses import dataclass, replace
@@ -29,6 +31,7 @@ from curved_deposition.geometry.frames import m_to_mm, part_axes_in_base, part_p
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.outputs.poses import check_placement
+from curved_deposition.robot.approach import approach_and_retreat, Move
 from curved_deposition.robot.deposit import (
     axis_figures, between_points, binding_limit, Deposit, deposit, part_axes, path_point_of,
     point_times, SLOW_SHARE, speed_figures)
@@ -65,6 +68,8 @@ class JointPlan:
     bead_mm : (k,) bead deposited by each sample, mm (:mod:`curved_deposition.robot.deposit`)
     path_times : (n,) s, when the nozzle passes each path point
     report : the measured figures of :meth:`summary`
+    path_span : first and last sample on the path; before it the approach, after it the
+        retreat (:mod:`curved_deposition.robot.approach`), where bead_mm stays flat
     """
 
     robot: str
@@ -79,6 +84,12 @@ class JointPlan:
     bead_mm: np.ndarray
     path_times: np.ndarray
     report: dict
+    path_span: Tuple[int, int]
+
+    @property
+    def on_path(self) -> slice:
+        """Return the slice of the samples that follow the path (:attr:`path_span`)."""
+        return slice(self.path_span[0], self.path_span[1] + 1)
 
     def summary(self) -> dict:
         """Return the summary.json ``robot`` object."""
@@ -128,11 +139,14 @@ KNOT_FIELDS = ('positions', 'directions', 'q_ik', 'q', 'index', 'exact')
 
 
 def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional[Progress] = None,
-                part_pose: Optional[np.ndarray] = None) -> JointPlan:
+                part_pose: Optional[np.ndarray] = None, start: Optional[np.ndarray] = None,
+                start_name: str = 'start state') -> JointPlan:
     """Solve and time the joints of ``robot`` (name or Robot) along ``toolpath``.
 
     part_pose : (4, 4) float, part frame in the robot base frame, translation m; None = the
         robot's default placement (searched for when its config says ``placement.search``)
+    start : (j,) actuated joints (``joint_names`` order) the robot rests at before the plan;
+        None = its home posture. start_name : where the start comes from, for the report
     Raises UnreachableError naming the first points out of reach, PlanError if the trajectory
     cannot be verified; a progress callback raising PlanCancelled stops it.
     """
@@ -156,7 +170,7 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     n = len(path_positions)
     knots = Knots(*targets, ik.q, path_positions, np.arange(n), np.ones(n, dtype=bool))
     notify('timing', 0.0)
-    start = time.perf_counter()
+    begin = time.perf_counter()
     kept = thin_knots(robot, knots)
     refined, spline = refine_knots(solver, kept, knots)
     spline = measured_tool_ratio(robot, spline, refined)
@@ -172,20 +186,36 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     report.update(deposit_report(robot, path, pose, timing, laid))
     report.update(knots=len(refined.q), path_points_skipped=int(n - refined.exact.sum()),
                   knots_inserted=int((~refined.exact).sum()), repeated_points=int((~keep).sum()),
-                  timing_seconds=time.perf_counter() - start,
+                  timing_seconds=time.perf_counter() - begin,
                   parameterisation_seconds=timing.seconds, timing_rounds=timing.rounds,
                   timing_stretch=timing.stretch)
+    moves = approach_and_retreat(solver, *((ik.q[i], targets[0][i], targets[1][i])
+                                           for i in (0, -1)),
+                                 start, 'home' if start is None else start_name)
+    whole, span = moves.around(Move(timing.positions, timing.velocities, timing.accelerations))
+    times = np.arange(len(whole.positions)) / c.timing_sample_rate_hz
+    limits = finite_difference_check(times, whole.positions, robot.limits)
+    if not limits['ok']:
+        raise PlanError(f'{robot.name}: the trajectory with its approach and retreat breaks a '
+                        f'joint limit: ratios {limits}')
+    report.update(moves.report, duration_s=float(times[-1]), path_duration_s=timing.duration,
+                  samples=len(times), limits_ok=True,
+                  limit_usage={k: limits[k] for k in ('velocity', 'acceleration', 'jerk')})
     notify('timing', 1.0)
-    LOG.info('%s: %d points, %.1f s of motion (%.2f x the print speed), deviation %.4f mm',
-             robot.name, len(toolpath.points), timing.duration, report['print_speed_ratio'],
-             report['max_path_deviation_mm'])
+    LOG.info('%s: %d points, %.1f s of motion (%.2f x the print speed), deviation %.4f mm; '
+             'approach %.1f s, retreat %.1f s', robot.name, len(toolpath.points),
+             timing.duration, report['print_speed_ratio'], report['max_path_deviation_mm'],
+             report['approach']['duration_s'], report['retreat']['duration_s'])
     every = np.cumsum(keep) - 1                      # each path point's distinct point
+    bead = np.concatenate([np.zeros(span[0]), laid.bead_mm,
+                           np.full(len(times) - span[1] - 1, laid.bead_mm[-1])])
     return JointPlan(robot=robot.name, base_frame=robot.base_frame,
-                     joint_names=robot.joint_names, times=timing.times,
-                     positions=timing.positions, velocities=timing.velocities,
-                     accelerations=timing.accelerations, path_positions=path_positions[every],
-                     part_pose=pose, bead_mm=laid.bead_mm,
-                     path_times=point_times(path, position, timing.times)[every], report=report)
+                     joint_names=robot.joint_names, times=times, positions=whole.positions,
+                     velocities=whole.velocities, accelerations=whole.accelerations,
+                     path_positions=path_positions[every], part_pose=pose, bead_mm=bead,
+                     path_times=times[span[0]] + point_times(path, position,
+                                                             timing.times)[every],
+                     report=report, path_span=span)
 
 
 def distinct_points(toolpath: Toolpath) -> np.ndarray:

@@ -83,6 +83,10 @@ class RobotConfig:
     timing_sample_rate_hz: float
     timing_limit_margin: float
     timing_jerk_method: str         # fir | ruckig (robot/timing.py)
+    approach_distance_mm: float     # the nozzle comes down onto the path (and leaves it) along
+    #                                 its axis from this far (robot/approach.py)
+    approach_speed_mm_s: float      # largest nozzle speed on those lines
+    approach_return_home: bool      # after the retreat, return to the home posture (seed)
     hexapod_platform_frame: str = ''
     hexapod_base_anchors: tuple = ()
     hexapod_platform_anchors: tuple = ()
