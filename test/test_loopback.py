@@ -5,7 +5,7 @@
 import numpy as np
 import pytest
 
-from curved_deposition.ros.loopback import Polyline, TrajectorySampler
+from curved_deposition.ros.loopback import depositing_span, Polyline, TrajectorySampler
 
 
 def test_sampler_is_exact_for_cubics_and_hits_the_knots():
@@ -66,3 +66,10 @@ def test_polyline_of_one_vertex_and_no_points():
     single = Polyline(np.array([[1.0, 2.0, 2.0]]))
     assert single.distances(np.zeros((1, 3))) == pytest.approx([3.0])
     assert Polyline(np.eye(3)).distances(np.zeros((0, 3))).shape == (0,)
+
+
+def test_depositing_span_runs_from_the_first_bead_to_the_last():
+    times = np.arange(8) * 0.5
+    bead = np.array([0.0, 0.0, 0.0, 1.0, 1.0, 2.5, 2.5, 2.5])  # approach, path, retreat
+    assert depositing_span(times, bead) == (1.0, 2.5)
+    assert depositing_span(times, np.zeros(8)) == (-np.inf, np.inf)   # no bead: track it all

@@ -142,7 +142,10 @@ def test_service_plans_publishes_latched_and_executor_tracks(start_node, ros_cli
     tolerance_m = json.loads(summary.summary_json)['robot']['path_tolerance_mm'] * 1e-3
     assert 0.0 <= final.max_tracking_error_m < tolerance_m, final.message
     assert final.trajectory_points == summary.trajectory_points
-    assert final.executed_points >= summary.trajectory_points
+    # measured over the path's samples (the approach from home and the retreat lie off it)
+    robot = json.loads(summary.summary_json)['robot']
+    path_samples = round(robot['path_duration_s'] * robot['sample_rate_hz']) + 1
+    assert path_samples <= final.executed_points < summary.trajectory_points
     assert states and list(states[-1].name) == list(trajectory.joint_names)
     assert np.allclose(states[-1].position, positions[-1], atol=1e-9)
     assert 'max tracking error' in executor.output()

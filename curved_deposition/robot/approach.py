@@ -89,15 +89,15 @@ def approach_and_retreat(solver: Solver, first: PathEnd, last: PathEnd,
     """Plan the moves from ``start`` (None: home) onto the path and from it back home.
 
     first, last : the path's first and last points (:data:`PathEnd`); start : (j,) actuated
-    joints in ``robot.joint_names`` order, the robot at rest there; start_name says where it
-    comes from in the report. Raises UnreachableError if a line along a nozzle axis cannot be
-    followed, PlanError for a start state outside the joint limits.
+    joints in ``robot.joint_names`` order (:func:`checked_start`), the robot at rest there;
+    start_name says where it comes from in the report. Raises UnreachableError if a line
+    along a nozzle axis cannot be followed.
     """
     robot = solver.robot
     c = robot.config
     rate = c.timing_sample_rate_hz
     home = robot.home_joints
-    start = home if start is None else checked_start(robot, start)
+    start = home if start is None else start
     down = axis_line(solver, first, 'approach')
     up = axis_line(solver, last, 'retreat')
     to_top = joint_move(robot, start, down.positions[0])
@@ -191,8 +191,10 @@ def ruckig_samples(start: np.ndarray, end: np.ndarray,
 
 
 def slowed(robot: Robot, timed) -> Move:
-    """Return ``timed(slow)`` for the smallest slow-down (1, then more) whose samples keep
-    every limit by finite differences; PlanError after SLOW_ROUNDS."""
+    """Return ``timed(slow)`` at the first slow-down (1, then more) that keeps every limit.
+
+    Checked by finite differences of the samples; PlanError after SLOW_ROUNDS slow-downs.
+    """
     rate = robot.config.timing_sample_rate_hz
     slow = 1.0
     for _ in range(SLOW_ROUNDS + 1):
@@ -207,7 +209,7 @@ def slowed(robot: Robot, timed) -> Move:
 
 
 def axis_line(solver: Solver, end: PathEnd, kind: str) -> Move:
-    """The nozzle's move along the nozzle axis of a path end: down onto it or up from it.
+    """Move the nozzle along the nozzle axis of a path end: down onto it or up from it.
 
     kind : 'approach' (from the top down to the point) or 'retreat' (from the point up).
     IK knots every LINE_STEP_MM from the point up to ``approach.distance_mm``, tracked from
@@ -282,4 +284,3 @@ def check_line(robot: Robot, move: Move, ik: CubicSpline, length: float, tip: np
         raise PlanError(f'{robot.name}: the {kind} line leaves its axis by {distance.max():.4f} '
                         f'mm (tolerance {c.timing_path_tolerance_mm}) or turns the nozzle '
                         f'{turned.max():.2f} deg (tolerance {c.timing_axis_tolerance_deg})')
-

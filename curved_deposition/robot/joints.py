@@ -31,7 +31,7 @@ from curved_deposition.geometry.frames import m_to_mm, part_axes_in_base, part_p
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.outputs.poses import check_placement
-from curved_deposition.robot.approach import approach_and_retreat, Move
+from curved_deposition.robot.approach import approach_and_retreat, checked_start, Move
 from curved_deposition.robot.deposit import (
     axis_figures, between_points, binding_limit, Deposit, deposit, part_axes, path_point_of,
     point_times, SLOW_SHARE, speed_figures)
@@ -147,10 +147,11 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
         robot's default placement (searched for when its config says ``placement.search``)
     start : (j,) actuated joints (``joint_names`` order) the robot rests at before the plan;
         None = its home posture. start_name : where the start comes from, for the report
-    Raises UnreachableError naming the first points out of reach, PlanError if the trajectory
-    cannot be verified; a progress callback raising PlanCancelled stops it.
+    Raises UnreachableError naming the first points out of reach, PlanError for a bad start or
+    if the trajectory cannot be verified; a progress callback raising PlanCancelled stops it.
     """
     robot = robot if isinstance(robot, Robot) else load_robot(robot)
+    start = None if start is None else checked_start(robot, start)
     notify = progress or (lambda stage, fraction: None)
     if len(toolpath.points) < 2:
         raise PlanError('the toolpath needs at least two points')

@@ -9,13 +9,15 @@ publishes ``/joint_states`` (sensor_msgs/JointState), the nozzle pose from forwa
 (curved_deposition_interfaces/ExecutionStatus, latched). Every trajectory point passed and every
 published sample is checked against the planned path; when the run ends the executed nozzle path
 (one pose per published sample) goes out on ``/deposition_executed_path`` and the max tracking
-error is reported. A new
-trajectory pre-empts the running one.
+error is reported. The error is measured over the trajectory's depositing span (from
+``/deposition_extrusion`` with the trajectory's stamp: the approach from home and the retreat lie
+off the path), over all of it when no such extrusion arrives. A new trajectory pre-empts the
+running one.
 """
 
 from dataclasses import dataclass, field
 import time
-from typing import List, Optional
+from typing import List, Optional, Tuple
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
@@ -29,7 +31,7 @@ from curved_deposition.errors import PlanError
 from curved_deposition.geometry.frames import m_to_mm
 from curved_deposition.robot.model import load_robot
 from curved_deposition.ros import conversions as cv
-from curved_deposition.ros.loopback import Polyline, TrajectorySampler
+from curved_deposition.ros.loopback import depositing_span, Polyline, TrajectorySampler
 from curved_deposition.ros.node_support import declare_yaml_parameters, LATCHED, spin
 from curved_deposition_interfaces.msg import ExecutionStatus
 
@@ -48,6 +50,9 @@ class Run:
     positions: List[np.ndarray] = field(default_factory=list)  # (3,) m nozzle at each tick
     axes: List[np.ndarray] = field(default_factory=list)       # (3,) unit nozzle axis at each tick
     unchecked: List[np.ndarray] = field(default_factory=list)  # (i, 3) m, awaiting a path
+    unchecked_times: List[np.ndarray] = field(default_factory=list)  # (i,) s of each of those
+    stamp: tuple = ()                   # the trajectory's header stamp (sec, nanosec)
+    span: Optional[Tuple[float, float]] = None  # depositing span, s; None until known
     checked: int = 0                    # nozzle positions measured against the path
     max_error: float = -1.0             # m, -1 while no path is known
     last_status: float = 0.0
@@ -71,6 +76,9 @@ class ExecutorNode(Node):
                                  LATCHED, callback_group=group)
         self.create_subscription(Path, '/deposition_path', self._on_path, LATCHED,
                                  callback_group=group)
+        self._extrusion: Tuple[tuple, Tuple[float, float]] = ((), (-np.inf, np.inf))
+        self.create_subscription(JointTrajectory, '/deposition_extrusion', self._on_extrusion,
+                                 LATCHED, callback_group=group)
         self._joints_pub = self.create_publisher(JointState, '/joint_states', 10)
         self._nozzle_pub = self.create_publisher(PoseStamped, '/deposition_nozzle', 10)
         self._executed_pub = self.create_publisher(Path, '/deposition_executed_path', LATCHED)
@@ -89,6 +97,16 @@ class ExecutorNode(Node):
         points, _ = cv.path_arrays(path)
         self._path = Polyline(points) if len(points) else None
 
+    def _on_extrusion(self, extrusion: JointTrajectory) -> None:
+        """Keep the depositing span of the extruder's trajectory; apply it to its run."""
+        if not extrusion.points:
+            return
+        times, bead, _ = cv.trajectory_arrays(extrusion)
+        stamp = (extrusion.header.stamp.sec, extrusion.header.stamp.nanosec)
+        self._extrusion = (stamp, depositing_span(times - times[0], bead[:, 0]))
+        if self._run is not None and self._run.stamp == stamp:
+            self._run.span = self._extrusion[1]
+
     def _on_trajectory(self, trajectory: JointTrajectory) -> None:
         """Start running a new trajectory, pre-empting the one running; refuse a bad one."""
         try:
@@ -103,8 +121,10 @@ class ExecutorNode(Node):
         scale = self._time_scale
         if self._max_run_s > 0.0:
             scale = max(scale, sampler.duration / self._max_run_s)
+        stamp = (trajectory.header.stamp.sec, trajectory.header.stamp.nanosec)
         self._run = Run(sampler=sampler, frame_id=trajectory.header.frame_id,
-                        started=time.monotonic(), time_scale=scale)
+                        started=time.monotonic(), time_scale=scale, stamp=stamp,
+                        span=self._extrusion[1] if self._extrusion[0] == stamp else None)
         self.get_logger().info(f'running {len(sampler.times)} trajectory points, '
                                f'{sampler.duration:.2f} s at time scale {scale:g}')
 
@@ -125,12 +145,14 @@ class ExecutorNode(Node):
         q, dq = run.sampler.sample(t)
         header = cv.make_header(run.frame_id, self.get_clock().now().to_msg())
         self._joints_pub.publish(cv.joint_state(self._robot.joint_names, q, dq, header))
-        knots = run.sampler.positions[run.sampler.knots_between(run.reached, t)]
+        passed = run.sampler.knots_between(run.reached, t)
+        knots = run.sampler.positions[passed]
         positions, axes = self._robot.nozzle(np.vstack([knots, q]))
         self._nozzle_pub.publish(cv.path_message(positions[-1:], axes[-1:], header).poses[0])
         run.positions.append(positions[-1])
         run.axes.append(axes[-1])
         run.unchecked.append(positions)
+        run.unchecked_times.append(np.append(run.sampler.times[passed], t))
         self._track(run)
         run.reached = t
         if t >= run.sampler.duration:
@@ -138,18 +160,25 @@ class ExecutorNode(Node):
         elif time.monotonic() - run.last_status >= STATUS_PERIOD_S:
             self._publish_status(run, ExecutionStatus.RUNNING, 'running')
 
-    def _track(self, run: Run) -> None:
-        """Measure the nozzle positions not yet checked against the path, once there is one."""
-        if self._path is None or not run.unchecked:
+    def _track(self, run: Run, final: bool = False) -> None:
+        """Measure the nozzle positions not yet checked against the path, once there is one.
+
+        Only those in the depositing span, once it is known; at the end without one, all.
+        """
+        if self._path is None or not run.unchecked or (run.span is None and not final):
             return
-        positions = np.vstack(run.unchecked)
-        run.max_error = max(run.max_error, float(self._path.distances(positions).max()))
+        positions, times = np.vstack(run.unchecked), np.concatenate(run.unchecked_times)
+        first, last = run.span or (-np.inf, np.inf)
+        positions = positions[(times >= first) & (times <= last)]
+        if len(positions):
+            run.max_error = max(run.max_error, float(self._path.distances(positions).max()))
         run.checked += len(positions)
         run.unchecked.clear()
+        run.unchecked_times.clear()
 
     def _finish(self, run: Run, header) -> None:
         """Publish the executed path (one pose per tick) and the final status; log the error."""
-        self._track(run)
+        self._track(run, final=True)
         self._executed_pub.publish(cv.path_message(np.array(run.positions), np.array(run.axes),
                                                    header))
         message = (f'done: {len(run.sampler.times)} trajectory points in '

@@ -2,8 +2,13 @@
 # SPDX-License-Identifier: Apache-2.0
 """Simulated loopback execution: sample a timed joint trajectory and measure path tracking.
 
-Pure numpy (no rclpy), used by the executor node.
+Pure numpy (no rclpy), used by the executor node. The planned trajectory comes from home and
+returns there (the approach and retreat, :mod:`curved_deposition.robot.approach`), off the
+deposition path: tracking is measured over the depositing span only, known from the extruder's
+trajectory (:func:`depositing_span`).
 """
+
+from typing import Tuple
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
@@ -11,6 +16,18 @@ from scipy.spatial import cKDTree
 
 from curved_deposition.geometry.meshtools import resample_polyline, segment_distances
 from curved_deposition.geometry.meshtools import split_segments
+
+
+def depositing_span(times: np.ndarray, bead: np.ndarray) -> Tuple[float, float]:
+    """Return the times (s) from the last sample before the bead grows to the first at its end.
+
+    times : (k,) s; bead : (k,) bead laid so far (any unit), non-decreasing. Between them the
+    nozzle follows the deposition path; (-inf, inf) where the bead never grows (all of it).
+    """
+    grows = np.flatnonzero(np.diff(bead) > 0.0)
+    if len(grows) == 0:
+        return -np.inf, np.inf
+    return float(times[grows[0]]), float(times[grows[-1] + 1])
 
 
 class TrajectorySampler:

@@ -9,7 +9,9 @@ publishes, RELIABLE + TRANSIENT_LOCAL so late subscribers still get them, ``/dep
 ``/deposition_extrusion`` (JointTrajectory of one joint ``extruder``: metres of bead laid, m/s,
 at the trajectory's stamps).
 The reply carries the summary, the output files and an error code; the Path and the trajectory
-only when the request sets ``return_trajectory``. One request is planned at a time; another one
+only when the request sets ``return_trajectory``. The trajectory starts at the request's
+``start_state`` (with ``use_start_state``), else at the last ``/joint_states`` received, else
+at the robot's home posture. One request is planned at a time; another one
 meanwhile is refused with error code BUSY.
 """
 
@@ -22,6 +24,7 @@ from nav_msgs.msg import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -69,6 +72,8 @@ class PlannerNode(Node):
         declare_yaml_parameters(self, 'planner')
         self._busy = threading.Lock()
         self._current = {'file': '', 'stage': '', 'since': 0.0, 'cancel_asked': 0.0}
+        self._joint_states: Optional[JointState] = None   # the last one: where the robot is
+        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
         group = ReentrantCallbackGroup()
         self._path_pub = self.create_publisher(Path, '/deposition_path', LATCHED)
         self._trajectory_pub = self.create_publisher(JointTrajectory, '/deposition_trajectory',
@@ -87,6 +92,20 @@ class PlannerNode(Node):
     def config(self) -> PlannerConfig:
         """Return the planner config from the node's current parameter values."""
         return PlannerConfig(**parameter_values(self, [f.name for f in fields(PlannerConfig)]))
+
+    def _on_joint_states(self, state: JointState) -> None:
+        """Keep the last joint state: a plan without start_state approaches from there."""
+        self._joint_states = state
+
+    def _start_state(self, request) -> Optional[tuple]:
+        """(names, positions, source) of the request's start_state or the last /joint_states."""
+        if request.use_start_state:
+            state, source = request.start_state, 'start_state'
+        elif self._joint_states is not None:
+            state, source = self._joint_states, 'joint_states'
+        else:
+            return None
+        return tuple(state.name), tuple(float(v) for v in state.position), source
 
     def _on_service(self, request, response):
         """Serve PlanDeposition: plan (or refuse) and fill the response."""
@@ -124,7 +143,8 @@ class PlannerNode(Node):
                            mode=request.mode,
                            layer_height_mm=float(m_to_mm(request.layer_height_m)),
                            spacing_mm=float(m_to_mm(request.spacing_m)),
-                           part_pose=pose, part_frame=frame)
+                           part_pose=pose, part_frame=frame,
+                           start_state=self._start_state(request))
 
     def _plan(self, message, reply, progress: Optional[Callable]) -> None:
         """Plan one request (srv Request or action Goal) into reply (Response or Result).

@@ -12,7 +12,7 @@ import logging
 from pathlib import Path
 import re
 import time
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -20,8 +20,9 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import MeshError, PlanCancelled, PlanError, UnreachableError
 from curved_deposition.outputs.plan_folder import write_plan_folder, write_summary
 from curved_deposition.pipeline import MODES, Plan, plan_file
+from curved_deposition.robot.approach import checked_start
 from curved_deposition.robot.joints import JointPlan, plan_joints
-from curved_deposition.robot.model import robot_config_path, RobotConfig
+from curved_deposition.robot.model import load_robot, Robot, robot_config_path, RobotConfig
 
 LOG = logging.getLogger(__name__)
 ROBOT_NAME = re.compile(r'^[a-z][a-z0-9_]*$')
@@ -58,6 +59,9 @@ class PlanRequest:
     part_pose : (4, 4) float, part frame in part_frame (m), or None for the robot's default
         placement
     part_frame : frame of part_pose: the robot's base frame, or '' for the same
+    start_state : (joint names, positions rad or m, source) the robot rests at before the
+        plan: source 'start_state' (the request's; a bad one is refused) or 'joint_states'
+        (the last /joint_states the node received; a bad one is ignored); None = home
     """
 
     part_path: str
@@ -67,6 +71,7 @@ class PlanRequest:
     spacing_mm: float = 0.0
     part_pose: Optional[np.ndarray] = None
     part_frame: str = ''
+    start_state: Optional[Tuple[Sequence[str], Sequence[float], str]] = None
 
 
 @dataclass(frozen=True)
@@ -142,6 +147,30 @@ def check_mode(mode: str) -> Optional[str]:
     return mode or None
 
 
+def check_start_state(state: Optional[Tuple[Sequence[str], Sequence[float], str]],
+                      robot: Robot) -> Optional[np.ndarray]:
+    """Return a start state's joint values (j,) in the robot's joint order, or None (home).
+
+    Every joint of the robot once, one position each, finite and within the limits: else the
+    request's start_state is refused (RequestError) and the last /joint_states ignored.
+    """
+    if state is None:
+        return None
+    names, positions, source = list(state[0]), list(state[1]), state[2]
+    try:
+        if len(positions) != len(names):
+            raise PlanError(f'{len(names)} joint names but {len(positions)} positions')
+        if sorted(names) != sorted(robot.joint_names):
+            raise PlanError(f'joints {names} are not those of {robot.name} '
+                            f'{list(robot.joint_names)}')
+        return checked_start(robot, [positions[names.index(n)] for n in robot.joint_names])
+    except PlanError as exc:
+        if source != 'start_state':
+            LOG.warning('ignored the last /joint_states (%s): approaching from home', exc)
+            return None
+        raise RequestError('invalid_request', f'start_state: {exc}') from exc
+
+
 def positive_or_none(name: str, value: float) -> Optional[float]:
     """Return value if it is > 0 (an override), None if 0 (keep the configured value)."""
     if not value >= 0.0:
@@ -161,13 +190,16 @@ def run_request(request: PlanRequest, config: PlannerConfig, allowed_directories
     path = check_part_file(request.part_path, allowed_directories)
     robot = check_robot(request.robot)
     check_part_frame(request.part_frame, robot)
+    model = load_robot(robot)
+    start_joints = check_start_state(request.start_state, model)
     config = config.with_overrides(
         mode=check_mode(request.mode),
         layer_height_mm=positive_or_none('layer_height', request.layer_height_mm),
         spacing_mm=positive_or_none('spacing', request.spacing_mm))
     start = time.perf_counter()
     plan = plan_file(path, config, progress)
-    joints = plan_joints(plan.toolpath, robot, progress, request.part_pose)
+    joints = plan_joints(plan.toolpath, model, progress, request.part_pose, start_joints,
+                         request.start_state[2] if start_joints is not None else 'home')
     elapsed = time.perf_counter() - start
     output_directory = write_outputs(plan, joints, output_root, path.stem, config.up_axis)
     LOG.info('planned %s for %s in %.1f s -> %s', path, robot, elapsed, output_directory)
