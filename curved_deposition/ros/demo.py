@@ -116,11 +116,14 @@ def summary_view(summary) -> dict:
     full = json.loads(summary.summary_json)
     keys = ('faces', 'layers', 'curved_layers', 'flat_layers', 'volume_ratio', 'max_tilt_deg',
             'stage_seconds')
-    robot_keys = ('name', 'duration_s', 'samples', 'ik_max_position_error_mm',
-                  'ik_max_axis_error_deg', 'max_path_deviation_mm', 'path_tolerance_mm',
-                  'limits_ok')
+    robot_keys = ('name', 'duration_s', 'path_duration_s', 'samples',
+                  'ik_max_position_error_mm', 'ik_max_axis_error_deg', 'max_path_deviation_mm',
+                  'path_tolerance_mm', 'limits_ok')
     view = {k: full[k] for k in keys if k in full}
-    view['robot'] = {k: full['robot'][k] for k in robot_keys if k in full.get('robot', {})}
+    robot = full.get('robot', {})
+    view['robot'] = {k: robot[k] for k in robot_keys if k in robot}
+    view['robot'].update({f'{move}_s': robot[move]['duration_s']
+                          for move in ('approach', 'retreat') if move in robot})
     view.update(path_points=summary.path_points, path_length_m=round(summary.path_length_m, 4),
                 travel_moves=summary.travel_moves, trajectory_points=summary.trajectory_points,
                 duration_s=round(summary.duration_s, 2),
