@@ -140,7 +140,7 @@ KNOT_FIELDS = ('positions', 'directions', 'q_ik', 'q', 'index', 'exact')
 
 def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional[Progress] = None,
                 part_pose: Optional[np.ndarray] = None, start: Optional[np.ndarray] = None,
-                start_name: str = 'start state') -> JointPlan:
+                start_name: str = 'start_state') -> JointPlan:
     """Solve and time the joints of ``robot`` (name or Robot) along ``toolpath``.
 
     part_pose : (4, 4) float, part frame in the robot base frame, translation m; None = the

@@ -59,8 +59,8 @@ class PlanRequest:
     part_pose : (4, 4) float, part frame in part_frame (m), or None for the robot's default
         placement
     part_frame : frame of part_pose: the robot's base frame, or '' for the same
-    start_state : (joint names, positions rad or m, source) the robot rests at before the
-        plan: source 'start_state' (the request's; a bad one is refused) or 'joint_states'
+    start_state : (joint names, positions rad or m, source) where the robot is before the
+        plan, taken to be at rest there: source 'start_state' (the request's; a bad one is refused) or 'joint_states'
         (the last /joint_states the node received; a bad one is ignored); None = home
     """
 
