@@ -94,28 +94,27 @@ def approach_and_retreat(solver: Solver, first: PathEnd, last: PathEnd,
     along a nozzle axis cannot be followed.
     """
     robot = solver.robot
-    c = robot.config
-    rate = c.timing_sample_rate_hz
     home = robot.home_joints
-    start = home if start is None else start
     down = axis_line(solver, first, 'approach')
     up = axis_line(solver, last, 'retreat')
-    to_top = joint_move(robot, start, down.positions[0])
-    moves = [to_top, down]
-    after = [up]
-    if c.approach_return_home:
-        after.append(joint_move(robot, up.positions[-1], home))
-    report = {
-        'approach': {'from': start_name, 'duration_s': to_top.seconds(rate) + down.seconds(rate),
-                     'joint_move_s': to_top.seconds(rate), 'line_s': down.seconds(rate),
-                     'distance_mm': c.approach_distance_mm, **move_usage(robot, moves)},
-        'retreat': {'to': 'home' if c.approach_return_home else 'above the last point',
-                    'duration_s': sum(m.seconds(rate) for m in after),
-                    'line_s': up.seconds(rate),
-                    'joint_move_s': after[1].seconds(rate) if len(after) > 1 else 0.0,
-                    'distance_mm': c.approach_distance_mm, **move_usage(robot, after)},
-    }
-    return Moves(Move.join(*moves), Move.join(*after), report)
+    to_top = joint_move(robot, home if start is None else start, down.positions[0])
+    back = joint_move(robot, up.positions[-1], home) if robot.config.approach_return_home \
+        else None
+    report = {'approach': move_report(robot, to_top, down, {'from': start_name}),
+              'retreat': move_report(robot, back, up, {
+                  'to': 'home' if back is not None else 'above the last point'})}
+    after = [up] if back is None else [up, back]
+    return Moves(Move.join(to_top, down), Move.join(*after), report)
+
+
+def move_report(robot: Robot, joint: Optional[Move], line: Move, where: dict) -> dict:
+    """Durations (s) of a joint move (or None) and a line, and their peak limit ratios."""
+    rate = robot.config.timing_sample_rate_hz
+    moves = [line] if joint is None else [joint, line]
+    joint_s = 0.0 if joint is None else joint.seconds(rate)
+    return {**where, 'duration_s': joint_s + line.seconds(rate), 'joint_move_s': joint_s,
+            'line_s': line.seconds(rate), 'distance_mm': robot.config.approach_distance_mm,
+            **move_usage(robot, moves)}
 
 
 def checked_start(robot: Robot, start: np.ndarray) -> np.ndarray:

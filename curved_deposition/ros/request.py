@@ -60,8 +60,9 @@ class PlanRequest:
         placement
     part_frame : frame of part_pose: the robot's base frame, or '' for the same
     start_state : (joint names, positions rad or m, source) where the robot is before the
-        plan, taken to be at rest there: source 'start_state' (the request's; a bad one is refused) or 'joint_states'
-        (the last /joint_states the node received; a bad one is ignored); None = home
+        plan, taken to be at rest there: source 'start_state' (the request's; a bad one is
+        refused) or 'joint_states' (the last /joint_states the node received; a bad one is
+        ignored); None = home
     """
 
     part_path: str
