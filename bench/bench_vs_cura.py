@@ -61,19 +61,19 @@ def ribbed_dome(diameter: float = 50.0, cap_height: float = 10.0, base_height: f
     return parts.height_field_prism(plane, faces, base_height + cap + rib, edge_mm)
 
 
-def part_files(folder: Path, only) -> dict:
+def part_files(folder: Path, only, shared: Path = SHARED) -> dict:
     """Write the bench parts as Z-up STL files into ``folder``; return name -> path."""
     import trimesh
     meshes = {'sphere_100k': lambda: parts.subdivided_sphere(100000),
               'ribbed_dome_50': ribbed_dome}
-    if SHARED.is_dir():
+    if shared.is_dir():
         def pawn():
-            mesh = trimesh.load(SHARED / 'c_bench_0010k_staunton_pawn.stl', force='mesh')
+            mesh = trimesh.load(shared / 'c_bench_0010k_staunton_pawn.stl', force='mesh')
             mesh.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [1, 0, 0]))
             return mesh
         meshes['pawn'] = pawn
         meshes['star_tree_topper'] = lambda: trimesh.load(
-            SHARED / 'a_star_tree_topper_20mm.stl', force='mesh')
+            shared / 'a_star_tree_topper_20mm.stl', force='mesh')
     files = {}
     for name, make in meshes.items():
         if only and name not in only:

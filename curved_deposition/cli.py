@@ -14,7 +14,7 @@ from tqdm import tqdm
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
-from curved_deposition.outputs.plan_folder import write_plan_folder, write_summary
+from curved_deposition.outputs.plan_folder import timed_output, write_plan_folder, write_summary
 from curved_deposition.pipeline import plan_file
 
 
@@ -90,7 +90,8 @@ def write_extras(args: argparse.Namespace, plan, joints, summary: dict,
     out = Path(args.out)
     placement = (summary.get('robot') or {}).get('part_pose')
     if not args.no_preview:
-        write_viewer(plan.part, plan.toolpath, out / 'viewer.html', title=Path(args.part).name)
+        timed_output(summary, 'viewer', write_viewer, plan.part, plan.toolpath,
+                     out / 'viewer.html', title=Path(args.part).name)
     if args.poses:
         write_poses(plan.toolpath, args.poses, placement)
     if args.mcap:

@@ -163,13 +163,10 @@ def test_each_upward_region_gets_its_own_column_of_curved_layers(name):
 
 
 def test_the_preview_gives_each_sub_volume_its_own_colour(tmp_path):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    from curved_deposition.outputs.preview import _colours, write_preview
+    from curved_deposition.outputs.preview import point_colours, write_preview
     _, plan = planned('slab_with_bosses')
     rows = plan.summary['sub_volumes']
-    colours = _colours(plt, plan.toolpath.layer, rows)
+    colours = point_colours(plan.toolpath.layer, rows)
     firsts = [row['first_layer'] for row in rows]
     assert len({tuple(colours[plan.toolpath.layer == f][0]) for f in firsts}) == len(rows)
     assert write_preview(plan.toolpath, tmp_path / 'p.png', sub_volumes=rows).stat().st_size

@@ -5,12 +5,13 @@ The plan folder: toolpath.csv, summary.json and trajectory.csv, written and read
 
 toolpath.csv has the header ``x,y,z,ax,ay,az,layer,extrude`` (mm, part frame, unit nozzle axis,
 layer index, extrude 0/1); the trajectory CSV has ``t``, the joint names and ``bead_mm`` (s, rad
-or m, mm of bead laid so far).
+or m, mm of bead laid so far). summary.json's ``output_seconds`` holds each writer's wall time.
 """
 
 from dataclasses import dataclass
 import json
 from pathlib import Path
+import time
 from typing import Optional
 
 import numpy as np
@@ -18,6 +19,7 @@ import numpy as np
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.mesh import up_rotation
 from curved_deposition.geometry.path import Toolpath
+from curved_deposition.outputs.csv_table import write_csv
 from curved_deposition.outputs.preview import write_preview
 
 TOOLPATH_HEADER = 'x,y,z,ax,ay,az,layer,extrude'
@@ -101,23 +103,31 @@ def write_plan_folder(plan, folder: Path, up_axis: str, joints=None, preview: bo
     folder.mkdir(parents=True, exist_ok=True)
     summary = dict(plan.summary, up_axis=up_axis)
     # toolpath.csv is in the part file's own frame: undo the up-axis turn of a Y-up part
-    write_toolpath_csv(plan.toolpath.rotated(up_rotation(up_axis).T), folder / 'toolpath.csv')
+    timed_output(summary, 'toolpath_csv', write_toolpath_csv,
+                 plan.toolpath.rotated(up_rotation(up_axis).T), folder / 'toolpath.csv')
     if joints is not None:
-        joints.write_csv(folder / TRAJECTORY_FILE)
+        timed_output(summary, 'trajectory_csv', joints.write_csv, folder / TRAJECTORY_FILE)
         summary['robot'] = joints.summary()
     if preview:
-        write_preview(plan.toolpath, folder / 'preview.png', title=title,
-                      sub_volumes=plan.summary.get('sub_volumes'))
+        timed_output(summary, 'preview', write_preview, plan.toolpath, folder / 'preview.png',
+                     title=title, sub_volumes=plan.summary.get('sub_volumes'))
     return summary
+
+
+def timed_output(summary: dict, name: str, write, *args, **kwargs):
+    """Call the writer ``write``; its wall seconds go to ``summary['output_seconds'][name]``."""
+    start = time.perf_counter()
+    try:
+        return write(*args, **kwargs)
+    finally:
+        summary.setdefault('output_seconds', {})[name] = round(time.perf_counter() - start, 4)
 
 
 def write_toolpath_csv(toolpath: Toolpath, path: Path) -> Path:
     """Write rows in execution order: mm in the part frame, unit axis, layer, extrude 0/1."""
-    table = np.column_stack([toolpath.points, toolpath.axes, toolpath.layer,
-                             toolpath.extrude.astype(int)])
-    np.savetxt(path, table, delimiter=',', header=TOOLPATH_HEADER, comments='',
-               fmt=['%.6f'] * 3 + ['%.6f'] * 3 + ['%d', '%d'])
-    return Path(path)
+    return write_csv(path, TOOLPATH_HEADER, [*toolpath.points.T, *toolpath.axes.T,
+                                             toolpath.layer, toolpath.extrude.astype(int)],
+                     [6] * 6 + [None, None])
 
 
 def summary_json(summary: dict, indent: Optional[int] = None) -> str:

@@ -21,6 +21,7 @@ from curved_deposition.errors import PlanError
 from curved_deposition.geometry.frames import (
     axis_quaternions, part_axes_in_base, part_points_in_base)
 from curved_deposition.geometry.path import Toolpath
+from curved_deposition.outputs.csv_table import write_csv
 
 LOG = logging.getLogger(__name__)
 
@@ -70,15 +71,13 @@ def write_poses(toolpath: Toolpath, path: Path,
     """
     positions, quats = placed_poses(toolpath)
     columns = [np.arange(len(positions)), toolpath.layer, toolpath.extrude.astype(int),
-               positions, quats]
+               *positions.T, *quats.T]
     header = ['index', 'layer', 'extrude', *PART_COLUMNS]
+    decimals = [None] * 3 + [6] * 3 + [9] * 4
     if placement is not None:
-        columns += list(placed_poses(toolpath, placement))
+        columns += [*np.column_stack(placed_poses(toolpath, placement)).T]
         header += BASE_COLUMNS
-    table = np.column_stack(columns)
-    formats = ['%d'] * 3 + ['%.6f'] * 3 + ['%.9f'] * 4
-    if placement is not None:
-        formats += ['%.9f'] * 7
-    np.savetxt(path, table, delimiter=',', header=','.join(header), comments='', fmt=formats)
-    LOG.info('wrote %d poses to %s', len(table), path)
+        decimals += [9] * 7
+    write_csv(path, ','.join(header), columns, decimals)
+    LOG.info('wrote %d poses to %s', len(positions), path)
     return Path(path)

@@ -40,9 +40,7 @@ def decimate_mesh(mesh: trimesh.Trimesh, max_faces: int) -> tuple:
     extent = float(np.ptp(vertices, axis=0).max()) or 1.0
     cell = extent / 200.0
     while len(faces) > max_faces:
-        _, cluster = np.unique(np.floor(vertices / cell).astype(np.int64), axis=0,
-                               return_inverse=True)
-        cluster = cluster.ravel()
+        _, cluster = np.unique(_cell_keys(vertices, cell), return_inverse=True)
         merged = cluster[faces]
         keep = ((merged[:, 0] != merged[:, 1]) & (merged[:, 1] != merged[:, 2])
                 & (merged[:, 0] != merged[:, 2]))
@@ -55,6 +53,14 @@ def decimate_mesh(mesh: trimesh.Trimesh, max_faces: int) -> tuple:
             break
         cell *= 1.5
     return vertices, faces
+
+
+def _cell_keys(vertices: np.ndarray, cell: float) -> np.ndarray:
+    """One int64 per vertex numbering its grid cell, in the lexicographic order of (x, y, z)."""
+    cells = np.floor(vertices / cell).astype(np.int64)
+    cells -= cells.min(axis=0)
+    span = cells.max(axis=0) + 1
+    return (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
 
 
 def decimate_path(toolpath: Toolpath, max_points: int) -> np.ndarray:

@@ -28,6 +28,7 @@ from curved_deposition.geometry.axis import deviation_deg, unit
 from curved_deposition.geometry.frames import m_to_mm, part_axes_in_base, part_points_in_base
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
+from curved_deposition.outputs.csv_table import write_csv
 from curved_deposition.outputs.poses import check_placement
 from curved_deposition.robot.deposit import (
     axis_figures, between_points, binding_limit, Deposit, deposit, part_axes, path_point_of,
@@ -88,11 +89,9 @@ class JointPlan:
 
     def write_csv(self, path: Union[str, Path]) -> Path:
         """Write trajectory.csv: ``t``, the joint names, ``bead_mm``; s, rad or m, mm."""
-        table = np.column_stack([self.times, self.positions, self.bead_mm])
         header = ','.join(('t',) + self.joint_names + ('bead_mm',))
-        np.savetxt(path, table, delimiter=',', header=header, comments='',
-                   fmt=['%.6f'] + ['%.9f'] * len(self.joint_names) + ['%.6f'])
-        return Path(path)
+        return write_csv(path, header, [self.times, *self.positions.T, self.bead_mm],
+                         [6] + [9] * len(self.joint_names) + [6])
 
 
 @dataclass(frozen=True)
