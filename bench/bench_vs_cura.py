@@ -1,25 +1,31 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""Wall time of our planner against CuraEngine on the same STL files, alternating runs.
+"""Wall time of our planner against CuraEngine on the same STL files, timed two ways, alternating.
 
 Usage: nice -n 10 .venv/bin/python bench/bench_vs_cura.py [--runs 3] [--only NAME ...]
-Parts: a 100k-face 20 mm sphere, a generated 50 mm ribbed dome of ~75k faces and, where
-../shared/meshes exists, the Staunton pawn (turned Z-up) and the star tree topper.  Each part is
-written once as a Z-up binary STL; CuraEngine (bench/cura.py: 0.4 mm layers and lines, 100 %
-infill) and ``plan_file`` (the library call the CLI and the planner node make, default config)
-then take turns on it.  Our time is the planning call in a fresh process after its imports;
-the one-off import time of the package is printed apart.  Prints per part both medians, the
-ratio ours / Cura and the machine (CPU, cores, load).
+       [--meshes DIR]
+Parts: a 100k-face 20 mm sphere, a generated 50 mm ribbed dome of ~75k faces and, where the
+shared meshes exist (``--meshes``, default ../shared/meshes), the Staunton pawn (turned Z-up)
+and the star tree topper.  Each part is written once as a Z-up binary STL; then, in turn:
+the whole ``CuraEngine slice`` process (bench/cura.py: 0.4 mm layers and lines, 100 % infill),
+the ``plan_file`` call (the library call the CLI and the planner node make, default config) in
+a fresh process after its imports, and the whole ``curved-deposition plan`` process as a user
+runs it (imports, planning, the plan folder with preview.png and viewer.html).  Prints per part
+the medians, the ratio of each of ours to Cura's, a fresh interpreter's import of the command
+line (``import_s``; part of ``cmd_s``), the command's
+output writers' seconds (its summary.json ``output_seconds``) and the machine (CPU, cores, load).
 """
 
 import argparse
 from concurrent.futures import ProcessPoolExecutor
+import json
 import math
 import os
 from pathlib import Path
 import platform
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 
@@ -86,17 +92,35 @@ def part_files(folder: Path, only, shared: Path = SHARED) -> dict:
 
 
 def ours(path: str) -> dict:
-    """Plan one file in this fresh worker; return import and planning seconds and figures."""
-    start = time.perf_counter()
+    """Plan one file in this fresh worker; return the planning call's seconds and figures."""
     from curved_deposition.config import PlannerConfig
     from curved_deposition.pipeline import plan_file
-    imported = time.perf_counter()
+    start = time.perf_counter()
     plan = plan_file(path, PlannerConfig.load())
     s = plan.summary
-    return {'import_s': imported - start, 'plan_s': time.perf_counter() - imported,
+    return {'plan_s': time.perf_counter() - start,
             'faces': s['faces'], 'layers': s['layers'], 'points': s['path_points'],
             'volume_ratio': s['volume_ratio'], 'travel': s['travel_moves'],
             'stages': s['stage_seconds']}
+
+
+def command(path: Path, out: Path) -> dict:
+    """Run ``curved-deposition plan`` as a user does; return its wall seconds and output times."""
+    script = Path(sys.executable).with_name('curved-deposition')
+    run = [str(script)] if script.is_file() else [sys.executable, '-m', 'curved_deposition.cli']
+    start = time.perf_counter()
+    subprocess.run(run + ['plan', str(path), '--out', str(out)], check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - start
+    summary = json.loads((out / 'summary.json').read_text(encoding='utf-8'))
+    return {'command_s': wall, 'outputs': summary.get('output_seconds', {})}
+
+
+def cold_import() -> float:
+    """Return the seconds a fresh interpreter takes to start and import the command line."""
+    start = time.perf_counter()
+    subprocess.run([sys.executable, '-c', 'import curved_deposition.cli'], check=True)
+    return time.perf_counter() - start
 
 
 def machine() -> str:
@@ -112,30 +136,39 @@ def machine() -> str:
 
 
 def main() -> None:
-    """Alternate CuraEngine and our planner on each part; print medians and the ratio."""
+    """Alternate CuraEngine, plan_file and the command on each part; print medians and ratios."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--runs', type=int, default=3)
     parser.add_argument('--only', nargs='*', help='part names to run')
+    parser.add_argument('--meshes', type=Path, default=SHARED, help='the shared meshes folder')
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        files = part_files(Path(tmp), args.only)
+        files = part_files(Path(tmp), args.only, args.meshes)
         slice_stl(next(iter(files.values())), tmp)  # installs CuraEngine on first use
         print(machine(), flush=True)
-        print(f"{'part':>18} {'faces':>7} {'cura_s':>7} {'ours_s':>7} {'ratio':>6} "
-              f"{'import_s':>8} {'vol_ratio':>9} {'travel':>6}", flush=True)
+        print(f"{'part':>18} {'faces':>7} {'cura_s':>7} {'plan_s':>7} {'ratio':>6} "
+              f"{'cmd_s':>7} {'ratio':>6} {'import_s':>8} {'out_s':>6} {'vol_ratio':>9} "
+              f"{'travel':>6}", flush=True)
         for name, path in files.items():
-            cura_s, ours_s, figures = [], [], None
+            runs = {'cura': [], 'plan': [], 'command': [], 'import': []}
+            figures, outputs = None, {}
             for _ in range(args.runs):
-                cura_s.append(slice_stl(path, tmp).wall_s)
+                runs['cura'].append(slice_stl(path, tmp).wall_s)
                 with ProcessPoolExecutor(max_workers=1) as pool:
                     figures = pool.submit(ours, str(path)).result()
-                ours_s.append(figures['plan_s'])
-            c, o = statistics.median(cura_s), statistics.median(ours_s)
+                runs['plan'].append(figures['plan_s'])
+                timed = command(path, Path(tmp) / f'{name}_plan')
+                runs['command'].append(timed['command_s'])
+                runs['import'].append(cold_import())
+                outputs = timed['outputs']
+            c, o, w, i = (statistics.median(v) for v in runs.values())
             print(f"{name:>18} {figures['faces']:>7} {c:>7.2f} {o:>7.2f} {o / c:>6.1f} "
-                  f"{figures['import_s']:>8.2f} {figures['volume_ratio']:>9.3f} "
+                  f"{w:>7.2f} {w / c:>6.1f} {i:>8.2f} "
+                  f"{sum(outputs.values()):>6.2f} {figures['volume_ratio']:>9.3f} "
                   f"{figures['travel']:>6}", flush=True)
-            print(f'{"":>18} runs cura {[round(x, 2) for x in cura_s]} ours '
-                  f'{[round(x, 2) for x in ours_s]} stages {figures["stages"]}', flush=True)
+            print(f'{"":>18} runs {({k: [round(x, 2) for x in v] for k, v in runs.items()})}'
+                  f' stages {figures["stages"]} outputs {outputs}', flush=True)
+        print(machine(), flush=True)
 
 
 if __name__ == '__main__':

@@ -83,6 +83,8 @@ def rasterise(toolpath: Toolpath, colours: np.ndarray, rotation: np.ndarray,
     """
     Draw the extruding segments into a (size, size, 3) uint8 image; return it and px per mm.
 
+    The view fits all points, travel included (the path's hops stay within the part).
+
     colours : (n, 3) float in 0..1, per point (a segment takes its end point's colour)
     rotation : (3, 3) rows screen right, up, towards the viewer (``view_rotation``)
     """
@@ -90,12 +92,12 @@ def rasterise(toolpath: Toolpath, colours: np.ndarray, rotation: np.ndarray,
     ends = np.flatnonzero(toolpath.extrude[1:]) + 1
     if len(ends) == 0:
         return image.reshape(size, size, 3), 1.0
-    screen = np.asarray(toolpath.points, dtype=float) @ rotation.T
-    used = screen[np.concatenate([ends - 1, ends])]
-    low, high = used.min(axis=0), used.max(axis=0)
+    screen = rotation @ np.asarray(toolpath.points, dtype=float).T       # (3, n): x, y, depth
+    low, high = screen.min(axis=1), screen.max(axis=1)
     px_per_mm = (size - 2 * MARGIN_PX - LINE_PX) / max(float((high - low)[:2].max()), 1e-9)
-    screen[:, :2] = (screen[:, :2] - (low[:2] + high[:2]) / 2) * px_per_mm + (size - LINE_PX) / 2
-    screen[:, 1] = size - LINE_PX - screen[:, 1]            # image rows grow downwards
+    screen[:2] = (screen[:2] - (low[:2, None] + high[:2, None]) / 2) * px_per_mm \
+        + (size - LINE_PX) / 2
+    screen[1] = size - LINE_PX - screen[1]                  # image rows grow downwards
     pixel, depth, segment = _samples(screen, ends, size)
     nearest = np.full(size * size, -np.inf)
     np.maximum.at(nearest, pixel, depth)
@@ -112,15 +114,16 @@ def rasterise(toolpath: Toolpath, colours: np.ndarray, rotation: np.ndarray,
 def _samples(screen: np.ndarray, ends: np.ndarray, size: int) -> Tuple[np.ndarray, ...]:
     """Sample about once a pixel from each segment's start (ends - 1) towards its end (ends).
 
-    screen : (n, 3) pixel column, pixel row, depth per point
+    screen : (3, n) pixel column, pixel row and depth of each point
     Returns the flat pixel index, the depth and the segment number of each sample.
     """
-    start, step = screen[ends - 1].T, (screen[ends] - screen[ends - 1]).T
-    count = np.maximum(np.ceil(np.abs(step[:2]).max(axis=0)), 1).astype(np.int64)
+    start = screen[:, ends - 1]
+    step = screen[:, ends] - start
+    count = np.maximum(np.ceil(np.maximum(np.abs(step[0]), np.abs(step[1]))), 1).astype(np.int64)
     segment = np.repeat(np.arange(len(ends)), count)
     t = (np.arange(len(segment)) - np.repeat(np.cumsum(count) - count, count)) \
         / np.repeat(count, count)
-    x, y, z = (start[k][segment] + t * step[k][segment] for k in range(3))
+    x, y, z = start[:, segment] + t * step[:, segment]
     x, y = np.rint(x).astype(np.int64), np.rint(y).astype(np.int64)
     inside = (x >= 0) & (x < size) & (y >= 0) & (y < size)
     return (y * size + x)[inside], z[inside], segment[inside]
