@@ -163,9 +163,8 @@ def main() -> None:
                 outputs = timed['outputs']
             c, o, w, i = (statistics.median(v) for v in runs.values())
             print(f"{name:>18} {figures['faces']:>7} {c:>7.2f} {o:>7.2f} {o / c:>6.1f} "
-                  f"{w:>7.2f} {w / c:>6.1f} {i:>8.2f} "
-                  f"{sum(outputs.values()):>6.2f} {figures['volume_ratio']:>9.3f} "
-                  f"{figures['travel']:>6}", flush=True)
+                  f'{w:>7.2f} {w / c:>6.1f} {i:>8.2f} {sum(outputs.values()):>6.2f} '
+                  f"{figures['volume_ratio']:>9.3f} {figures['travel']:>6}", flush=True)
             print(f'{"":>18} runs {({k: [round(x, 2) for x in v] for k, v in runs.items()})}'
                   f' stages {figures["stages"]} outputs {outputs}', flush=True)
         print(machine(), flush=True)
