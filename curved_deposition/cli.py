@@ -85,7 +85,6 @@ def write_extras(args: argparse.Namespace, plan, joints, summary: dict,
     """Write the optional outputs: viewer.html (with the preview), G-code, poses, MCAP."""
     from curved_deposition.outputs.gcode import write_gcode
     from curved_deposition.outputs.poses import write_poses
-    from curved_deposition.outputs.recording import write_mcap
     from curved_deposition.outputs.viewer import write_viewer
     out = Path(args.out)
     placement = (summary.get('robot') or {}).get('part_pose')
@@ -95,6 +94,7 @@ def write_extras(args: argparse.Namespace, plan, joints, summary: dict,
     if args.poses:
         write_poses(plan.toolpath, args.poses, placement)
     if args.mcap:
+        from curved_deposition.outputs.recording import write_mcap   # rosbags: ~0.1 s import
         write_mcap(plan.toolpath, args.mcap, joints=joints, part_pose=placement,
                    bead_width_mm=config.nozzle_diameter_mm)
     if args.gcode:

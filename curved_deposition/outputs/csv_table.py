@@ -71,12 +71,15 @@ def _digits(whole: np.ndarray, negative: np.ndarray, decimals: int) -> np.ndarra
     width = max(len(str(int(whole.max(initial=0)))), decimals + 1)
     groups = -(-width // 3)                                 # digits looked up three at a time
     thousands = whole[:, None] // 1000 ** np.arange(groups - 1, -1, -1, dtype=np.int64) % 1000
-    chars = THREE_DIGITS[thousands].view(np.uint8).reshape(len(whole), 3 * groups)
-    chars = chars[:, 3 * groups - width:]
-    power = 10 ** np.arange(width - 1, decimals, -1, dtype=np.int64)
-    chars[:, :width - decimals - 1][whole[:, None] < power] = 0
-    sign = np.where(negative, MINUS, 0).astype(np.uint8)[:, None]
-    if decimals == 0:
-        return np.hstack([sign, chars])
-    dot = np.full_like(sign, DOT)
-    return np.hstack([sign, chars[:, :width - decimals], dot, chars[:, width - decimals:]])
+    digits = THREE_DIGITS[thousands].view(np.uint8).reshape(len(whole), 3 * groups)
+    digits = digits[:, 3 * groups - width:]
+    integer = width - decimals                              # digits before the point
+    out = np.empty((len(whole), 1 + width + (decimals > 0)), dtype=np.uint8)
+    out[:, 0] = np.where(negative, MINUS, 0)
+    out[:, 1:1 + integer] = digits[:, :integer]
+    if decimals:
+        out[:, 1 + integer] = DOT
+        out[:, 2 + integer:] = digits[:, integer:]
+    leading = out[:, 1:integer]                             # every integer digit but the units
+    leading *= whole[:, None] >= 10 ** np.arange(width - 1, decimals, -1, dtype=np.int64)
+    return out
