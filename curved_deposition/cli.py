@@ -14,7 +14,7 @@ from tqdm import tqdm
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
-from curved_deposition.outputs.plan_folder import write_plan_folder, write_summary
+from curved_deposition.outputs.plan_folder import timed_output, write_plan_folder, write_summary
 from curved_deposition.pipeline import plan_file
 
 
@@ -85,15 +85,16 @@ def write_extras(args: argparse.Namespace, plan, joints, summary: dict,
     """Write the optional outputs: viewer.html (with the preview), G-code, poses, MCAP."""
     from curved_deposition.outputs.gcode import write_gcode
     from curved_deposition.outputs.poses import write_poses
-    from curved_deposition.outputs.recording import write_mcap
     from curved_deposition.outputs.viewer import write_viewer
     out = Path(args.out)
     placement = (summary.get('robot') or {}).get('part_pose')
     if not args.no_preview:
-        write_viewer(plan.part, plan.toolpath, out / 'viewer.html', title=Path(args.part).name)
+        timed_output(summary, 'viewer', write_viewer, plan.part, plan.toolpath,
+                     out / 'viewer.html', title=Path(args.part).name)
     if args.poses:
         write_poses(plan.toolpath, args.poses, placement)
     if args.mcap:
+        from curved_deposition.outputs.recording import write_mcap   # rosbags: ~0.1 s import
         write_mcap(plan.toolpath, args.mcap, joints=joints, part_pose=placement,
                    bead_width_mm=config.nozzle_diameter_mm)
     if args.gcode:

@@ -18,6 +18,7 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import UnreachableError
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.frames import part_axes_in_base, part_points_in_base
+from curved_deposition.outputs.plan_folder import write_trajectory_csv
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints, search_offsets
 from curved_deposition.robot.registry import load_robot
@@ -120,7 +121,7 @@ def test_tool_speed_follows_the_print_speed_where_the_limits_allow(robot):
 
 
 def test_trajectory_csv_has_time_then_the_joints(spiral_plan, tmp_path):
-    path = spiral_plan.write_csv(tmp_path / 'trajectory.csv')
+    path = write_trajectory_csv(spiral_plan, tmp_path / 'trajectory.csv')
     header = path.read_text().splitlines()[0]
     assert header == ','.join(['t', *spiral_plan.joint_names, 'bead_mm'])
     table = np.loadtxt(path, delimiter=',', skiprows=1)

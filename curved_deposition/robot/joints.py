@@ -19,7 +19,6 @@ the retreat after the path are ruckig moves around it (:mod:`curved_deposition.r
 
 from dataclasses import dataclass, replace
 import logging
-from pathlib import Path
 import time
 from typing import Callable, List, Optional, Tuple, Union
 
@@ -97,14 +96,6 @@ class JointPlan:
         return {'name': self.robot, 'joints': list(self.joint_names),
                 'base_frame': self.base_frame, 'part_pose': self.part_pose.tolist(),
                 **self.report}
-
-    def write_csv(self, path: Union[str, Path]) -> Path:
-        """Write trajectory.csv: ``t``, the joint names, ``bead_mm``; s, rad or m, mm."""
-        table = np.column_stack([self.times, self.positions, self.bead_mm])
-        header = ','.join(('t',) + self.joint_names + ('bead_mm',))
-        np.savetxt(path, table, delimiter=',', header=header, comments='',
-                   fmt=['%.6f'] + ['%.9f'] * len(self.joint_names) + ['%.6f'])
-        return Path(path)
 
 
 @dataclass(frozen=True)
