@@ -132,7 +132,7 @@ def write_toolpath_csv(toolpath: Toolpath, path: Path) -> Path:
 
 
 def write_trajectory_csv(joints, path: Path) -> Path:
-    """Write trajectory.csv of a JointPlan: ``t``, the joint names, ``bead_mm``; s, rad or m, mm."""
+    """Write a JointPlan's trajectory.csv: ``t``, the joint names, ``bead_mm``; s, rad or m, mm."""
     header = ','.join(('t',) + tuple(joints.joint_names) + (BEAD_COLUMN,))
     return write_csv(path, header, [joints.times, *joints.positions.T, joints.bead_mm],
                      [6] + [9] * len(joints.joint_names) + [6])
