@@ -18,7 +18,7 @@ gcode:
     a_limits_deg: [-100.0, 100.0]       # tilting cradle travel
     c_limits_deg: [-36000.0, 36000.0]   # C table travel (a wide range = continuous rotation)
     a_branch: auto                      # positive | negative | auto: sign of A (one per path)
-    c_hold_below_tilt_deg: 0.05         # axes closer to vertical keep the previous C (no spin)
+    c_hold_below_tilt_deg: 0.05         # axis_choice path: axes closer to vertical keep C
     a_direction: 1                      # +1 or -1: controller sign of A relative to Rx(A)
     c_direction: 1                      # +1 or -1: controller sign of C relative to Rz(C)
     filament_diameter_mm: 1.75
@@ -28,6 +28,11 @@ gcode:
     print_speed_mm_s: 20.0              # nozzle speed relative to the part while depositing
     travel_speed_mm_s: 60.0             # nozzle speed relative to the part, non-depositing moves
     max_rotary_speed_deg_s: 90.0        # A and C moves are slowed to at most this
+    max_rotary_accel_deg_s2: 1000.0     # A and C acceleration the axis choice keeps to
+    axis_choice: cone                   # cone: the machine's own A/C within the path's cone
+                                        # (axis_tolerance_deg of the layer normal, max_tilt_deg;
+                                        # C held near the pole, turning within the limits)
+                                        # path: the path's own axes (C follows their azimuth)
     feed_mode: inverse_time             # inverse_time (G93: F = 1/minutes per move, exact speed)
                                         # units_per_minute (G94: F over the machine XYZ distance)
     linear_decimals: 4                  # X Y Z digits after the point (mm)

@@ -45,7 +45,10 @@ def test_round_trip_recovers_the_toolpath(toolpath, tmp_path, overrides):
     assert len(moves.xyzac) == len(toolpath.points)
     assert moves.rapid[0] and not moves.rapid[1:].any()
     assert np.abs(points - toolpath.points).max() < 0.01
-    assert _angle_deg(axes, toolpath.axes).max() < machine.c_hold_below_tilt_deg + 1e-3
+    assert _angle_deg(axes, toolpath.layer_normals).max() <= PLANNER.axis_tolerance_deg
+    assert _angle_deg(axes, toolpath.layer_normals).max() > 5.0, 'the machine leans in the cone'
+    _, _, exact = _round_trip(toolpath, machine.with_overrides(axis_choice='path'), tmp_path)
+    assert _angle_deg(exact, toolpath.axes).max() < machine.c_hold_below_tilt_deg + 1e-3
     a, c = moves.xyzac[:, 3], moves.xyzac[:, 4]
     assert np.abs(np.diff(c)).max() < 180.0, 'C must be unwrapped, never jump a turn'
     assert abs(c[0]) <= 180.0
@@ -81,7 +84,7 @@ def test_feed_gives_the_print_speed_in_both_modes(toolpath, tmp_path):
     depositing = toolpath.extrude[1:]
     assert speed[depositing] == pytest.approx(inverse.print_speed_mm_s, rel=1e-4)
     assert speed[~depositing] == pytest.approx(inverse.travel_speed_mm_s, rel=1e-4)
-    per_minute = inverse.with_overrides(feed_mode='units_per_minute')
+    per_minute = inverse.with_overrides(feed_mode='units_per_minute', axis_choice='path')
     moves_g94, _, _ = _round_trip(toolpath, per_minute, tmp_path)
     exact = inverse_kinematics(toolpath.points, toolpath.axes, per_minute)
     distance = np.linalg.norm(np.diff(exact[:, :3], axis=0), axis=1)
@@ -97,12 +100,15 @@ def test_rotary_speed_limit_slows_the_spin_near_the_pole(toolpath, tmp_path):
     assert (rotary / seconds).max() <= 30.0 * (1 + 1e-3)
 
 
-def test_a_limit_picks_the_other_branch_or_fails_clearly(toolpath, tmp_path):
-    negative_only = MachineConfig.load(a_limits_deg=[-90.0, 10.0], a_branch='auto')
+@pytest.mark.parametrize('choice', ['path', 'cone'])
+def test_a_limit_picks_the_other_branch_or_fails_clearly(toolpath, tmp_path, choice):
+    negative_only = MachineConfig.load(a_limits_deg=[-90.0, 10.0], a_branch='auto',
+                                       axis_choice=choice)
     moves, points, _ = _round_trip(toolpath, negative_only, tmp_path)
-    assert moves.xyzac[:, 3].max() <= 1e-9 and moves.xyzac[:, 3].min() < -39.0
+    deepest = -39.0 if choice == 'path' else -(40.0 - PLANNER.axis_tolerance_deg)
+    assert moves.xyzac[:, 3].max() <= 1e-9 and moves.xyzac[:, 3].min() < deepest
     assert np.abs(points - toolpath.points).max() < 0.01
-    too_narrow = MachineConfig.load(a_limits_deg=[-30.0, 30.0])
+    too_narrow = MachineConfig.load(a_limits_deg=[-20.0, 20.0], axis_choice=choice)
     with pytest.raises(PlanError, match=r'path point \d+ needs A = .*a_limits_deg'):
         write_gcode(toolpath, tmp_path / 'x.gcode', too_narrow, PLANNER)
     assert not (tmp_path / 'x.gcode').exists()
@@ -112,7 +118,7 @@ def test_c_and_linear_limits_fail_clearly(toolpath, tmp_path):
     one_turn = MachineConfig.load(c_limits_deg=[-180.0, 180.0])
     with pytest.raises(PlanError, match='c_limits_deg'):
         write_gcode(toolpath, tmp_path / 'x.gcode', one_turn, PLANNER)
-    off_table = MachineConfig.load(pivot_mm=[0.0, 0.0, 195.0])
+    off_table = MachineConfig.load(pivot_mm=[0.0, 0.0, 199.0])
     with pytest.raises(PlanError, match=r'needs Z = .*z_limits_mm'):
         write_gcode(toolpath, tmp_path / 'x.gcode', off_table, PLANNER)
 

@@ -28,6 +28,7 @@ import numpy as np
 from curved_deposition.config import load_section, PlannerConfig, with_fields
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.path import Toolpath
+from curved_deposition.outputs.rotary import cone_rotary
 
 LOG = logging.getLogger(__name__)
 
@@ -59,6 +60,8 @@ class MachineConfig:
     print_speed_mm_s: float
     travel_speed_mm_s: float
     max_rotary_speed_deg_s: float
+    max_rotary_accel_deg_s2: float
+    axis_choice: str
     feed_mode: str
     linear_decimals: int
     angle_decimals: int
@@ -74,7 +77,7 @@ class MachineConfig:
     def __post_init__(self) -> None:
         """Refuse a machine description the writer cannot honour, saying which field."""
         choices = {'kinematic': KINEMATICS, 'a_branch': ('positive', 'negative', 'auto'),
-                   'bead': ('rectangle', 'round'),
+                   'bead': ('rectangle', 'round'), 'axis_choice': ('cone', 'path'),
                    'feed_mode': ('inverse_time', 'units_per_minute')}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -90,6 +93,9 @@ class MachineConfig:
                 raise PlanError(f'gcode.yaml: {name} must be [low, high] with low < high')
         if self.a_direction not in (1, -1) or self.c_direction not in (1, -1):
             raise PlanError('gcode.yaml: a_direction and c_direction must be 1 or -1')
+        if not (self.max_rotary_speed_deg_s > 0.0 and self.max_rotary_accel_deg_s2 > 0.0):
+            raise PlanError('gcode.yaml: max_rotary_speed_deg_s and max_rotary_accel_deg_s2 '
+                            'must be > 0')
 
     def with_overrides(self, **overrides: Any) -> 'MachineConfig':
         """Return a copy with the given fields replaced (None values are ignored), type-cast."""
@@ -180,16 +186,23 @@ def _first_outside(values: np.ndarray, low_high: np.ndarray) -> int:
     return int(bad[0]) if len(bad) else -1
 
 
-def _commanded_rotary(axes: np.ndarray, machine: MachineConfig) -> np.ndarray:
+def _commanded_rotary(axes: np.ndarray, machine: MachineConfig,
+                      rotary: Optional[np.ndarray] = None) -> np.ndarray:
     """
     Commanded (A, C) in degrees: a branch that fits the A limits, C shifted by whole turns.
 
-    C starts within 180 deg of zero when the limits allow, else its range is centred in them.
+    rotary : (n, 2) rad, the (A, C) already chosen on the positive branch (``cone_rotary``),
+    or None to take them from the axes. C starts within 180 deg of zero when the limits
+    allow, else its range is centred in them.
     """
     branches = {'positive': [False], 'negative': [True], 'auto': [False, True]}[machine.a_branch]
     limits = machine.limits
     for negative in branches:
-        a_c = np.degrees(_rotary(axes, machine, negative))
+        if rotary is None:
+            a_c = np.degrees(_rotary(axes, machine, negative))
+        else:
+            a_c = np.degrees(rotary) * ((-1.0, 1.0) if negative else (1.0, 1.0))
+            a_c[:, 1] += 180.0 if negative else 0.0
         a_c *= (machine.a_direction, machine.c_direction)
         bad = _first_outside(a_c[:, 0], limits[3])
         if bad < 0:
@@ -216,20 +229,21 @@ def _commanded_rotary(axes: np.ndarray, machine: MachineConfig) -> np.ndarray:
     return a_c
 
 
-def inverse_kinematics(points: np.ndarray, axes: np.ndarray,
-                       machine: MachineConfig) -> np.ndarray:
+def inverse_kinematics(points: np.ndarray, axes: np.ndarray, machine: MachineConfig,
+                       rotary: Optional[np.ndarray] = None) -> np.ndarray:
     """
     Machine axes that put each part point under the nozzle with its axis along the nozzle.
 
     points : (n, 3) float, mm, part frame
     axes : (n, 3) float, nozzle axis (normalised here), part frame
+    rotary : (n, 2) rad, (A, C) chosen by the machine (``cone_rotary``) instead of the axes
     returns : (n, 5) float, X Y Z (mm) A C (deg, controller signs), within the axis limits
     Raises PlanError naming the first point outside a limit.
     """
     points = np.asarray(points, dtype=float)
     axes = np.asarray(axes, dtype=float)
     axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
-    a_c = _commanded_rotary(axes, machine)
+    a_c = _commanded_rotary(axes, machine, rotary)
     a = np.radians(a_c[:, 0]) * machine.a_direction
     c = np.radians(a_c[:, 1]) * machine.c_direction
     on_table = _rz(points + machine.part_offset_mm, c) + machine.c_axis_offset_mm
@@ -260,20 +274,36 @@ def forward_kinematics(xyzac: np.ndarray, machine: MachineConfig) -> tuple:
     return points, axes
 
 
-def _move_times(toolpath: Toolpath, xyzac: np.ndarray, machine: MachineConfig,
+def _base_times(toolpath: Toolpath, machine: MachineConfig,
                 timed: Optional[np.ndarray] = None) -> np.ndarray:
-    """Seconds for each of the n-1 moves, never faster than the rotary axes allow.
+    """Seconds for each of the n-1 moves before the rotary limit.
 
     timed : (n-1,) s per move from a robot's timing (``JointPlan.path_times`` differences), so
     the feed rates follow its speed profile; None = part-frame length at the print or travel
     speed.
     """
-    if timed is None:
-        speed = np.where(toolpath.extrude[1:], machine.print_speed_mm_s,
-                         machine.travel_speed_mm_s)
-        timed = toolpath.steps / speed
+    if timed is not None:
+        return np.asarray(timed, dtype=float)
+    speed = np.where(toolpath.extrude[1:], machine.print_speed_mm_s, machine.travel_speed_mm_s)
+    return toolpath.steps / speed
+
+
+def _move_times(base: np.ndarray, xyzac: np.ndarray, machine: MachineConfig) -> np.ndarray:
+    """Seconds for each of the n-1 moves: the base times, never faster than A and C allow."""
     rotary = np.abs(np.diff(xyzac[:, 3:], axis=0)).max(axis=1) / machine.max_rotary_speed_deg_s
-    return np.maximum(np.maximum(np.asarray(timed, dtype=float), rotary), 1e-6)
+    return np.maximum(np.maximum(base, rotary), 1e-6)
+
+
+def machine_rotary(toolpath: Toolpath, machine: MachineConfig, planner: PlannerConfig,
+                   base: np.ndarray) -> Optional[np.ndarray]:
+    """(A, C) in rad chosen within the path's cone (``axis_choice: cone``), else None."""
+    if machine.axis_choice == 'path':
+        return None
+    tilt = planner.max_tilt_deg
+    signed = machine.a_branch == 'auto' and (
+        machine.limits[3, 0] <= -tilt and machine.limits[3, 1] >= tilt)
+    return cone_rotary(toolpath.layer_normals, base, planner.axis_tolerance_deg, tilt,
+                       machine.max_rotary_speed_deg_s, machine.max_rotary_accel_deg_s2, signed)
 
 
 def _feeds(xyzac: np.ndarray, times: np.ndarray, machine: MachineConfig) -> np.ndarray:
@@ -335,10 +365,12 @@ def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig]
     planner = planner or PlannerConfig.load()
     if len(toolpath.points) < 2:
         raise PlanError('G-code: the toolpath needs at least two points')
-    xyzac = inverse_kinematics(toolpath.points, toolpath.axes, machine)
+    base = _base_times(toolpath, machine, move_times)
+    xyzac = inverse_kinematics(toolpath.points, toolpath.axes, machine,
+                               machine_rotary(toolpath, machine, planner, base))
     area = bead_area_mm2(machine, planner)
     e = np.where(toolpath.extrude[1:], toolpath.steps * area / machine.filament_area_mm2, 0.0)
-    times = _move_times(toolpath, xyzac, machine, move_times)
+    times = _move_times(base, xyzac, machine)
     volume = float(e.sum() * machine.filament_area_mm2)
     stats = GcodeStats(
         moves=len(times), filament_mm=float(e.sum()), volume_mm3=volume,

@@ -1,0 +1,163 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The A/C machine's own nozzle axis: rotary angles chosen within the cone the path allows.
+
+The path's axis may lean ``axis_tolerance_deg`` off the layer normal and ``max_tilt_deg`` off
++Z. On a table-table A/C machine the axis at tilt A and azimuth C is
+``(sin A sin C, sin A cos C, cos A)``; a signed A lets one C serve both sides of the pole. Near
+the pole (where the cone holds +Z) every C fits, so C is held and the axis leans across the
+pole in A alone. Elsewhere C must stay within ``asin(sin cone / sin tilt)`` of the normal's
+azimuth (mod 180 deg with a signed A): C is the smoothest sequence inside those intervals
+(a penalised least-squares fit over the moves' times, ``SMOOTH_BY_ACCEL`` x speed / acceleration
+its time scale, the intervals held by an active set), then a forward-backward pass keeps every
+move's turn within the rotary speed at the move's own time where the intervals allow. A is then
+chosen the same way inside the interval of tilts that the chosen C leaves within the cone.
+"""
+
+from typing import Tuple
+
+import numpy as np
+from scipy.linalg import solveh_banded
+
+CONE_MARGIN_DEG = 0.1     # the chosen axis keeps this far inside the cone and the tilt limit
+SMOOTH_BY_ACCEL = 2.0     # smoothing time scale = this x max speed / max acceleration, s,
+MAX_SMOOTH_S = 1.0        # but at most this (a longer one only bends the fit's conditioning)
+ACTIVE_ROUNDS = 12        # least-squares solves that move violated intervals onto their bounds
+HOLD_WEIGHT = 1e4         # weight of a bound the active set holds, x a free point's weight
+MIN_TIME_S = 1e-3         # move times below this count as this in the smoothing (conditioning)
+
+
+def cone_rotary(normals: np.ndarray, times: np.ndarray, cone_deg: float, tilt_deg: float,
+                speed_deg_s: float, accel_deg_s2: float, signed_a: bool) -> np.ndarray:
+    """
+    (A, C) in rad per point: the axis within the cone of each normal, A and C smooth in time.
+
+    normals : (n, 3) unit cone centres (the layer normals), part frame
+    times : (n-1,) s per move before any rotary slowdown
+    signed_a : A may take both signs (the machine's A limits hold +-tilt_deg); else A >= 0
+    returns : (n, 2) float, rad, A (signed) and C (continuous), before controller signs
+    """
+    cone = np.radians(max(cone_deg - CONE_MARGIN_DEG, 0.0))
+    tilt_limit = np.radians(max(tilt_deg - CONE_MARGIN_DEG, 0.0))
+    tilt = np.arccos(np.clip(normals[:, 2], -1.0, 1.0))
+    azimuth = np.arctan2(normals[:, 0], normals[:, 1])
+    scale = min(SMOOTH_BY_ACCEL * speed_deg_s / accel_deg_s2, MAX_SMOOTH_S)
+    step = np.radians(speed_deg_s) * np.asarray(times, dtype=float)
+    c = _smooth_c(tilt, azimuth, cone, np.pi if signed_a else 2 * np.pi, times, scale, step)
+    centre, half = a_interval(tilt, azimuth, c, cone)
+    low = np.maximum(centre - half, -tilt_limit if signed_a else 0.0)
+    high = np.minimum(centre + half, tilt_limit)
+    high = np.maximum(high, low)
+    a = rate_limited(smooth_within(centre, np.ones(len(c)), low, high, times, scale),
+                     low, high, step)
+    return np.column_stack([a, c])
+
+
+def _smooth_c(tilt: np.ndarray, azimuth: np.ndarray, cone: float, period: float,
+              times: np.ndarray, scale: float, step: np.ndarray) -> np.ndarray:
+    """C (rad) per point: inside the azimuth interval where the cone excludes the pole."""
+    bound = np.flatnonzero(np.sin(tilt) > np.sin(cone))
+    n = len(tilt)
+    if len(bound) == 0:
+        return np.zeros(n)
+    centre = np.zeros(n)
+    centre[bound] = np.unwrap(azimuth[bound], period=period)
+    centre[:bound[0]] = centre[bound[0]]
+    half = np.full(n, np.inf)
+    half[bound] = np.arcsin(np.sin(cone) / np.sin(tilt[bound]))
+    weight = np.zeros(n)
+    weight[bound] = 1.0
+    low, high = centre - half, centre + half
+    return rate_limited(smooth_within(centre, weight, low, high, times, scale), low, high, step)
+
+
+def a_interval(tilt: np.ndarray, azimuth: np.ndarray, c: np.ndarray,
+               cone: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Signed A (rad) nearest each normal on the meridian at C, and the half-width in the cone.
+
+    On the meridian at C the angle to a normal of tilt t and azimuth p is at least the angle
+    whose cosine is R = hypot(cos t, sin t cos(C - p)), reached at A0; the cone is met within
+    arccos(cos(cone) / R) of A0 (zero when C leaves the cone: A0 is then the nearest axis).
+    """
+    along = np.sin(tilt) * np.cos(c - azimuth)
+    centre = np.arctan2(along, np.cos(tilt))
+    reach = np.cos(cone) / np.hypot(np.cos(tilt), along)
+    return centre, np.arccos(np.clip(reach, -1.0, 1.0))
+
+
+def smooth_within(target: np.ndarray, weight: np.ndarray, low: np.ndarray, high: np.ndarray,
+                  times: np.ndarray, scale: float) -> np.ndarray:
+    """
+    The sequence nearest the weighted target with the least rate and acceleration, in bounds.
+
+    Minimises sum w (x - target)^2 dt + scale^2 sum x'^2 dt + scale^4 sum x''^2 dt over the
+    moves' times (a banded solve); bounds a solution breaks are held by a stiff weight and the
+    fit solved again (an active set), then the result is clipped into [low, high].
+    """
+    n = len(target)
+    if n < 3:
+        return np.clip(target, low, high)
+    h = np.maximum(np.asarray(times, dtype=float), MIN_TIME_S)
+    share = np.concatenate([[h[0]], h[1:] + h[:-1], [h[-1]]]) / 2.0
+    smooth = _penalty_bands(h, scale)
+    goal, stiff = np.asarray(target, dtype=float).copy(), weight * share
+    held = np.zeros(n, dtype=bool)
+    for _ in range(ACTIVE_ROUNDS):
+        bands = smooth.copy()
+        bands[2] += stiff
+        x = solveh_banded(bands, stiff * goal, check_finite=False)
+        over = (~held) & ((x < low - 1e-9) | (x > high + 1e-9))
+        if not over.any():
+            break
+        held |= over
+        goal[over] = np.where(x[over] < low[over], low[over], high[over])
+        stiff[over] = HOLD_WEIGHT * share[over]
+    return np.clip(x, low, high)
+
+
+def _penalty_bands(h: np.ndarray, scale: float) -> np.ndarray:
+    """Upper banded form (3, n) of scale^2 D1' H D1 + scale^4 D2' H D2 for move times h (n-1,)."""
+    n = len(h) + 1
+    bands = np.zeros((3, n))
+    rate = scale ** 2 / h                     # first differences: (dx / h)^2 h
+    bands[2, :-1] += rate
+    bands[2, 1:] += rate
+    bands[1, 1:] -= rate
+    mid = (h[1:] + h[:-1]) / 2.0              # second differences at the inner points
+    rows = np.column_stack([1.0 / h[:-1], -1.0 / h[:-1] - 1.0 / h[1:], 1.0 / h[1:]])
+    rows *= np.sqrt(scale ** 4 / mid)[:, None]
+    for j in range(3):
+        for k in range(j, 3):
+            product = rows[:, j] * rows[:, k]
+            np.add.at(bands[2 - (k - j)], np.arange(len(mid)) + k, product)
+    return bands
+
+
+def rate_limited(target: np.ndarray, low: np.ndarray, high: np.ndarray,
+                 step: np.ndarray) -> np.ndarray:
+    """
+    The sequence nearest the target, in [low, high], moving at most ``step`` (n-1,) per move.
+
+    A forward pass keeps the interval reachable at each point; where none is, the nearest bound
+    is taken (that move is slowed by the writer). A backward pass then clips the target into
+    what is reachable and within ``step`` of the next point.
+    """
+    n = len(target)
+    lo, hi, steps = low.tolist(), high.tolist(), step.tolist()
+    reach_lo, reach_hi = [lo[0]] * n, [hi[0]] * n
+    for i in range(1, n):
+        a, b = max(reach_lo[i - 1] - steps[i - 1], lo[i]), min(reach_hi[i - 1] + steps[i - 1],
+                                                                  hi[i])
+        if a > b:                             # unreachable: the bound nearest the reachable
+            a = b = lo[i] if lo[i] > reach_hi[i - 1] else hi[i]
+        reach_lo[i], reach_hi[i] = a, b
+    out = target.tolist()
+    out[-1] = min(max(out[-1], reach_lo[-1]), reach_hi[-1])
+    for i in range(n - 2, -1, -1):
+        nxt, s = out[i + 1], steps[i]
+        a, b = max(reach_lo[i], nxt - s), min(reach_hi[i], nxt + s)
+        if a > b:
+            a, b = reach_lo[i], reach_hi[i]
+        out[i] = min(max(out[i], a), b)
+    return np.array(out)
