@@ -28,7 +28,7 @@ gcode:
     print_speed_mm_s: 20.0              # nozzle speed relative to the part while depositing
     travel_speed_mm_s: 60.0             # nozzle speed relative to the part, non-depositing moves
     max_rotary_speed_deg_s: 90.0        # A and C moves are slowed to at most this
-    max_rotary_accel_deg_s2: 1000.0     # A and C acceleration the axis choice keeps to
+    max_rotary_accel_deg_s2: 3000.0     # A and C: feeds slow where they would accelerate more
     axis_choice: cone                   # cone: the machine's own A/C within the path's cone
                                         # (axis_tolerance_deg of the layer normal, max_tilt_deg;
                                         # C held near the pole, turning within the limits)

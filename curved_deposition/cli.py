@@ -143,8 +143,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 130
     keys = SHELL_KEYS if summary.get('mode') == 'shell' else SOLID_KEYS
     shown = {k: summary[k] for k in keys}
-    if 'robot' in summary:
-        shown['robot'] = summary['robot']
+    for extra in ('robot', 'gcode'):         # the robot's motion time beside the G-code's
+        if extra in summary:
+            shown[extra] = summary[extra]
     print(json.dumps(shown, indent=2, default=float))
     print(f'plan written to {Path(args.out).resolve()}')
     return 0

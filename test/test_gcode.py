@@ -1,6 +1,10 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""5-axis G-code: round trip through the forward kinematic, E against volume, axis limits."""
+"""5-axis G-code: round trip through the forward kinematic, E against volume, axis limits.
+
+The machine's own axis choice is checked on two small generated parts: the issue's 12 mm star
+(2 mm thick, its domed top tilted up to 25 deg) and a mostly flat 12 mm turned part.
+"""
 
 from dome_plan import dome_toolpath
 import numpy as np
@@ -8,11 +12,22 @@ import pytest
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry import parts
 from curved_deposition.outputs.gcode import (
     bead_area_mm2, forward_kinematics, inverse_kinematics, MachineConfig, read_gcode,
     write_gcode)
+from curved_deposition.outputs.rotary import NULL_MOVE_S
+from curved_deposition.pipeline import plan_mesh
 
 PLANNER = PlannerConfig.load()
+SMALL_PARTS = {
+    'star_12mm': lambda: parts.domed_star(width=9.2, length=12.0, height=2.0, edge_height=0.6),
+    'turned_12mm': lambda: parts.flat_top_dome(diameter=12.0, wall_height=1.6, cap_height=0.8,
+                                               edge_mm=0.4),
+}
+# G-code time / bead length at the print speed: CuraEngine 4.13 estimated 1.23 for the star
+# and 1.10 for the turned part at the same speed (bench/bench_outputs.py)
+TIME_BUDGET = {'star_12mm': 1.15, 'turned_12mm': 1.001}
 
 
 @pytest.fixture(scope='module')
@@ -77,7 +92,7 @@ def test_extrusion_matches_deposited_volume(toolpath, tmp_path):
 
 
 def test_feed_gives_the_print_speed_in_both_modes(toolpath, tmp_path):
-    inverse = MachineConfig.load(max_rotary_speed_deg_s=1e6)
+    inverse = MachineConfig.load(max_rotary_speed_deg_s=1e6, max_rotary_accel_deg_s2=1e12)
     moves, _, _ = _round_trip(toolpath, inverse, tmp_path)
     minutes = 1.0 / moves.f[1:]
     speed = toolpath.steps / (minutes * 60.0)
@@ -133,7 +148,7 @@ def test_machine_config_refuses_what_it_cannot_honour():
 
 
 def test_feed_follows_given_move_times(toolpath, tmp_path):
-    machine = MachineConfig.load(max_rotary_speed_deg_s=1e6)
+    machine = MachineConfig.load(max_rotary_speed_deg_s=1e6, max_rotary_accel_deg_s2=1e12)
     speeds = np.where(np.arange(len(toolpath.steps)) % 2, 5.0, 20.0)   # a robot's profile
     write_gcode(toolpath, tmp_path / 'timed.gcode', machine, PLANNER,
                 move_times=toolpath.steps / speeds)
@@ -143,3 +158,50 @@ def test_feed_follows_given_move_times(toolpath, tmp_path):
     speed = toolpath.steps * timed.f[1:] / 60.0
     assert speed[moving] == pytest.approx(speeds[moving], rel=1e-4)
     assert timed.e.sum() == pytest.approx(untimed.e.sum(), rel=1e-9)   # same bead, slower
+
+
+@pytest.fixture(scope='module', params=sorted(SMALL_PARTS))
+def small_part(request):
+    """Plan one of the small generated parts at the default settings: (name, toolpath)."""
+    return request.param, plan_mesh(SMALL_PARTS[request.param](), PLANNER).toolpath
+
+
+def _rotary_speed_and_accel(moves):
+    """A and C speeds (deg/s) of the G1 moves at their feeds, and accelerations between them."""
+    seconds = moves.seconds[1:]
+    speed = np.diff(moves.xyzac[:, 3:], axis=0) / seconds[:, None]
+    accel = np.abs(np.diff(speed, axis=0)) / (0.5 * (seconds[1:] + seconds[:-1]))[:, None]
+    counted = (seconds[1:] >= NULL_MOVE_S) & (seconds[:-1] >= NULL_MOVE_S)
+    return np.abs(speed), accel[counted]
+
+
+def test_machine_axes_read_back_within_the_cone_and_limits(small_part, tmp_path):
+    _, toolpath = small_part
+    machine = MachineConfig.load()
+    stats = write_gcode(toolpath, tmp_path / 'part.gcode', machine, PLANNER)
+    moves = read_gcode(tmp_path / 'part.gcode')
+    points, axes = forward_kinematics(moves.xyzac, machine)
+    assert np.abs(points - toolpath.points).max() < 0.01
+    assert _angle_deg(axes, toolpath.layer_normals).max() <= PLANNER.axis_tolerance_deg
+    assert np.degrees(np.arccos(axes[:, 2])).max() <= PLANNER.max_tilt_deg
+    volume = toolpath.length_mm * bead_area_mm2(machine, PLANNER)
+    assert moves.e.sum() * machine.filament_area_mm2 == pytest.approx(volume, rel=1e-5)
+    assert moves.seconds.sum() == pytest.approx(stats.time_s, rel=1e-4)
+    speed, accel = _rotary_speed_and_accel(moves)
+    assert speed.max() <= machine.max_rotary_speed_deg_s * (1 + 1e-3)
+    assert accel.max() <= machine.max_rotary_accel_deg_s2 * 1.05
+
+
+def test_machine_axes_keep_the_print_speed(small_part, tmp_path):
+    name, toolpath = small_part
+    machine = MachineConfig.load()
+    chosen = write_gcode(toolpath, tmp_path / 'cone.gcode', machine, PLANNER)
+    followed = write_gcode(toolpath, tmp_path / 'path.gcode',
+                           machine.with_overrides(axis_choice='path'), PLANNER)
+    at_print_speed = toolpath.length_mm / machine.print_speed_mm_s
+    assert chosen.base_time_s == pytest.approx(at_print_speed, rel=1e-6)
+    assert chosen.time_s <= TIME_BUDGET[name] * at_print_speed
+    assert chosen.time_s < followed.time_s
+    c_turns = [np.abs(np.diff(read_gcode(tmp_path / f'{mode}.gcode').xyzac[:, 4]))
+               for mode in ('cone', 'path')]
+    assert (c_turns[0] > 5.0).sum() <= (c_turns[1] > 5.0).sum() / 3

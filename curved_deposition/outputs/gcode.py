@@ -28,7 +28,7 @@ import numpy as np
 from curved_deposition.config import load_section, PlannerConfig, with_fields
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.path import Toolpath
-from curved_deposition.outputs.rotary import cone_rotary
+from curved_deposition.outputs.rotary import accel_limited, cone_rotary
 
 LOG = logging.getLogger(__name__)
 
@@ -122,23 +122,46 @@ class GcodeMoves:
     e : (m,) float, filament pushed during each move (relative E), mm
     f : (m,) float, feed word in force for each move
     rapid : (m,) bool, True for G0
+    inverse_time : (m,) bool, True where G93 (F = 1 / minutes) is in force, else G94
     """
 
     xyzac: np.ndarray
     e: np.ndarray
     f: np.ndarray
     rapid: np.ndarray
+    inverse_time: np.ndarray
+
+    @property
+    def seconds(self) -> np.ndarray:
+        """Seconds of each G1 move as its F word says (G93: 1 / F min, G94: distance / F).
+
+        The G94 distance is the machine's XYZ travel, or the larger rotary turn (deg) where
+        X Y Z stay; G0 moves, with no feed of their own here, count zero.
+        """
+        linear = np.linalg.norm(np.diff(self.xyzac[:, :3], axis=0), axis=1)
+        rotary = np.abs(np.diff(self.xyzac[:, 3:], axis=0)).max(axis=1, initial=0.0)
+        distance = np.concatenate([[0.0], np.where(linear > 1e-9, linear, rotary)])
+        per_move = np.where(self.inverse_time, 1.0, distance) * 60.0 / np.maximum(self.f, 1e-12)
+        return np.where(self.rapid, 0.0, per_move)
 
 
 @dataclass(frozen=True)
 class GcodeStats:
-    """What a written G-code file holds: sizes, material and the rotary ranges used."""
+    """What a written G-code file holds: sizes, material, times and the rotary ranges used.
+
+    time_s is the sum of the moves' feeds; base_time_s the same moves at the print and travel
+    speeds (or the robot's times), before any move is slowed for A or C; rotary_limited_moves
+    counts the moves so slowed, max_c_turn_deg is the largest C turn of one move.
+    """
 
     moves: int
     filament_mm: float
     volume_mm3: float
     mass_g: float
     time_s: float
+    base_time_s: float
+    rotary_limited_moves: int
+    max_c_turn_deg: float
     a_range_deg: tuple
     c_range_deg: tuple
 
@@ -289,9 +312,14 @@ def _base_times(toolpath: Toolpath, machine: MachineConfig,
 
 
 def _move_times(base: np.ndarray, xyzac: np.ndarray, machine: MachineConfig) -> np.ndarray:
-    """Seconds for each of the n-1 moves: the base times, never faster than A and C allow."""
+    """Seconds for each of the n-1 moves: the base times, never faster than A and C allow.
+
+    Each move is slowed to the rotary speed limit, then moves are slowed further where A or C
+    would accelerate past ``max_rotary_accel_deg_s2`` between them.
+    """
     rotary = np.abs(np.diff(xyzac[:, 3:], axis=0)).max(axis=1) / machine.max_rotary_speed_deg_s
-    return np.maximum(np.maximum(base, rotary), 1e-6)
+    return accel_limited(np.maximum(np.maximum(base, rotary), 1e-6), xyzac[:, 3:],
+                         machine.max_rotary_accel_deg_s2)
 
 
 def machine_rotary(toolpath: Toolpath, machine: MachineConfig, planner: PlannerConfig,
@@ -375,6 +403,8 @@ def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig]
     stats = GcodeStats(
         moves=len(times), filament_mm=float(e.sum()), volume_mm3=volume,
         mass_g=volume * machine.filament_density_g_cm3 / 1000.0, time_s=float(times.sum()),
+        base_time_s=float(base.sum()), rotary_limited_moves=int((times > base + 1e-9).sum()),
+        max_c_turn_deg=float(np.abs(np.diff(xyzac[:, 4])).max()),
         a_range_deg=(round(float(xyzac[:, 3].min()), 3), round(float(xyzac[:, 3].max()), 3)),
         c_range_deg=(round(float(xyzac[:, 4].min()), 3), round(float(xyzac[:, 4].max()), 3)))
     lines = _header(toolpath, machine, stats)
@@ -389,11 +419,13 @@ def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig]
 def read_gcode(path: Path) -> GcodeMoves:
     """Read the G0/G1 moves of a G-code file (modal axes and F, relative E, comments dropped)."""
     state = dict.fromkeys(AXES, 0.0)
-    feed = 0.0
-    rows, e, f, rapid = [], [], [], []
+    feed, inverse = 0.0, False
+    rows, e, f, rapid, modes = [], [], [], [], []
     for raw in Path(path).read_text(encoding='ascii').splitlines():
         text = re.sub(r'\(.*?\)', '', raw.split(';', 1)[0]).upper()
         words = dict(WORD.findall(text))
+        if words.get('G') in ('93', '94'):
+            inverse = words['G'] == '93'
         if words.get('G') not in ('0', '1', '00', '01'):
             continue
         state.update({k: float(words[k]) for k in AXES if k in words})
@@ -402,5 +434,6 @@ def read_gcode(path: Path) -> GcodeMoves:
         e.append(float(words.get('E', 0.0)))
         f.append(feed)
         rapid.append(int(words['G']) == 0)
+        modes.append(inverse)
     return GcodeMoves(np.array(rows, dtype=float).reshape(-1, 5), np.array(e), np.array(f),
-                      np.array(rapid, dtype=bool))
+                      np.array(rapid, dtype=bool), np.array(modes, dtype=bool))

@@ -26,6 +26,8 @@ MAX_SMOOTH_S = 1.0        # but at most this (a longer one only bends the fit's 
 ACTIVE_ROUNDS = 12        # least-squares solves that move violated intervals onto their bounds
 HOLD_WEIGHT = 1e4         # weight of a bound the active set holds, x a free point's weight
 MIN_TIME_S = 1e-3         # move times below this count as this in the smoothing (conditioning)
+NULL_MOVE_S = 1e-4        # moves shorter than this (no XYZ travel) set no rotary acceleration
+ACCEL_PASSES = 400        # most slow-down passes of ``accel_limited``
 
 
 def cone_rotary(normals: np.ndarray, times: np.ndarray, cone_deg: float, tilt_deg: float,
@@ -161,3 +163,30 @@ def rate_limited(target: np.ndarray, low: np.ndarray, high: np.ndarray,
             a, b = reach_lo[i], reach_hi[i]
         out[i] = min(max(out[i], a), b)
     return np.array(out)
+
+
+def accel_limited(times: np.ndarray, angles: np.ndarray, accel: float) -> np.ndarray:
+    """
+    Move times (n-1,) s, none shorter than given, so that no rotary axis accelerates past accel.
+
+    angles : (n, k) deg per point. The acceleration at the junction of two moves is the change
+    of their speeds over the mean of their times; a junction over the limit slows both moves by
+    the square root of the excess (which meets the limit where the speeds change sign), and the
+    passes repeat until every junction keeps to it. Junctions next to a null move (shorter than
+    NULL_MOVE_S, where the writer holds A and C) are not counted.
+    """
+    times = np.asarray(times, dtype=float).copy()
+    turns = np.diff(angles, axis=0)
+    if len(times) < 2:
+        return times
+    counted = (times[1:] >= NULL_MOVE_S) & (times[:-1] >= NULL_MOVE_S)
+    for _ in range(ACCEL_PASSES):
+        speed = turns / times[:, None]
+        change = np.abs(np.diff(speed, axis=0)).max(axis=1)
+        excess = np.where(counted, change / (0.5 * (times[1:] + times[:-1])) / accel, 0.0)
+        if excess.max() <= 1.0 + 1e-6:
+            break
+        factor = np.sqrt(np.maximum(excess, 1.0))
+        times[:-1] *= factor
+        times[1:] *= np.where(factor > 1.0, factor, 1.0)
+    return times
