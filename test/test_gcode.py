@@ -101,8 +101,7 @@ def test_feed_gives_the_print_speed_in_both_modes(toolpath, tmp_path):
     assert speed[~depositing] == pytest.approx(inverse.travel_speed_mm_s, rel=1e-4)
     per_minute = inverse.with_overrides(feed_mode='units_per_minute', axis_choice='path')
     moves_g94, _, _ = _round_trip(toolpath, per_minute, tmp_path)
-    exact = inverse_kinematics(toolpath.points, toolpath.axes, per_minute)
-    distance = np.linalg.norm(np.diff(exact[:, :3], axis=0), axis=1)
+    distance = np.linalg.norm(np.diff(moves_g94.xyzac[:, :3], axis=0), axis=1)   # as written
     assert distance / moves_g94.f[1:] == pytest.approx(minutes, rel=1e-4)
     assert 'G93' not in (tmp_path / 'part.gcode').read_text()
 

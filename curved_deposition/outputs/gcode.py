@@ -334,6 +334,17 @@ def machine_rotary(toolpath: Toolpath, machine: MachineConfig, planner: PlannerC
                        machine.max_rotary_speed_deg_s, machine.max_rotary_accel_deg_s2, signed)
 
 
+def _digits(machine: MachineConfig) -> list:
+    """Decimals written for X Y Z A C."""
+    return [machine.linear_decimals] * 3 + [machine.angle_decimals] * 2
+
+
+def _as_written(xyzac: np.ndarray, machine: MachineConfig) -> np.ndarray:
+    """Machine axes rounded as the file writes them, so that the feeds time what is written."""
+    return np.column_stack([np.round(xyzac[:, k], d) + 0.0
+                            for k, d in enumerate(_digits(machine))])
+
+
 def _feeds(xyzac: np.ndarray, times: np.ndarray, machine: MachineConfig) -> np.ndarray:
     """F word per move: 1/minutes (G93) or machine distance per minute (G94, XYZ else rotary)."""
     if machine.feed_mode == 'inverse_time':
@@ -361,9 +372,8 @@ def _header(toolpath: Toolpath, machine: MachineConfig, stats: GcodeStats) -> li
 def _move_lines(toolpath: Toolpath, xyzac: np.ndarray, e: np.ndarray, feeds: np.ndarray,
                 machine: MachineConfig) -> list:
     """G0 to the first point, then one G1 per move, with a comment where a layer starts."""
-    digits = [machine.linear_decimals] * 3 + [machine.angle_decimals] * 2
     words = [[f'{name}{value:.{d}f}' for value in xyzac[:, k]]
-             for k, (name, d) in enumerate(zip(AXES, digits))]
+             for k, (name, d) in enumerate(zip(AXES, _digits(machine)))]
     axes_text = [' '.join(row) for row in zip(*words)]
     lines = ['G94', f'G0 {axes_text[0]}']
     if machine.feed_mode == 'inverse_time':
@@ -394,8 +404,9 @@ def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig]
     if len(toolpath.points) < 2:
         raise PlanError('G-code: the toolpath needs at least two points')
     base = _base_times(toolpath, machine, move_times)
-    xyzac = inverse_kinematics(toolpath.points, toolpath.axes, machine,
-                               machine_rotary(toolpath, machine, planner, base))
+    xyzac = _as_written(inverse_kinematics(toolpath.points, toolpath.axes, machine,
+                                           machine_rotary(toolpath, machine, planner, base)),
+                        machine)
     area = bead_area_mm2(machine, planner)
     e = np.where(toolpath.extrude[1:], toolpath.steps * area / machine.filament_area_mm2, 0.0)
     times = _move_times(base, xyzac, machine)
