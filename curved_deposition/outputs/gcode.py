@@ -34,6 +34,7 @@ LOG = logging.getLogger(__name__)
 
 AXES = ('X', 'Y', 'Z', 'A', 'C')
 KINEMATICS = ('table_table_ac',)
+SLOWED = 1.001   # a move counts as slowed by A or C past this x its base time (not rounding)
 WORD = re.compile(r'([A-Z])\s*([-+]?(?:\d+\.?\d*|\.\d+))')
 
 
@@ -151,7 +152,8 @@ class GcodeStats:
 
     time_s is the sum of the moves' feeds; base_time_s the same moves at the print and travel
     speeds (or the robot's times), before any move is slowed for A or C; rotary_limited_moves
-    counts the moves so slowed, max_c_turn_deg is the largest C turn of one move.
+    counts the moves so slowed (by more than 0.1 %); max_c_turn_deg is the largest C turn of
+    one move.
     """
 
     moves: int
@@ -414,7 +416,8 @@ def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig]
     stats = GcodeStats(
         moves=len(times), filament_mm=float(e.sum()), volume_mm3=volume,
         mass_g=volume * machine.filament_density_g_cm3 / 1000.0, time_s=float(times.sum()),
-        base_time_s=float(base.sum()), rotary_limited_moves=int((times > base + 1e-9).sum()),
+        base_time_s=float(base.sum()),
+        rotary_limited_moves=int((times > SLOWED * base + 1e-6).sum()),
         max_c_turn_deg=float(np.abs(np.diff(xyzac[:, 4])).max()),
         a_range_deg=(round(float(xyzac[:, 3].min()), 3), round(float(xyzac[:, 3].max()), 3)),
         c_range_deg=(round(float(xyzac[:, 4].min()), 3), round(float(xyzac[:, 4].max()), 3)))

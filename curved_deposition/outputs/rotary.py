@@ -170,23 +170,28 @@ def accel_limited(times: np.ndarray, angles: np.ndarray, accel: float) -> np.nda
     Move times (n-1,) s, none shorter than given, so that no rotary axis accelerates past accel.
 
     angles : (n, k) deg per point. The acceleration at the junction of two moves is the change
-    of their speeds over the mean of their times; a junction over the limit slows both moves by
-    the square root of the excess (which meets the limit where the speeds change sign), and the
-    passes repeat until every junction keeps to it. Junctions next to a null move (shorter than
-    NULL_MOVE_S, where the writer holds A and C) are not counted.
+    of their speeds over the mean of their times. Where it is over the limit, the faster move
+    is slowed by the square root of the excess if both turn the same way, both moves if they
+    turn opposite ways (which meets the limit exactly for equal times), and the passes repeat
+    until every junction keeps to it. Junctions next to a null move (shorter than NULL_MOVE_S,
+    where the writer holds A and C) are not counted.
     """
     times = np.asarray(times, dtype=float).copy()
     turns = np.diff(angles, axis=0)
     if len(times) < 2:
         return times
-    counted = (times[1:] >= NULL_MOVE_S) & (times[:-1] >= NULL_MOVE_S)
+    counted = ((times[1:] >= NULL_MOVE_S) & (times[:-1] >= NULL_MOVE_S))[:, None]
     for _ in range(ACCEL_PASSES):
         speed = turns / times[:, None]
-        change = np.abs(np.diff(speed, axis=0)).max(axis=1)
-        excess = np.where(counted, change / (0.5 * (times[1:] + times[:-1])) / accel, 0.0)
-        if excess.max() <= 1.0 + 1e-6:
+        before, after = speed[:-1], speed[1:]
+        excess = np.abs(after - before) / (0.5 * (times[1:] + times[:-1]))[:, None] / accel
+        factor = np.where(counted, np.sqrt(np.maximum(excess, 1.0)), 1.0)
+        if factor.max() <= 1.0 + 1e-6:
             break
-        factor = np.sqrt(np.maximum(excess, 1.0))
-        times[:-1] *= factor
-        times[1:] *= np.where(factor > 1.0, factor, 1.0)
+        same_way = before * after > 0.0
+        faster_first = np.abs(before) >= np.abs(after)
+        slow = np.ones(len(times))
+        slow[:-1] = np.where(same_way & ~faster_first, 1.0, factor).max(axis=1)
+        slow[1:] = np.maximum(slow[1:], np.where(same_way & faster_first, 1.0, factor).max(axis=1))
+        times *= slow
     return times
