@@ -77,7 +77,7 @@ def timed(label: str, write, target: Path) -> None:
 
 
 def star(rng: np.random.Generator) -> trimesh.Trimesh:
-    """A domed star 5-15 mm long whose top tilts 20-30 deg at the tips, at least 2 mm thick."""
+    """Return a domed star 5-15 mm long, its top tilted 20-30 deg at the tips, >= 2 mm thick."""
     length = rng.uniform(5.0, 15.0)
     width = 0.77 * length
     sx, sy = width / (2.0 * math.cos(math.pi / 10.0)), length / (1.0 + math.cos(math.pi / 5.0))
@@ -136,8 +136,8 @@ def gcode_table(count: int, seed: int, cura: bool) -> None:
     print(f'G-code time at {machine.print_speed_mm_s} mm/s, rotary limits '
           f'{machine.max_rotary_speed_deg_s} deg/s, {machine.max_rotary_accel_deg_s2} deg/s^2 '
           f'(seed {seed})')
-    print(f'{"part":<16} {"size":>6} {"tilt":>5} {"bead_s":>8} {"gcode_s":>8} {"cura_s":>8} {"ratio":>6} '
-          f'{"C@print":>8} {"C@feed/lim":>11} {"slowed":>6} {"C>5":>5} {"pos_mm":>8} '
+    print(f'{"part":<16} {"size":>6} {"tilt":>5} {"bead_s":>8} {"gcode_s":>8} {"cura_s":>8} '
+          f'{"ratio":>6} {"C@print":>8} {"C@feed/lim":>11} {"slowed":>6} {"C>5":>5} {"pos_mm":>8} '
           f'{"cone+":>7} {"E_rel":>9}')
     jobs = [('domed_star.stl', lambda: trimesh.load(SAMPLE, force='mesh'))]
     for family, make in FAMILIES.items():

@@ -166,7 +166,7 @@ def small_part(request):
 
 
 def _rotary_speed_and_accel(moves):
-    """A and C speeds (deg/s) of the G1 moves at their feeds, and accelerations between them."""
+    """Return A and C speeds (deg/s) of the G1 moves at their feeds, and the accelerations."""
     seconds = moves.seconds[1:]
     speed = np.diff(moves.xyzac[:, 3:], axis=0) / seconds[:, None]
     accel = np.abs(np.diff(speed, axis=0)) / (0.5 * (seconds[1:] + seconds[:-1]))[:, None]

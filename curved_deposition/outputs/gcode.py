@@ -326,7 +326,7 @@ def _move_times(base: np.ndarray, xyzac: np.ndarray, machine: MachineConfig) -> 
 
 def machine_rotary(toolpath: Toolpath, machine: MachineConfig, planner: PlannerConfig,
                    base: np.ndarray) -> Optional[np.ndarray]:
-    """(A, C) in rad chosen within the path's cone (``axis_choice: cone``), else None."""
+    """Return (A, C) in rad chosen within the path's cone (``axis_choice: cone``), else None."""
     if machine.axis_choice == 'path':
         return None
     tilt = planner.max_tilt_deg

@@ -33,7 +33,7 @@ ACCEL_PASSES = 400        # most slow-down passes of ``accel_limited``
 def cone_rotary(normals: np.ndarray, times: np.ndarray, cone_deg: float, tilt_deg: float,
                 speed_deg_s: float, accel_deg_s2: float, signed_a: bool) -> np.ndarray:
     """
-    (A, C) in rad per point: the axis within the cone of each normal, A and C smooth in time.
+    Return (A, C) in rad per point: the axis in each normal's cone, A and C smooth in time.
 
     normals : (n, 3) unit cone centres (the layer normals), part frame
     times : (n-1,) s per move before any rotary slowdown
@@ -59,7 +59,7 @@ def cone_rotary(normals: np.ndarray, times: np.ndarray, cone_deg: float, tilt_de
 def _smooth_c(tilt: np.ndarray, azimuth: np.ndarray, cone: float, period: float,
               times: np.ndarray, scale: float, step: np.ndarray) -> np.ndarray:
     """C (rad) per point: inside the azimuth interval where the cone excludes the pole."""
-    bound = np.flatnonzero(np.sin(tilt) > np.sin(cone))
+    bound = np.flatnonzero(tilt > cone)
     n = len(tilt)
     if len(bound) == 0:
         return np.zeros(n)
@@ -67,7 +67,7 @@ def _smooth_c(tilt: np.ndarray, azimuth: np.ndarray, cone: float, period: float,
     centre[bound] = np.unwrap(azimuth[bound], period=period)
     centre[:bound[0]] = centre[bound[0]]
     half = np.full(n, np.inf)
-    half[bound] = np.arcsin(np.sin(cone) / np.sin(tilt[bound]))
+    half[bound] = np.arcsin(np.minimum(np.sin(cone) / np.sin(tilt[bound]), 1.0))
     weight = np.zeros(n)
     weight[bound] = 1.0
     low, high = centre - half, centre + half
@@ -91,7 +91,7 @@ def a_interval(tilt: np.ndarray, azimuth: np.ndarray, c: np.ndarray,
 def smooth_within(target: np.ndarray, weight: np.ndarray, low: np.ndarray, high: np.ndarray,
                   times: np.ndarray, scale: float) -> np.ndarray:
     """
-    The sequence nearest the weighted target with the least rate and acceleration, in bounds.
+    Return the sequence nearest the weighted target with the least rate and acceleration.
 
     Minimises sum w (x - target)^2 dt + scale^2 sum x'^2 dt + scale^4 sum x''^2 dt over the
     moves' times (a banded solve); bounds a solution breaks are held by a stiff weight and the
@@ -139,7 +139,7 @@ def _penalty_bands(h: np.ndarray, scale: float) -> np.ndarray:
 def rate_limited(target: np.ndarray, low: np.ndarray, high: np.ndarray,
                  step: np.ndarray) -> np.ndarray:
     """
-    The sequence nearest the target, in [low, high], moving at most ``step`` (n-1,) per move.
+    Return the sequence nearest the target in [low, high], turning <= ``step`` (n-1,) a move.
 
     A forward pass keeps the interval reachable at each point; where none is, the nearest bound
     is taken (that move is slowed by the writer). A backward pass then clips the target into
@@ -149,8 +149,8 @@ def rate_limited(target: np.ndarray, low: np.ndarray, high: np.ndarray,
     lo, hi, steps = low.tolist(), high.tolist(), step.tolist()
     reach_lo, reach_hi = [lo[0]] * n, [hi[0]] * n
     for i in range(1, n):
-        a, b = max(reach_lo[i - 1] - steps[i - 1], lo[i]), min(reach_hi[i - 1] + steps[i - 1],
-                                                                  hi[i])
+        a = max(reach_lo[i - 1] - steps[i - 1], lo[i])
+        b = min(reach_hi[i - 1] + steps[i - 1], hi[i])
         if a > b:                             # unreachable: the bound nearest the reachable
             a = b = lo[i] if lo[i] > reach_hi[i - 1] else hi[i]
         reach_lo[i], reach_hi[i] = a, b
