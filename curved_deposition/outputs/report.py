@@ -102,8 +102,8 @@ def _material_section(plan: PlanFolder, machine: MachineConfig) -> List[str]:
             ('print time at the print speed', length / machine.print_speed_mm_s / 60.0,
              f'min at {machine.print_speed_mm_s} mm/s')]
     if 'time_s' in (summary.get('gcode') or {}):
-        rows.append(('5-axis G-code time (A/C speed limited)', summary['gcode']['time_s'] / 60.0,
-                     'min'))
+        rows.append(('5-axis G-code time (its feeds, A/C limits kept)',
+                     summary['gcode']['time_s'] / 60.0, 'min'))
     robot = summary.get('robot') or {}
     if 'duration_s' in robot:
         rows.append(('robot trajectory duration', robot['duration_s'] / 60.0, 'min'))

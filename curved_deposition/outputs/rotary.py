@@ -145,23 +145,30 @@ def rate_limited(target: np.ndarray, low: np.ndarray, high: np.ndarray,
     is taken (that move is slowed by the writer). A backward pass then clips the target into
     what is reachable and within ``step`` of the next point.
     """
-    n = len(target)
     lo, hi, steps = low.tolist(), high.tolist(), step.tolist()
-    reach_lo, reach_hi = [lo[0]] * n, [hi[0]] * n
-    for i in range(1, n):
-        a = max(reach_lo[i - 1] - steps[i - 1], lo[i])
-        b = min(reach_hi[i - 1] + steps[i - 1], hi[i])
+    reach_lo, reach_hi = [lo[0]], [hi[0]]
+    a, b = lo[0], hi[0]
+    for low_i, high_i, s in zip(lo[1:], hi[1:], steps):      # plain floats: a tight loop
+        a, b = a - s, b + s
+        a = low_i if low_i > a else a
+        b = high_i if high_i < b else b
         if a > b:                             # unreachable: the bound nearest the reachable
-            a = b = lo[i] if lo[i] > reach_hi[i - 1] else hi[i]
-        reach_lo[i], reach_hi[i] = a, b
+            a = b = low_i if low_i > b else high_i
+        reach_lo.append(a)
+        reach_hi.append(b)
     out = target.tolist()
-    out[-1] = min(max(out[-1], reach_lo[-1]), reach_hi[-1])
-    for i in range(n - 2, -1, -1):
-        nxt, s = out[i + 1], steps[i]
-        a, b = max(reach_lo[i], nxt - s), min(reach_hi[i], nxt + s)
+    x = min(max(out[-1], reach_lo[-1]), reach_hi[-1])
+    out[-1] = x
+    for i in range(len(out) - 2, -1, -1):
+        s, r_lo, r_hi = steps[i], reach_lo[i], reach_hi[i]
+        a, b = x - s, x + s
+        a = r_lo if r_lo > a else a
+        b = r_hi if r_hi < b else b
         if a > b:
-            a, b = reach_lo[i], reach_hi[i]
-        out[i] = min(max(out[i], a), b)
+            a, b = r_lo, r_hi
+        x = out[i]
+        x = a if x < a else (b if x > b else x)
+        out[i] = x
     return np.array(out)
 
 
