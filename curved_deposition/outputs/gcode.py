@@ -28,11 +28,13 @@ import numpy as np
 from curved_deposition.config import load_section, PlannerConfig, with_fields
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.path import Toolpath
+from curved_deposition.outputs.rotary import accel_limited, cone_rotary
 
 LOG = logging.getLogger(__name__)
 
 AXES = ('X', 'Y', 'Z', 'A', 'C')
 KINEMATICS = ('table_table_ac',)
+SLOWED = 1.001   # a move counts as slowed by A or C past this x its base time (not rounding)
 WORD = re.compile(r'([A-Z])\s*([-+]?(?:\d+\.?\d*|\.\d+))')
 
 
@@ -59,6 +61,8 @@ class MachineConfig:
     print_speed_mm_s: float
     travel_speed_mm_s: float
     max_rotary_speed_deg_s: float
+    max_rotary_accel_deg_s2: float
+    axis_choice: str
     feed_mode: str
     linear_decimals: int
     angle_decimals: int
@@ -74,7 +78,7 @@ class MachineConfig:
     def __post_init__(self) -> None:
         """Refuse a machine description the writer cannot honour, saying which field."""
         choices = {'kinematic': KINEMATICS, 'a_branch': ('positive', 'negative', 'auto'),
-                   'bead': ('rectangle', 'round'),
+                   'bead': ('rectangle', 'round'), 'axis_choice': ('cone', 'path'),
                    'feed_mode': ('inverse_time', 'units_per_minute')}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -90,6 +94,9 @@ class MachineConfig:
                 raise PlanError(f'gcode.yaml: {name} must be [low, high] with low < high')
         if self.a_direction not in (1, -1) or self.c_direction not in (1, -1):
             raise PlanError('gcode.yaml: a_direction and c_direction must be 1 or -1')
+        if not (self.max_rotary_speed_deg_s > 0.0 and self.max_rotary_accel_deg_s2 > 0.0):
+            raise PlanError('gcode.yaml: max_rotary_speed_deg_s and max_rotary_accel_deg_s2 '
+                            'must be > 0')
 
     def with_overrides(self, **overrides: Any) -> 'MachineConfig':
         """Return a copy with the given fields replaced (None values are ignored), type-cast."""
@@ -116,23 +123,47 @@ class GcodeMoves:
     e : (m,) float, filament pushed during each move (relative E), mm
     f : (m,) float, feed word in force for each move
     rapid : (m,) bool, True for G0
+    inverse_time : (m,) bool, True where G93 (F = 1 / minutes) is in force, else G94
     """
 
     xyzac: np.ndarray
     e: np.ndarray
     f: np.ndarray
     rapid: np.ndarray
+    inverse_time: np.ndarray
+
+    @property
+    def seconds(self) -> np.ndarray:
+        """Seconds of each G1 move as its F word says (G93: 1 / F min, G94: distance / F).
+
+        The G94 distance is the machine's XYZ travel, or the larger rotary turn (deg) where
+        X Y Z stay; G0 moves, with no feed of their own here, count zero.
+        """
+        linear = np.linalg.norm(np.diff(self.xyzac[:, :3], axis=0), axis=1)
+        rotary = np.abs(np.diff(self.xyzac[:, 3:], axis=0)).max(axis=1, initial=0.0)
+        distance = np.concatenate([[0.0], np.where(linear > 1e-9, linear, rotary)])
+        per_move = np.where(self.inverse_time, 1.0, distance) * 60.0 / np.maximum(self.f, 1e-12)
+        return np.where(self.rapid, 0.0, per_move)
 
 
 @dataclass(frozen=True)
 class GcodeStats:
-    """What a written G-code file holds: sizes, material and the rotary ranges used."""
+    """What a written G-code file holds: sizes, material, times and the rotary ranges used.
+
+    time_s is the sum of the moves' feeds; base_time_s the same moves at the print and travel
+    speeds (or the robot's times), before any move is slowed for A or C; rotary_limited_moves
+    counts the moves so slowed (by more than 0.1 %); max_c_turn_deg is the largest C turn of
+    one move.
+    """
 
     moves: int
     filament_mm: float
     volume_mm3: float
     mass_g: float
     time_s: float
+    base_time_s: float
+    rotary_limited_moves: int
+    max_c_turn_deg: float
     a_range_deg: tuple
     c_range_deg: tuple
 
@@ -180,16 +211,23 @@ def _first_outside(values: np.ndarray, low_high: np.ndarray) -> int:
     return int(bad[0]) if len(bad) else -1
 
 
-def _commanded_rotary(axes: np.ndarray, machine: MachineConfig) -> np.ndarray:
+def _commanded_rotary(axes: np.ndarray, machine: MachineConfig,
+                      rotary: Optional[np.ndarray] = None) -> np.ndarray:
     """
     Commanded (A, C) in degrees: a branch that fits the A limits, C shifted by whole turns.
 
-    C starts within 180 deg of zero when the limits allow, else its range is centred in them.
+    rotary : (n, 2) rad, the (A, C) already chosen on the positive branch (``cone_rotary``),
+    or None to take them from the axes. C starts within 180 deg of zero when the limits
+    allow, else its range is centred in them.
     """
     branches = {'positive': [False], 'negative': [True], 'auto': [False, True]}[machine.a_branch]
     limits = machine.limits
     for negative in branches:
-        a_c = np.degrees(_rotary(axes, machine, negative))
+        if rotary is None:
+            a_c = np.degrees(_rotary(axes, machine, negative))
+        else:
+            a_c = np.degrees(rotary) * ((-1.0, 1.0) if negative else (1.0, 1.0))
+            a_c[:, 1] += 180.0 if negative else 0.0
         a_c *= (machine.a_direction, machine.c_direction)
         bad = _first_outside(a_c[:, 0], limits[3])
         if bad < 0:
@@ -216,20 +254,21 @@ def _commanded_rotary(axes: np.ndarray, machine: MachineConfig) -> np.ndarray:
     return a_c
 
 
-def inverse_kinematics(points: np.ndarray, axes: np.ndarray,
-                       machine: MachineConfig) -> np.ndarray:
+def inverse_kinematics(points: np.ndarray, axes: np.ndarray, machine: MachineConfig,
+                       rotary: Optional[np.ndarray] = None) -> np.ndarray:
     """
     Machine axes that put each part point under the nozzle with its axis along the nozzle.
 
     points : (n, 3) float, mm, part frame
     axes : (n, 3) float, nozzle axis (normalised here), part frame
+    rotary : (n, 2) rad, (A, C) chosen by the machine (``cone_rotary``) instead of the axes
     returns : (n, 5) float, X Y Z (mm) A C (deg, controller signs), within the axis limits
     Raises PlanError naming the first point outside a limit.
     """
     points = np.asarray(points, dtype=float)
     axes = np.asarray(axes, dtype=float)
     axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
-    a_c = _commanded_rotary(axes, machine)
+    a_c = _commanded_rotary(axes, machine, rotary)
     a = np.radians(a_c[:, 0]) * machine.a_direction
     c = np.radians(a_c[:, 1]) * machine.c_direction
     on_table = _rz(points + machine.part_offset_mm, c) + machine.c_axis_offset_mm
@@ -260,20 +299,52 @@ def forward_kinematics(xyzac: np.ndarray, machine: MachineConfig) -> tuple:
     return points, axes
 
 
-def _move_times(toolpath: Toolpath, xyzac: np.ndarray, machine: MachineConfig,
+def _base_times(toolpath: Toolpath, machine: MachineConfig,
                 timed: Optional[np.ndarray] = None) -> np.ndarray:
-    """Seconds for each of the n-1 moves, never faster than the rotary axes allow.
+    """Seconds for each of the n-1 moves before the rotary limit.
 
     timed : (n-1,) s per move from a robot's timing (``JointPlan.path_times`` differences), so
     the feed rates follow its speed profile; None = part-frame length at the print or travel
     speed.
     """
-    if timed is None:
-        speed = np.where(toolpath.extrude[1:], machine.print_speed_mm_s,
-                         machine.travel_speed_mm_s)
-        timed = toolpath.steps / speed
+    if timed is not None:
+        return np.asarray(timed, dtype=float)
+    speed = np.where(toolpath.extrude[1:], machine.print_speed_mm_s, machine.travel_speed_mm_s)
+    return toolpath.steps / speed
+
+
+def _move_times(base: np.ndarray, xyzac: np.ndarray, machine: MachineConfig) -> np.ndarray:
+    """Seconds for each of the n-1 moves: the base times, never faster than A and C allow.
+
+    Each move is slowed to the rotary speed limit, then moves are slowed further where A or C
+    would accelerate past ``max_rotary_accel_deg_s2`` between them.
+    """
     rotary = np.abs(np.diff(xyzac[:, 3:], axis=0)).max(axis=1) / machine.max_rotary_speed_deg_s
-    return np.maximum(np.maximum(np.asarray(timed, dtype=float), rotary), 1e-6)
+    return accel_limited(np.maximum(np.maximum(base, rotary), 1e-6), xyzac[:, 3:],
+                         machine.max_rotary_accel_deg_s2)
+
+
+def machine_rotary(toolpath: Toolpath, machine: MachineConfig, planner: PlannerConfig,
+                   base: np.ndarray) -> Optional[np.ndarray]:
+    """Return (A, C) in rad chosen within the path's cone (``axis_choice: cone``), else None."""
+    if machine.axis_choice == 'path':
+        return None
+    tilt = planner.max_tilt_deg
+    signed = machine.a_branch == 'auto' and (
+        machine.limits[3, 0] <= -tilt and machine.limits[3, 1] >= tilt)
+    return cone_rotary(toolpath.layer_normals, base, planner.axis_tolerance_deg, tilt,
+                       machine.max_rotary_speed_deg_s, machine.max_rotary_accel_deg_s2, signed)
+
+
+def _digits(machine: MachineConfig) -> list:
+    """Decimals written for X Y Z A C."""
+    return [machine.linear_decimals] * 3 + [machine.angle_decimals] * 2
+
+
+def _as_written(xyzac: np.ndarray, machine: MachineConfig) -> np.ndarray:
+    """Machine axes rounded as the file writes them, so that the feeds time what is written."""
+    return np.column_stack([np.round(xyzac[:, k], d) + 0.0
+                            for k, d in enumerate(_digits(machine))])
 
 
 def _feeds(xyzac: np.ndarray, times: np.ndarray, machine: MachineConfig) -> np.ndarray:
@@ -303,9 +374,8 @@ def _header(toolpath: Toolpath, machine: MachineConfig, stats: GcodeStats) -> li
 def _move_lines(toolpath: Toolpath, xyzac: np.ndarray, e: np.ndarray, feeds: np.ndarray,
                 machine: MachineConfig) -> list:
     """G0 to the first point, then one G1 per move, with a comment where a layer starts."""
-    digits = [machine.linear_decimals] * 3 + [machine.angle_decimals] * 2
     words = [[f'{name}{value:.{d}f}' for value in xyzac[:, k]]
-             for k, (name, d) in enumerate(zip(AXES, digits))]
+             for k, (name, d) in enumerate(zip(AXES, _digits(machine)))]
     axes_text = [' '.join(row) for row in zip(*words)]
     lines = ['G94', f'G0 {axes_text[0]}']
     if machine.feed_mode == 'inverse_time':
@@ -335,14 +405,20 @@ def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig]
     planner = planner or PlannerConfig.load()
     if len(toolpath.points) < 2:
         raise PlanError('G-code: the toolpath needs at least two points')
-    xyzac = inverse_kinematics(toolpath.points, toolpath.axes, machine)
+    base = _base_times(toolpath, machine, move_times)
+    xyzac = _as_written(inverse_kinematics(toolpath.points, toolpath.axes, machine,
+                                           machine_rotary(toolpath, machine, planner, base)),
+                        machine)
     area = bead_area_mm2(machine, planner)
     e = np.where(toolpath.extrude[1:], toolpath.steps * area / machine.filament_area_mm2, 0.0)
-    times = _move_times(toolpath, xyzac, machine, move_times)
+    times = _move_times(base, xyzac, machine)
     volume = float(e.sum() * machine.filament_area_mm2)
     stats = GcodeStats(
         moves=len(times), filament_mm=float(e.sum()), volume_mm3=volume,
         mass_g=volume * machine.filament_density_g_cm3 / 1000.0, time_s=float(times.sum()),
+        base_time_s=float(base.sum()),
+        rotary_limited_moves=int((times > SLOWED * base + 1e-6).sum()),
+        max_c_turn_deg=float(np.abs(np.diff(xyzac[:, 4])).max()),
         a_range_deg=(round(float(xyzac[:, 3].min()), 3), round(float(xyzac[:, 3].max()), 3)),
         c_range_deg=(round(float(xyzac[:, 4].min()), 3), round(float(xyzac[:, 4].max()), 3)))
     lines = _header(toolpath, machine, stats)
@@ -357,11 +433,13 @@ def write_gcode(toolpath: Toolpath, path: Path, machine: Optional[MachineConfig]
 def read_gcode(path: Path) -> GcodeMoves:
     """Read the G0/G1 moves of a G-code file (modal axes and F, relative E, comments dropped)."""
     state = dict.fromkeys(AXES, 0.0)
-    feed = 0.0
-    rows, e, f, rapid = [], [], [], []
+    feed, inverse = 0.0, False
+    rows, e, f, rapid, modes = [], [], [], [], []
     for raw in Path(path).read_text(encoding='ascii').splitlines():
         text = re.sub(r'\(.*?\)', '', raw.split(';', 1)[0]).upper()
         words = dict(WORD.findall(text))
+        if words.get('G') in ('93', '94'):
+            inverse = words['G'] == '93'
         if words.get('G') not in ('0', '1', '00', '01'):
             continue
         state.update({k: float(words[k]) for k in AXES if k in words})
@@ -370,5 +448,6 @@ def read_gcode(path: Path) -> GcodeMoves:
         e.append(float(words.get('E', 0.0)))
         f.append(feed)
         rapid.append(int(words['G']) == 0)
+        modes.append(inverse)
     return GcodeMoves(np.array(rows, dtype=float).reshape(-1, 5), np.array(e), np.array(f),
-                      np.array(rapid, dtype=bool))
+                      np.array(rapid, dtype=bool), np.array(modes, dtype=bool))
