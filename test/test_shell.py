@@ -16,6 +16,7 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import MeshError, PlanError
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.mesh import load_part
+from curved_deposition.geometry.shell import lay_on_surface, Walk
 from curved_deposition.geometry.meshtools import resample_polyline
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints
@@ -187,3 +188,29 @@ def test_a_wall_gets_a_robot_trajectory(robot):
     joints = plan_joints(plan.toolpath, robot).summary()
     assert joints['limits_ok'] and not joints['unreachable']
     assert joints['max_path_deviation_mm'] <= 0.1
+
+
+def test_a_walk_across_a_gap_is_laid_as_a_bridge():
+    """A deposited hop over a gap in the surface (issue 24's broadcast error) is split straight.
+
+    Midpoints of the hop project to one side or the other, so halving never shortens it; it
+    used to leave more points than projected frames (a ValueError in lay_on_surface).
+    """
+    strips = trimesh.util.concatenate([
+        trimesh.Trimesh([[0, 0, 0], [10, 0, 0], [10, 0, 10], [0, 0, 10]],
+                        [[0, 1, 2], [0, 2, 3]]).apply_translation([dx, 0, 0])
+        for dx in (0.0, 13.0)])
+    points = resample_polyline(np.array([[5.0, 0.0, 5.0], [18.0, 0.0, 5.0]]), 0.36)
+    count = len(points)
+    walk = Walk(points=points + [0.0, 0.5, 0.0], labels=np.zeros(count, dtype=np.int64),
+                extrude=np.ones(count, dtype=bool), offsets=np.zeros(count),
+                bead_heights=np.zeros(0))
+    field = strips.vertices[:, 2].copy()
+    path = lay_on_surface(walk, np.asarray(strips.vertices, dtype=float),
+                          np.asarray(strips.faces, dtype=np.int64), field, SHELL)
+    assert path.extrude[1:].all()
+    assert path.steps.max() <= SHELL.path_spacing_mm + 1e-9
+    assert path.length_mm == pytest.approx(13.0, abs=0.01)
+    on_surface = surface_distances(strips, path.points) <= 1e-6
+    assert on_surface.sum() >= len(points) - 10  # only the bridge over the 3 mm gap is off it
+    assert np.isfinite(path.axes).all() and np.allclose(path.axes, [0.0, 0.0, 1.0], atol=1e-6)

@@ -34,10 +34,12 @@ from scipy.spatial import cKDTree
 import trimesh
 
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.axis import smooth_axes, split_rows
 from curved_deposition.geometry.flatten import heat_solver
 from curved_deposition.geometry.mesh import boundary_loops
 from curved_deposition.geometry.meshtools import (boundary_edges, resample_polyline,
-                                                  sample_segments, triangle_areas)
+                                                  sample_segments, split_segments,
+                                                  triangle_areas)
 from curved_deposition.geometry.path import limit_tilt, Toolpath
 
 LOG = logging.getLogger(__name__)
@@ -57,6 +59,7 @@ AXIS_SMOOTHING = 5.0  # build directions are averaged along the path over this x
 THICKNESS_RAYS = 500  # faces shot through a closed shell to measure its wall thickness
 SHEET = 0.25       # a face is on a sheet when its other side lies within this x thickness
 END = 3.0          # bead heights are measured this x max layer height away from turn ends
+SPLIT_ROUNDS = 4   # stretched deposited steps are halved and projected this often at most
 
 
 @dataclass(frozen=True)
@@ -575,34 +578,62 @@ def lay_on_surface(walk: Walk, vertices: np.ndarray, faces: np.ndarray, field: n
                    config) -> Toolpath:
     """Project the walk onto the surface, offset extra walls and set the nozzle axes.
 
-    Depositing steps that projection stretched beyond the spacing are split and projected
-    again, repeated points dropped; the axis is the build direction (the field's gradient,
-    blended between vertices) smoothed along the path, tilted back to ``max_tilt_deg``.
+    Depositing steps that projection stretched beyond the spacing are halved and the new
+    points projected, SPLIT_ROUNDS times; a step still longer (it spans a gap or a fold the
+    walk bridged: the midpoints land on one side or the other) is split straight, a bridge.
+    Repeated points are dropped.  The layer normal is the build direction (the field's
+    gradient, blended between vertices) averaged along the path and tilted back to
+    ``max_tilt_deg``; the axes are solid mode's field within ``axis_tolerance_deg`` of it.
     """
+    frame = vertex_frames(vertices, faces, field)
+    spacing = config.path_spacing_mm
+    labels, extrude, offsets = walk.labels, walk.extrude, walk.offsets
+    points, blended = project(walk.points, vertices, faces, frame)
+    for _ in range(SPLIT_ROUNDS):
+        long = np.flatnonzero((np.linalg.norm(np.diff(points, axis=0), axis=1) > spacing)
+                              & extrude[1:])
+        if len(long) == 0:
+            break
+        middle, values = project(0.5 * (points[long] + points[long + 1]), vertices, faces, frame)
+        points = np.insert(points, long + 1, middle, axis=0)
+        blended = np.insert(blended, long + 1, values, axis=0)
+        labels = np.insert(labels, long + 1, labels[long + 1])
+        extrude = np.insert(extrude, long + 1, True)
+        offsets = np.insert(offsets, long + 1, offsets[long + 1])
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    move, fraction = split_segments(np.where(extrude[1:], np.ceil(steps / spacing), 1))
+    after = np.append(move + (fraction > 0), len(points) - 1)
+    points, blended = split_rows(points, move, fraction), split_rows(blended, move, fraction)
+    labels, extrude, offsets = labels[after], extrude[after], offsets[after]
+    points = points + offsets[:, None] * unit(blended[:, 3:])
+    moved = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-6])
+    points, build = points[moved], upward(blended[moved, :3])
+    normals = limit_tilt(smooth_along(points, build,
+                                      AXIS_SMOOTHING * config.max_layer_height_mm),
+                         config.max_tilt_deg)
+    axes = smooth_axes(points, normals, config.axis_smoothing_mm, config.axis_tolerance_deg,
+                       config.max_tilt_deg)
+    return Toolpath(points=points, axes=axes, layer=labels[moved], extrude=extrude[moved],
+                    normals=normals)
+
+
+def vertex_frames(vertices: np.ndarray, faces: np.ndarray, field: np.ndarray) -> np.ndarray:
+    """Per-vertex build direction (area-weighted field gradient) and unit normal, (n, 6)."""
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     gradient = face_gradients(vertices, faces, field) * triangle_areas(vertices, faces)[:, None]
     build = np.zeros((len(vertices), 3))
     for corner in range(3):
         np.add.at(build, faces[:, corner], gradient)
-    frame = np.hstack([build, mesh.vertex_normals])
-    points, labels, extrude, offsets = walk.points, walk.labels, walk.extrude, walk.offsets
-    for _ in range(4):
-        points, blended = project(points, vertices, faces, frame)
-        steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
-        long = np.flatnonzero((steps > config.path_spacing_mm) & extrude[1:])
-        if len(long) == 0:
-            break
-        points = np.insert(points, long + 1, 0.5 * (points[long] + points[long + 1]), axis=0)
-        labels = np.insert(labels, long + 1, labels[long + 1])
-        extrude = np.insert(extrude, long + 1, True)
-        offsets = np.insert(offsets, long + 1, offsets[long + 1])
-    points = points + offsets[:, None] * unit(blended[:, 3:])
-    axes = limit_tilt(smooth_along(points, unit(blended[:, :3]),
-                                   AXIS_SMOOTHING * config.max_layer_height_mm),
-                      config.max_tilt_deg)
-    moved = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-6])
-    return Toolpath(points=points[moved], axes=axes[moved], layer=labels[moved],
-                    extrude=extrude[moved])
+    return np.hstack([build, mesh.vertex_normals])
+
+
+def upward(directions: np.ndarray) -> np.ndarray:
+    """Unit rows (k, 3); +Z where a direction vanishes (the field is flat there)."""
+    length = np.linalg.norm(directions, axis=1)
+    flat = ~(length > 1e-12)
+    out = directions / np.where(flat, 1.0, length)[:, None]
+    out[flat] = [0.0, 0.0, 1.0]
+    return out
 
 
 def project(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -617,5 +648,5 @@ def smooth_along(points: np.ndarray, axes: np.ndarray, sigma_mm: float) -> np.nd
     """Gaussian-average unit axes (k, 3) along the path's arc length (sigma in mm), unit again."""
     steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
     mean_step = float(steps.mean()) if len(steps) else 1.0
-    return unit(gaussian_filter1d(axes, sigma_mm / max(mean_step, 1e-9), axis=0,
-                                  mode='nearest'))
+    return upward(gaussian_filter1d(axes, sigma_mm / max(mean_step, 1e-9), axis=0,
+                                    mode='nearest'))
