@@ -16,8 +16,8 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import MeshError, PlanError
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.mesh import load_part
-from curved_deposition.geometry.shell import lay_on_surface, Walk
 from curved_deposition.geometry.meshtools import resample_polyline
+from curved_deposition.geometry.shell import lay_on_surface, Walk
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints
 

@@ -628,7 +628,7 @@ def vertex_frames(vertices: np.ndarray, faces: np.ndarray, field: np.ndarray) ->
 
 
 def upward(directions: np.ndarray) -> np.ndarray:
-    """Unit rows (k, 3); +Z where a direction vanishes (the field is flat there)."""
+    """Scale rows (k, 3) to unit length; +Z where one vanishes (the field is flat there)."""
     length = np.linalg.norm(directions, axis=1)
     flat = ~(length > 1e-12)
     out = directions / np.where(flat, 1.0, length)[:, None]
