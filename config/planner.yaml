@@ -50,6 +50,7 @@ planner:
     max_layer_height_mm: 0.6    # thickest bead; the turn count is chosen to stay within both
     start_boundary: lowest      # rim the wall starts from: lowest, or a loop number (0 = lowest point)
     mid_surface_max_thickness_mm: 5.0  # a closed part thinner than this is printed along its mid-surface
+    fragment_max_share: 0.002   # separate surface pieces below this share of the file's area are dropped (listed in repairs); larger ones are printed, each as its own wall
     # --- ROS planner node only (the library and the CLI ignore these) ---
     robot: ur5                  # robot of a request that names none (config/<robot>.yaml)
     frame_id: ''                # frame of /deposition_path and markers; '' = the robot's base frame

@@ -117,6 +117,7 @@ class PlannerConfig:
     max_layer_height_mm: float
     start_boundary: str
     mid_surface_max_thickness_mm: float
+    fragment_max_share: float
 
     @classmethod
     def load(cls, path: Optional[Path] = None, **overrides: Any) -> 'PlannerConfig':

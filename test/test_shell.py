@@ -129,15 +129,56 @@ def test_a_thin_closed_shell_is_printed_along_its_mid_surface():
     assert abs(plan.summary['area_ratio'] - 1.0) <= 0.05
 
 
-def test_shell_mode_refuses_thick_solids_or_several_surfaces():
+def test_shell_mode_refuses_thick_solids():
     with pytest.raises(PlanError, match='closed and 3.[12][0-9]* mm thick'):
         plan_mesh(parts.sphere(), SHELL)
-    two = trimesh.util.concatenate([parts.open_cylinder(height=3.0),
-                                    parts.open_cylinder(height=3.0).apply_translation([30, 0, 0])])
-    with pytest.raises(MeshError, match='2 separate surfaces'):
-        plan_mesh(two, SHELL)
     with pytest.raises(PlanError, match='mode must be one of'):
         plan_mesh(parts.open_cylinder(height=3.0), SHELL.with_overrides(mode='spiral'))
+
+
+def test_several_surfaces_are_walls_printed_in_turn_with_lifted_travel():
+    tall = parts.open_cylinder(diameter=8.0, height=10.0)      # inside the short wide one
+    short = parts.open_cylinder(diameter=20.0, height=3.0)
+    aside = parts.wavy_vase(diameter=12.0, height=6.0).apply_translation([30.0, 0.0, 0.0])
+    mesh = trimesh.util.concatenate([tall, short, aside])
+    plan = plan_mesh(mesh, SHELL)
+    summary, path = plan.summary, plan.toolpath
+    assert summary['surfaces'] == 3 and summary['clearance_conflicts'] == 0
+    assert summary['travel_moves'] == 2 and summary['travel_length_mm'] > 0
+    travel = ~path.extrude
+    travel[0] = False
+    wall = np.cumsum(travel & ~np.roll(travel, 1))  # the travel moves before each point
+    heights = [path.points[(wall == k) & ~travel, 2].max() for k in range(3)]
+    assert heights == sorted(heights)  # the lowest top first: a later wall never passes under
+    for k in (1, 2):
+        hop = path.points[(wall == k) & travel]
+        assert len(hop) >= 3 and hop[:, 2].max() >= heights[k - 1] + SHELL.travel_lift_mm - 1e-9
+    assert path.steps.max() <= SHELL.path_spacing_mm + 1e-9
+    for part in (tall, short, aside):
+        near = surface_distances(part, path.points[path.extrude]) <= 0.05
+        assert covered(part, path.points[path.extrude][near], 0.3) >= 0.98
+
+
+def test_a_surface_that_cannot_be_printed_is_named():
+    low = trimesh.Trimesh([[40, 0, 0], [80, 0, 0], [80, 0, 0.15], [40, 0, 0.15]],
+                          [[0, 1, 2], [0, 2, 3]])  # 6 mm^2, under half a bead high
+    with pytest.raises(PlanError, match=r'surface 2 of 2 \(6 mm\^2, x 40.0..80.0.*nothing'):
+        plan_mesh(trimesh.util.concatenate([parts.open_cylinder(height=20.0), low]), SHELL)
+
+
+def test_tiny_fragments_are_dropped_and_listed():
+    speck = trimesh.Trimesh([[40, 0, 0], [40.5, 0, 0], [40, 0, 0.5]], [[0, 1, 2]])
+    plan = plan_mesh(trimesh.util.concatenate([parts.open_cylinder(height=5.0), speck]), SHELL)
+    assert any('dropped 1 tiny fragment' in line for line in plan.summary['repairs'])
+    assert plan.summary['travel_moves'] == 0 and plan.toolpath.points[:, 0].max() < 11.0
+
+
+def test_pinched_vertices_are_split():
+    one = parts.open_cone(height=5.0)      # a rim vertex at (15, 0, 0)
+    two = one.copy().apply_translation([30.0, 0.0, 0.0])  # and one at (15, 0, 0): a pinch
+    plan = plan_mesh(trimesh.util.concatenate([one, two]), SHELL)
+    assert any('split 1 pinched vertex' in line for line in plan.summary['repairs'])
+    assert plan.summary['surfaces'] == 2 and plan.summary['travel_moves'] == 1
 
 
 def test_open_surfaces_stay_refused_in_solid_mode():

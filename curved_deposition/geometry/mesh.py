@@ -12,6 +12,10 @@ at most ``hole_fill_max_edges`` edges. Refused with a ``MeshError``: missing, to
 unreadable or empty files, NaN/inf coordinates, non-manifold edges, non-orientable surfaces,
 larger holes, flat (zero-volume) bodies, overlapping bodies and ambiguous nested shells.
 
+In shell mode (``config.mode``) an open mesh keeps its rims: pinched vertices are split, and
+separate pieces below ``fragment_max_share`` of its area dropped; the others are surfaces the
+shell stage prints one by one.
+
 Several bodies are kept when each is closed and no two overlap: separate bodies are planned
 together, and a shell nested inside another is a cavity (oriented inward). Facet normals stored
 in the file are ignored; normals follow the repaired winding.
@@ -24,6 +28,8 @@ from typing import Union
 
 import igl
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 import trimesh
 
 from curved_deposition.config import PlannerConfig, TOL
@@ -175,8 +181,9 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     """Check and repair an in-memory mesh (mm, Z up); return the repaired copy and the repairs.
 
     Raises MeshError naming ``name`` when the mesh cannot be made a closed, oriented solid, or
-    in shell mode (``config.mode``) one connected, oriented open surface: there rims are the
-    surface's edges, not holes to fill (a closed mesh is checked as a solid, a thin shell).
+    in shell mode (``config.mode``) oriented open surfaces: there rims are the surfaces' edges,
+    not holes to fill, pinched vertices are split and fragments below ``fragment_max_share``
+    of the area dropped (a closed mesh is checked as a solid, a thin shell).
     """
     vertices = np.asarray(mesh.vertices, dtype=float)
     faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
@@ -194,7 +201,8 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     is_open = check_manifold(vertices, faces, name)
     faces = fix_winding(vertices, faces, name, repairs)
     if config.mode == 'shell' and is_open:
-        check_one_surface(faces, name)
+        vertices, faces = split_pinches(vertices, faces, repairs)
+        faces = drop_fragments(vertices, faces, config.fragment_max_share, repairs)
     else:  # a closed mesh in shell mode is a thin shell: the shell stage takes its mid-surface
         if is_open:
             vertices, faces = fill_small_holes(vertices, faces, config.hole_fill_max_edges,
@@ -207,12 +215,49 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     return part, repairs
 
 
-def check_one_surface(faces: np.ndarray, name: str) -> None:
-    """Refuse, in shell mode, an open mesh made of several separate surfaces."""
+def split_pinches(vertices: np.ndarray, faces: np.ndarray,
+                  repairs: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Give each fan of faces around a vertex its own copy of the vertex (edges <= 2 faces).
+
+    Face corners at one vertex are joined when their faces share an edge through it; each
+    group of joined corners becomes one vertex.  A vertex with two groups is a pinch: there
+    two surfaces, or two parts of one rim, touch at a point.
+    """
+    m = len(faces)
+    tails, heads = faces.ravel(), faces[:, [1, 2, 0]].ravel()
+    tail_corner = np.arange(3 * m)
+    head_corner = np.arange(3 * m).reshape(m, 3)[:, [1, 2, 0]].ravel()
+    keys = np.minimum(tails, heads) * (int(faces.max()) + 1) + np.maximum(tails, heads)
+    order = np.argsort(keys, kind='stable')
+    paired = np.flatnonzero(keys[order][1:] == keys[order][:-1])
+    one, two = order[paired], order[paired + 1]
+    same = tails[one] == tails[two]  # the two faces run the edge the same way
+    rows = np.concatenate([tail_corner[one], head_corner[one]])
+    columns = np.concatenate([np.where(same, tail_corner[two], head_corner[two]),
+                              np.where(same, head_corner[two], tail_corner[two])])
+    graph = coo_matrix((np.ones(len(rows)), (rows, columns)), shape=(3 * m, 3 * m))
+    _, labels = connected_components(graph, directed=False)
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    pinches = len(first) - len(np.unique(tails))
+    if pinches <= 0:
+        return vertices, faces
+    repairs.append(f'split {plural(pinches, "pinched vertex", "pinched vertices")} '
+                   '(surfaces touching at a point)')
+    return vertices[tails[first]], inverse.reshape(m, 3)
+
+
+def drop_fragments(vertices: np.ndarray, faces: np.ndarray, max_share: float,
+                   repairs: list[str]) -> np.ndarray:
+    """Drop the edge-joined pieces smaller than ``max_share`` of the total area; list them."""
     labels = edge_components(faces)
-    if labels.max() > 0:
-        raise MeshError(f'{name}: {labels.max() + 1} separate surfaces; shell mode prints one '
-                        'surface: split the file and plan each on its own')
+    areas = np.bincount(labels, weights=triangle_areas(vertices, faces))
+    small = areas < max_share * areas.sum()
+    if not small.any() or small.all():
+        return faces
+    repairs.append(f'dropped {plural(int(small.sum()), "tiny fragment")} '
+                   f'({float(areas[small].sum()):.3g} mm^2 in all, each below '
+                   f'{100.0 * max_share:g} % of the area)')
+    return faces[~small[labels]]
 
 
 def check_finite(vertices: np.ndarray, faces: np.ndarray, name: str) -> None:

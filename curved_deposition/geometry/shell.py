@@ -41,6 +41,7 @@ from curved_deposition.geometry.meshtools import (boundary_edges, resample_polyl
                                                   sample_segments, split_segments,
                                                   triangle_areas)
 from curved_deposition.geometry.path import limit_tilt, Toolpath
+from curved_deposition.geometry.surfaces import join_walls, split_surfaces, wall_order
 
 LOG = logging.getLogger(__name__)
 
@@ -85,8 +86,44 @@ class ShellPath:
 
 
 def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
-    """Plan one continuous wall over an open surface (mm, Z up) as a climbing spiral."""
+    """Plan a wall on each surface of a mesh (mm, Z up), in a safe order, as one toolpath.
+
+    One surface is one wall; several are printed one after the other (``surfaces``), each
+    refused surface named by its number (largest first) and where it lies.
+    """
     check_settings(config)
+    pieces = split_surfaces(mesh)
+    walls = []
+    for number, surface in enumerate(pieces, start=1):
+        try:
+            walls.append(plan_wall(surface, config))
+        except PlanError as exc:
+            if len(pieces) == 1:
+                raise
+            low, high = surface.bounds
+            raise PlanError(f'surface {number} of {len(pieces)} ({surface.area:.4g} mm^2, '
+                            f'x {low[0]:.1f}..{high[0]:.1f}, y {low[1]:.1f}..{high[1]:.1f}, '
+                            f'z {low[2]:.1f}..{high[2]:.1f} mm): {exc}') from None
+    if len(walls) == 1:
+        return walls[0]
+    order, conflicts = wall_order([w.toolpath for w in walls], config)
+    walls = [walls[i] for i in order]
+    info = {'surfaces': len(walls), 'surface_order': [i + 1 for i in order],
+            'clearance_conflicts': conflicts,
+            'turns': sum(w.info['turns'] for w in walls),
+            'branches': sum(w.info['branches'] for w in walls),
+            'boundary_loops': sum(w.info['boundary_loops'] for w in walls),
+            'start_boundary': walls[0].info['start_boundary'],
+            'interpolated_to_top': all(w.info['interpolated_to_top'] for w in walls),
+            'mid_surface': any(w.info['mid_surface'] for w in walls),
+            'walls_per_surface': [w.info for w in walls]}
+    return ShellPath(toolpath=join_walls([w.toolpath for w in walls], config),
+                     bead_heights=np.concatenate([w.bead_heights for w in walls]), info=info,
+                     surface=trimesh.util.concatenate([w.surface for w in walls]))
+
+
+def plan_wall(mesh: trimesh.Trimesh, config) -> ShellPath:
+    """Plan one continuous wall over one surface as a climbing spiral."""
     closed = not len(boundary_edges(mesh.faces))
     if closed:
         mesh = mid_surface(mesh, config.mid_surface_max_thickness_mm)
@@ -106,7 +143,7 @@ def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
     rim = cKDTree(sample_segments(vertices[rim_edges[:, 0]], vertices[rim_edges[:, 1]], step))
     walk = walk_stacks(stacks, rests_on, vertices[start].mean(axis=0), rim, config)
     toolpath = lay_on_surface(walk, vertices, faces, field, config)
-    info = {'turns': turns, 'branches': len(stacks), 'start_boundary': number,
+    info = {'surfaces': 1, 'turns': turns, 'branches': len(stacks), 'start_boundary': number,
             'boundary_loops': loops, 'interpolated_to_top': interpolated,
             'mid_surface': closed}
     return ShellPath(toolpath=toolpath, bead_heights=walk.bead_heights, info=info, surface=mesh)
