@@ -5,9 +5,10 @@
 A shell-mode file may hold several open surfaces (and thin closed shells); loading has split
 its pinched vertices and dropped its tiny fragments (``mesh.split_pinches``,
 ``mesh.drop_fragments``).  The shell stage plans each surface as its own wall.  The walls
-are printed lowest top first, each only once the nozzle clears what is printed (the height map of solid mode's ``Clearance``, with a wall's points as its samples);
-when none clears, the lowest is taken and counted as a clearance conflict.  Every travel move
-rises ``travel_lift_mm`` over the printed material under it and over both its ends.
+are printed lowest top first, each only once the nozzle clears what is printed (the height
+map of solid mode's ``Clearance``, with a wall's points as its samples); when none clears,
+the lowest is taken and counted as a clearance conflict.  Every travel move rises
+``travel_lift_mm`` over the printed material under it and over both its ends.
 """
 
 from dataclasses import dataclass
@@ -20,6 +21,7 @@ from curved_deposition.geometry.axis import MAX_TURN_DEG, split_rows, turn_split
 from curved_deposition.geometry.decompose import Clearance, LOOKAHEAD
 from curved_deposition.geometry.meshtools import edge_components, triangle_areas
 from curved_deposition.geometry.path import _hop, _Printed, Toolpath
+
 
 def split_surfaces(mesh: trimesh.Trimesh) -> List[trimesh.Trimesh]:
     """Split a mesh into its edge-joined surfaces, largest first; closed ones wound outward."""
