@@ -17,6 +17,7 @@ from curved_deposition.errors import MeshError, PlanError
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.mesh import load_part
 from curved_deposition.geometry.meshtools import resample_polyline
+from curved_deposition.geometry.shell import lay_on_surface, Walk
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints
 
@@ -128,15 +129,56 @@ def test_a_thin_closed_shell_is_printed_along_its_mid_surface():
     assert abs(plan.summary['area_ratio'] - 1.0) <= 0.05
 
 
-def test_shell_mode_refuses_thick_solids_or_several_surfaces():
+def test_shell_mode_refuses_thick_solids():
     with pytest.raises(PlanError, match='closed and 3.[12][0-9]* mm thick'):
         plan_mesh(parts.sphere(), SHELL)
-    two = trimesh.util.concatenate([parts.open_cylinder(height=3.0),
-                                    parts.open_cylinder(height=3.0).apply_translation([30, 0, 0])])
-    with pytest.raises(MeshError, match='2 separate surfaces'):
-        plan_mesh(two, SHELL)
     with pytest.raises(PlanError, match='mode must be one of'):
         plan_mesh(parts.open_cylinder(height=3.0), SHELL.with_overrides(mode='spiral'))
+
+
+def test_several_surfaces_are_walls_printed_in_turn_with_lifted_travel():
+    tall = parts.open_cylinder(diameter=8.0, height=10.0)      # inside the short wide one
+    short = parts.open_cylinder(diameter=20.0, height=3.0)
+    aside = parts.wavy_vase(diameter=12.0, height=6.0).apply_translation([30.0, 0.0, 0.0])
+    mesh = trimesh.util.concatenate([tall, short, aside])
+    plan = plan_mesh(mesh, SHELL)
+    summary, path = plan.summary, plan.toolpath
+    assert summary['surfaces'] == 3 and summary['clearance_conflicts'] == 0
+    assert summary['travel_moves'] == 2 and summary['travel_length_mm'] > 0
+    travel = ~path.extrude
+    travel[0] = False
+    wall = np.cumsum(travel & ~np.roll(travel, 1))  # the travel moves before each point
+    heights = [path.points[(wall == k) & ~travel, 2].max() for k in range(3)]
+    assert heights == sorted(heights)  # the lowest top first: a later wall never passes under
+    for k in (1, 2):
+        hop = path.points[(wall == k) & travel]
+        assert len(hop) >= 3 and hop[:, 2].max() >= heights[k - 1] + SHELL.travel_lift_mm - 1e-9
+    assert path.steps.max() <= SHELL.path_spacing_mm + 1e-9
+    for part in (tall, short, aside):
+        near = surface_distances(part, path.points[path.extrude]) <= 0.05
+        assert covered(part, path.points[path.extrude][near], 0.3) >= 0.98
+
+
+def test_a_surface_that_cannot_be_printed_is_named():
+    low = trimesh.Trimesh([[40, 0, 0], [80, 0, 0], [80, 0, 0.15], [40, 0, 0.15]],
+                          [[0, 1, 2], [0, 2, 3]])  # 6 mm^2, under half a bead high
+    with pytest.raises(PlanError, match=r'surface 2 of 2 \(6 mm\^2, x 40.0..80.0.*nothing'):
+        plan_mesh(trimesh.util.concatenate([parts.open_cylinder(height=20.0), low]), SHELL)
+
+
+def test_tiny_fragments_are_dropped_and_listed():
+    speck = trimesh.Trimesh([[40, 0, 0], [40.5, 0, 0], [40, 0, 0.5]], [[0, 1, 2]])
+    plan = plan_mesh(trimesh.util.concatenate([parts.open_cylinder(height=5.0), speck]), SHELL)
+    assert any('dropped 1 tiny fragment' in line for line in plan.summary['repairs'])
+    assert plan.summary['travel_moves'] == 0 and plan.toolpath.points[:, 0].max() < 11.0
+
+
+def test_pinched_vertices_are_split():
+    one = parts.open_cone(height=5.0)      # a rim vertex at (15, 0, 0)
+    two = one.copy().apply_translation([30.0, 0.0, 0.0])  # and one at (15, 0, 0): a pinch
+    plan = plan_mesh(trimesh.util.concatenate([one, two]), SHELL)
+    assert any('split 1 pinched vertex' in line for line in plan.summary['repairs'])
+    assert plan.summary['surfaces'] == 2 and plan.summary['travel_moves'] == 1
 
 
 def test_open_surfaces_stay_refused_in_solid_mode():
@@ -187,3 +229,29 @@ def test_a_wall_gets_a_robot_trajectory(robot):
     joints = plan_joints(plan.toolpath, robot).summary()
     assert joints['limits_ok'] and not joints['unreachable']
     assert joints['max_path_deviation_mm'] <= 0.1
+
+
+def test_a_walk_across_a_gap_is_laid_as_a_bridge():
+    """A deposited hop over a gap in the surface (issue 24's broadcast error) is split straight.
+
+    Midpoints of the hop project to one side or the other, so halving never shortens it; it
+    used to leave more points than projected frames (a ValueError in lay_on_surface).
+    """
+    strips = trimesh.util.concatenate([
+        trimesh.Trimesh([[0, 0, 0], [10, 0, 0], [10, 0, 10], [0, 0, 10]],
+                        [[0, 1, 2], [0, 2, 3]]).apply_translation([dx, 0, 0])
+        for dx in (0.0, 13.0)])
+    points = resample_polyline(np.array([[5.0, 0.0, 5.0], [18.0, 0.0, 5.0]]), 0.36)
+    count = len(points)
+    walk = Walk(points=points + [0.0, 0.5, 0.0], labels=np.zeros(count, dtype=np.int64),
+                extrude=np.ones(count, dtype=bool), offsets=np.zeros(count),
+                bead_heights=np.zeros(0))
+    field = strips.vertices[:, 2].copy()
+    path = lay_on_surface(walk, np.asarray(strips.vertices, dtype=float),
+                          np.asarray(strips.faces, dtype=np.int64), field, SHELL)
+    assert path.extrude[1:].all()
+    assert path.steps.max() <= SHELL.path_spacing_mm + 1e-9
+    assert path.length_mm == pytest.approx(13.0, abs=0.01)
+    on_surface = surface_distances(strips, path.points) <= 1e-6
+    assert on_surface.sum() >= len(points) - 10  # only the bridge over the 3 mm gap is off it
+    assert np.isfinite(path.axes).all() and np.allclose(path.axes, [0.0, 0.0, 1.0], atol=1e-6)
