@@ -16,6 +16,10 @@ CMAKE_INTO_VENV := -DCMAKE_INSTALL_PREFIX=$(ABS_VENV) -DPython3_EXECUTABLE=$(ABS
 # launch and launch_ros are not on PyPI: their Jazzy sources, and composition_interfaces that
 # launch_ros imports, come from the vendored copy beside the repository when it is there.
 LAUNCH_VENDOR ?= $(wildcard $(abspath ../shared/vendor/ros2-launch-jazzy))
+# control_msgs (FollowJointTrajectory, the action the executor serves and the planner sends) has
+# no wheel either: built from its vendored Jazzy sources when they are there, with launch's
+# CMake include fix; without them the action parts say so and their tests skip.
+CONTROL_MSGS_VENDOR ?= $(wildcard $(abspath ../shared/vendor/control-msgs-jazzy/control_msgs))
 
 # Network rule: every ROS process started from here keeps DDS discovery on loopback.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -44,6 +48,12 @@ ifneq ($(LAUNCH_VENDOR),)
 	chmod -R u+w build/launch_py
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation build/launch_py/launch \
 		build/launch_py/launch_ros
+endif
+ifneq ($(and $(CONTROL_MSGS_VENDOR),$(LAUNCH_VENDOR)),)
+	$(ROS_BUILD_ENV) cmake -S $(CONTROL_MSGS_VENDOR) -B build/control_msgs $(CMAKE_INTO_VENV) \
+		-DCMAKE_PROJECT_INCLUDE=$(LAUNCH_VENDOR)/cmake/pypi_wheels_include_fix.cmake >/dev/null
+	$(ROS_BUILD_ENV) cmake --build build/control_msgs -j2 >/dev/null
+	cmake --install build/control_msgs >/dev/null
 endif
 	touch $(STAMP)
 

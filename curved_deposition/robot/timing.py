@@ -45,9 +45,9 @@ import toppra.constraint
 from toppra.interpolator import AbstractGeometricPath
 
 from curved_deposition.errors import PlanError
+from curved_deposition.robot.quintic import hermite_control, Quintic
 
 logging.getLogger('toppra').setLevel(logging.ERROR)   # it warns on every retried stage
-EVALUATION_CHUNK = 65536  # spline samples evaluated at once (bounds the temporary arrays)
 GRID_PER_SEGMENT = 4      # TOPP-RA grid points per knot segment (coarser misreads the limits)
 MIN_GRID_STEP_MM = 1e-6   # closer grid points are merged (toppra needs increasing points)
 JERK_CAP_SHARE = 3.0      # first cap on du/dt from |q'''| du/dt^3 <= share x jerk; finite
@@ -87,7 +87,7 @@ class Limits:
 
 
 @dataclass(frozen=True)
-class JointSpline:
+class JointSpline(Quintic):
     """A C2 piecewise quintic q(u) through joint knots, in Bezier form.
 
     u : (m,) float, mm, strictly increasing knot parameter
@@ -98,30 +98,8 @@ class JointSpline:
     second derivatives of the cubic spline through all knots.
     """
 
-    u: np.ndarray
-    control: np.ndarray
-    tool_ratio: np.ndarray
+    tool_ratio: np.ndarray = None
     tool_profile: Optional[np.ndarray] = None
-
-    def __call__(self, u: np.ndarray, order: int = 0) -> np.ndarray:
-        """Joint values (k, j), or their ``order``-th u-derivative (order <= 3), at u (k,)."""
-        u = np.asarray(u, dtype=float)
-        out = np.empty((len(u), self.control.shape[2]))
-        for first in range(0, len(u), EVALUATION_CHUNK):
-            part = u[first:first + EVALUATION_CHUNK]
-            segment = self.segment_of(part)
-            h = self.u[segment + 1] - self.u[segment]
-            t = np.clip((part - self.u[segment]) / h, 0.0, 1.0)
-            points = self.control[segment]
-            for degree in range(5, 5 - order, -1):
-                points = degree * np.diff(points, axis=1) / h[:, None, None]
-            out[first:first + EVALUATION_CHUNK] = np.einsum(
-                'kd,kdj->kj', bernstein(5 - order, t), points)
-        return out
-
-    def segment_of(self, u: np.ndarray) -> np.ndarray:
-        """Index of the knot segment holding each parameter."""
-        return np.clip(np.searchsorted(self.u, u, side='right') - 1, 0, len(self.u) - 2)
 
 
 @dataclass(frozen=True)
@@ -180,13 +158,6 @@ class CappedPath(AbstractGeometricPath):
         return np.array([self.grid[0], self.grid[-1]])
 
 
-def bernstein(degree: int, t: np.ndarray) -> np.ndarray:
-    """Bernstein basis (k, degree + 1) at t (k,)."""
-    k = np.arange(degree + 1)
-    binomial = np.array([math.comb(degree, i) for i in k], dtype=float)
-    return binomial * t[:, None] ** k * (1.0 - t[:, None]) ** (degree - k)
-
-
 def parameter_steps(q: np.ndarray, tool_steps: np.ndarray, limits: Limits,
                     print_speed: float) -> np.ndarray:
     """Return the steps (m-1,) of the path parameter u, mm, between joint knots q (m, j).
@@ -221,11 +192,9 @@ def joint_spline(q: np.ndarray, tool_steps: np.ndarray, limits: Limits,
         velocity, accel = cubic(u, 1), cubic(u, 2)
     else:
         velocity, accel = np.repeat(np.diff(q, axis=0) / du[:, None], 2, axis=0), 0.0 * q
-    h = du[:, None]
-    p0, p1, v0, v1, a0, a1 = q[:-1], q[1:], velocity[:-1], velocity[1:], accel[:-1], accel[1:]
-    control = np.stack([p0, p0 + h * v0 / 5, p0 + 2 * h * v0 / 5 + h * h * a0 / 20,
-                        p1 - 2 * h * v1 / 5 + h * h * a1 / 20, p1 - h * v1 / 5, p1], axis=1)
-    return JointSpline(u=u, control=control, tool_ratio=tool_steps / du)
+    ends = (velocity[:-1], velocity[1:], accel[:-1], accel[1:])
+    return JointSpline(u=u, control=hermite_control(q, ends, du[:, None]),
+                       tool_ratio=tool_steps / du)
 
 
 def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_rate: float,

@@ -6,15 +6,15 @@ Pure numpy (no rclpy), used by the executor node.
 """
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
 from scipy.spatial import cKDTree
 
 from curved_deposition.geometry.meshtools import resample_polyline, segment_distances
 from curved_deposition.geometry.meshtools import split_segments
+from curved_deposition.robot.quintic import through_points
 
 
 class TrajectorySampler:
-    """Joint states between the points of a timed trajectory (scipy cubic Hermite spline).
+    """Joint states between the points of a timed trajectory (a cubic Hermite spline).
 
     times : (k,) float, s, non-decreasing, first usually 0
     positions, velocities : (k, j) float, rad and rad/s (m, m/s for prismatic joints)
@@ -30,8 +30,8 @@ class TrajectorySampler:
         if np.any(np.diff(self.times) < 0):
             raise ValueError('trajectory times must not decrease')
         last = np.append(np.diff(self.times) > 0, True)      # the last of equal time stamps
-        self._spline = (CubicHermiteSpline(self.times[last], self.positions[last],
-                                           self.velocities[last])
+        self._spline = (through_points(self.times[last], self.positions[last],
+                                       self.velocities[last])
                         if last.sum() >= 2 else None)
 
     @property
@@ -43,8 +43,8 @@ class TrajectorySampler:
         """Return positions (j,) and velocities (j,) at time t (clamped to the trajectory)."""
         if self._spline is None:
             return self.positions[-1].copy(), self.velocities[-1].copy()
-        t = float(np.clip(t, self.times[0], self.times[-1]))
-        return self._spline(t), self._spline(t, 1)
+        t = np.array([np.clip(t, self.times[0], self.times[-1])])
+        return self._spline(t)[0], self._spline(t, 1)[0]
 
     def knots_between(self, t0: float, t1: float) -> np.ndarray:
         """Return the indices of the trajectory points with t0 < time <= t1."""
