@@ -55,6 +55,9 @@ planner:
     frame_id: ''                # frame of /deposition_path and markers; '' = the robot's base frame
     allowed_directories: ['~', '/tmp']  # part files must lie inside one of these folders
     output_directory: '~/.ros/curved_deposition'  # each plan's files go to a new folder here
+    execute: false              # true: send each plan to controller_action and wait for its result
+    controller_action: /executor/follow_joint_trajectory  # a FollowJointTrajectory server; a UR:
+    #                             /scaled_joint_trajectory_controller/follow_joint_trajectory
 # The simulated loopback executor (ROS node `executor`).
 executor:
   ros__parameters:
@@ -62,3 +65,13 @@ executor:
     time_scale: 1.0             # trajectory seconds per wall-clock second (10 = ten times faster)
     max_run_s: 0.0              # > 0: run faster than time_scale when needed to end within this
     publish_rate_hz: 50.0       # rate of /joint_states, the nozzle pose and progress
+    # --- the FollowJointTrajectory action, run as joint_trajectory_controller does ---
+    control_rate_hz: 250.0      # control steps per trajectory second (tolerances checked at each)
+    start_tolerance: 0.01       # rad (m): a goal's point at time 0 must be this close to the
+    #                             joints, else INVALID_GOAL (MoveIt's allowed_start_tolerance)
+    path_tolerance: 0.0         # rad (m) per joint while moving, for goals that give none;
+    #                             0 = unchecked (the controller's constraints.<joint>.trajectory)
+    goal_tolerance: 0.0         # rad (m) per joint at the end; 0 = unchecked (.<joint>.goal)
+    stopped_velocity_tolerance: 0.01  # rad/s (m/s): the goal is reached once every joint is slower
+    goal_time_s: 0.0            # s after the end to reach the goal tolerance, else
+    #                             GOAL_TOLERANCE_VIOLATED; 0 = no limit (constraints.goal_time)

@@ -38,8 +38,8 @@ def test_the_knots_quintic_keeps_the_nozzle_on_the_path_and_the_joints_in_limits
                      robot.limits)
     assert rows[0] == 0 and rows[-1] == len(plan.times) - 1
     assert len(rows) < len(plan.times) / 3          # knots, not the 250 Hz samples
-    spline = through_points(*(a[rows] for a in (plan.times, plan.positions, plan.velocities,
-                                                 plan.accelerations)))
+    samples = (plan.times, plan.positions, plan.velocities, plan.accelerations)
+    spline = through_points(*(a[rows] for a in samples))
     fine = np.arange(0.0, plan.times[-1], 1e-3)
     tips, _ = robot.nozzle(spline(fine))
     path = Polyline(part_points_in_base(toolpath.points, plan.part_pose))
@@ -54,7 +54,7 @@ def test_the_knots_quintic_keeps_the_nozzle_on_the_path_and_the_joints_in_limits
 
 
 def wave(start: np.ndarray, duration: float, points: int = 50) -> tuple:
-    """Times, positions, velocities, accelerations of a smooth motion from start, at rest at ends."""
+    """Return times, positions, velocities, accelerations of a motion at rest at its ends."""
     t = np.linspace(0.0, duration, points)
     phase = 2 * np.pi * t / duration
     amplitude = np.linspace(0.2, -0.3, len(start))

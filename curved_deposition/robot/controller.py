@@ -16,6 +16,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from curved_deposition.robot.joints import JointPlan
 from curved_deposition.robot.quintic import Quintic, through_points
 from curved_deposition.robot.timing import Limits, usage
 
@@ -57,6 +58,18 @@ def knot_rows(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
         if len(bad) == 0:
             return rows
         rows = np.union1d(rows, (rows[bad] + rows[bad + 1]) // 2)
+
+
+def plan_knots(plan: JointPlan) -> np.ndarray:
+    """Rows of a plan's samples to send a controller: :func:`knot_rows` under its limits.
+
+    The limits are those the plan was timed to (its report's ``joint_limits``).
+    """
+    given = plan.report['joint_limits']
+    position = np.asarray(given['position'], dtype=float)
+    rates = (np.asarray(given[k], dtype=float) for k in ('velocity', 'acceleration', 'jerk'))
+    limits = Limits(position[:, 0], position[:, 1], *rates)
+    return knot_rows(plan.times, plan.positions, plan.velocities, plan.accelerations, limits)
 
 
 class GoalError(ValueError):

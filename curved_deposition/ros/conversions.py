@@ -92,15 +92,28 @@ def trajectory_arrays(trajectory: JointTrajectory) -> tuple:
 
     Velocities are zeros when the message carries none.
     """
+    times, positions, velocities, _ = trajectory_points(trajectory)
+    return times, positions, np.zeros_like(positions) if velocities is None else velocities
+
+
+def trajectory_points(trajectory: JointTrajectory) -> tuple:
+    """
+    Return times (k,), positions (k, j), velocities and accelerations (k, j) or None.
+
+    Velocities (accelerations) are None unless every point carries them, as a controller reads
+    a trajectory: then it interpolates with cubics (straight lines) instead of quintics.
+    """
     points = trajectory.points
     j = len(trajectory.joint_names)
     times = np.array([duration_to_seconds(p.time_from_start) for p in points])
-    positions = np.array([p.positions for p in points], dtype=float).reshape(-1, j)
-    if all(len(p.velocities) == j for p in points):
-        velocities = np.array([p.velocities for p in points], dtype=float).reshape(-1, j)
-    else:
-        velocities = np.zeros_like(positions)
-    return times, positions, velocities
+    columns = [np.array([getattr(p, name) for p in points], dtype=float).reshape(-1, j)
+               if all(len(getattr(p, name)) == j for p in points) else None
+               for name in ('positions', 'velocities', 'accelerations')]
+    if columns[0] is None:
+        raise ValueError(f'a trajectory point lacks the positions of its {j} joints')
+    if columns[1] is None:
+        columns[2] = None
+    return (times, *columns)
 
 
 def joint_state(names: Sequence[str], positions: np.ndarray, velocities: np.ndarray,

@@ -1,50 +1,63 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
-"""ROS 2 executor node: run /deposition_trajectory in a simulated loopback.
+"""ROS 2 executor node: simulated robot joints, driven as a trajectory controller or a loopback.
 
-Subscribes to ``/deposition_trajectory`` and ``/deposition_path`` (both latched). A trajectory is
-played at ``time_scale`` trajectory seconds per wall second; at ``publish_rate_hz`` the node
-publishes ``/joint_states`` (sensor_msgs/JointState), the nozzle pose from forward kinematics
-(``/deposition_nozzle``, geometry_msgs/PoseStamped) and ``/deposition_execution``
-(curved_deposition_interfaces/ExecutionStatus, latched). Every trajectory point passed and every
-published sample is checked against the planned path; when the run ends the executed nozzle path
-(one pose per published sample) goes out on ``/deposition_executed_path`` and the max tracking
-error is reported. A new
-trajectory pre-empts the running one.
+The simulated joints start at the robot's home posture and go out on ``/joint_states``
+(sensor_msgs/JointState) at ``publish_rate_hz``, with the nozzle pose from forward kinematics
+(``/deposition_nozzle``, geometry_msgs/PoseStamped). Two ways to move them:
+
+- the action ``/executor/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory),
+  run as ros2_control's joint_trajectory_controller does (:mod:`curved_deposition.robot.
+  controller`): joint names checked (INVALID_JOINTS), a first point at time 0 within
+  ``start_tolerance`` of the joints (else INVALID_GOAL), quintic (cubic, linear) interpolation
+  of the points, path and goal tolerances (PATH_TOLERANCE_VIOLATED, GOAL_TOLERANCE_VIOLATED),
+  feedback (desired, actual, error), cancel (the joints hold where they are) and preemption by
+  a newer goal; header stamp 0 = start now. The joints follow each control step
+  (``control_rate_hz``) at most at the robot's velocity limits. Without control_msgs the node
+  says so in one log line and serves the topic mode only;
+- the latched ``/deposition_trajectory`` (trajectory_msgs/JointTrajectory), played as given.
+
+Both run on a simulated clock at ``time_scale`` trajectory seconds per wall second (like a UR's
+speed scaling, but above 1 too: tests run fast). Every nozzle position is measured against the
+latched ``/deposition_path``; ``/deposition_execution`` (ExecutionStatus, latched) reports
+progress and the max tracking error, and the executed nozzle path (one pose per published
+sample) goes out on ``/deposition_executed_path`` at the end. A new trajectory or goal
+pre-empts the running one.
 """
 
 from dataclasses import dataclass, field
+import threading
 import time
 from typing import List, Optional
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.frames import m_to_mm
+from curved_deposition.robot.controller import follow_run, FollowRun, GoalError, Settings
+from curved_deposition.robot.controller import SimulatedJoints, tolerances
 from curved_deposition.robot.model import load_robot
 from curved_deposition.ros import conversions as cv
 from curved_deposition.ros.loopback import Polyline, TrajectorySampler
-from curved_deposition.ros.node_support import declare_yaml_parameters, LATCHED, spin
+from curved_deposition.ros.node_support import declare_yaml_parameters, follow_joint_trajectory
+from curved_deposition.ros.node_support import LATCHED, NO_CONTROL_MSGS, spin
 from curved_deposition_interfaces.msg import ExecutionStatus
 
 STATUS_PERIOD_S = 0.2
+RESULT_POLL_S = 0.01      # how often a goal's execute thread looks for its outcome
 
 
 @dataclass
-class Run:
-    """One trajectory being executed; joint columns in the robot's joint_names order."""
+class Tracking:
+    """Nozzle positions of one run and their distance to the planned path."""
 
-    sampler: TrajectorySampler
-    frame_id: str
-    started: float                      # time.monotonic() at start
-    time_scale: float                   # trajectory seconds per wall second
-    reached: float = -1.0               # trajectory time already executed, s
     positions: List[np.ndarray] = field(default_factory=list)  # (3,) m nozzle at each tick
     axes: List[np.ndarray] = field(default_factory=list)       # (3,) unit nozzle axis at each tick
     unchecked: List[np.ndarray] = field(default_factory=list)  # (i, 3) m, awaiting a path
@@ -52,9 +65,40 @@ class Run:
     max_error: float = -1.0             # m, -1 while no path is known
     last_status: float = 0.0
 
+    def text(self) -> str:
+        """Return the max tracking error for a log line or result."""
+        return (f'{self.checked} nozzle positions checked, max tracking error ' +
+                (f'{m_to_mm(self.max_error):.4f} mm' if self.max_error >= 0 else
+                 'unknown (no /deposition_path received)'))
+
+
+@dataclass
+class Run:
+    """One /deposition_trajectory being played; joint columns in the robot's joint order."""
+
+    sampler: TrajectorySampler
+    frame_id: str
+    started: float                      # time.monotonic() at start
+    time_scale: float                   # trajectory seconds per wall second
+    reached: float = -1.0               # trajectory time already executed, s
+    tracking: Tracking = field(default_factory=Tracking)
+
+
+@dataclass
+class GoalRun:
+    """One FollowJointTrajectory goal being run on the simulated joints."""
+
+    handle: object                      # rclpy ServerGoalHandle
+    follow: FollowRun
+    points: int
+    started: float                      # time.monotonic() of trajectory time 0
+    time_scale: float
+    tracking: Tracking = field(default_factory=Tracking)
+    outcome: Optional[tuple] = None     # (code, message) once finished
+
 
 class ExecutorNode(Node):
-    """Simulated loopback execution of the planner's joint trajectories."""
+    """Simulated joints: a FollowJointTrajectory server and the latched-topic loopback."""
 
     def __init__(self):
         super().__init__('executor')
@@ -64,9 +108,15 @@ class ExecutorNode(Node):
         self._max_run_s = float(params['max_run_s'])
         if self._time_scale <= 0.0:
             raise ValueError(f'time_scale must be > 0, got {self._time_scale}')
+        self._settings = Settings(**{name: float(params[name]) for name in
+                                     Settings.__dataclass_fields__})
+        self._joints = SimulatedJoints(self._robot.home_joints,
+                                       self._robot.config.limits_velocity)
+        self._lock = threading.Lock()       # the joints, the runs and the path
         self._run: Optional[Run] = None
+        self._goal: Optional[GoalRun] = None
         self._path: Optional[Polyline] = None
-        group = MutuallyExclusiveCallbackGroup()   # one callback at a time: no locking needed
+        group = MutuallyExclusiveCallbackGroup()
         self.create_subscription(JointTrajectory, '/deposition_trajectory', self._on_trajectory,
                                  LATCHED, callback_group=group)
         self.create_subscription(Path, '/deposition_path', self._on_path, LATCHED,
@@ -78,33 +128,46 @@ class ExecutorNode(Node):
                                                  LATCHED)
         self.create_timer(1.0 / float(params['publish_rate_hz']), self._tick,
                           callback_group=group)
+        self._action = follow_joint_trajectory()
+        if self._action is None:
+            self.get_logger().warning(NO_CONTROL_MSGS)
+        else:
+            ActionServer(self, self._action, '~/follow_joint_trajectory', self._execute,
+                         goal_callback=lambda goal: GoalResponse.ACCEPT,
+                         cancel_callback=lambda goal: CancelResponse.ACCEPT,
+                         callback_group=ReentrantCallbackGroup())
         self._status_pub.publish(ExecutionStatus(state=ExecutionStatus.IDLE,
                                                  max_tracking_error_m=-1.0,
-                                                 message='waiting for /deposition_trajectory'))
+                                                 message='waiting for a trajectory'))
         self.get_logger().info(f'executor ready: {params["robot"]}, time scale '
-                               f'{self._time_scale:g}, {params["publish_rate_hz"]:g} Hz')
+                               f'{self._time_scale:g}, {params["publish_rate_hz"]:g} Hz' +
+                               ('' if self._action is None else
+                                ', action ~/follow_joint_trajectory'))
+
+    def _scale(self, duration: float) -> float:
+        """Trajectory seconds per wall second for a run of ``duration``: see max_run_s."""
+        if self._max_run_s > 0.0:
+            return max(self._time_scale, duration / self._max_run_s)
+        return self._time_scale
 
     def _on_path(self, path: Path) -> None:
         """Keep the planned path (m, base frame) to measure tracking against."""
         points, _ = cv.path_arrays(path)
-        self._path = Polyline(points) if len(points) else None
+        with self._lock:
+            self._path = Polyline(points) if len(points) else None
 
     def _on_trajectory(self, trajectory: JointTrajectory) -> None:
-        """Start running a new trajectory, pre-empting the one running; refuse a bad one."""
+        """Start playing a new trajectory, pre-empting what runs; refuse a bad one."""
         try:
             sampler = self._sampler(trajectory)
         except (PlanError, ValueError) as exc:
             self.get_logger().error(f'ignored a /deposition_trajectory: {exc}')
             return
-        if self._run is not None:
-            self._publish_status(self._run, ExecutionStatus.PREEMPTED,
-                                 'pre-empted by a newer trajectory')
-            self.get_logger().info('running trajectory pre-empted by a newer one')
-        scale = self._time_scale
-        if self._max_run_s > 0.0:
-            scale = max(scale, sampler.duration / self._max_run_s)
-        self._run = Run(sampler=sampler, frame_id=trajectory.header.frame_id,
-                        started=time.monotonic(), time_scale=scale)
+        with self._lock:
+            self._preempt('pre-empted by a newer /deposition_trajectory')
+            scale = self._scale(sampler.duration)
+            self._run = Run(sampler=sampler, frame_id=trajectory.header.frame_id,
+                            started=time.monotonic(), time_scale=scale)
         self.get_logger().info(f'running {len(sampler.times)} trajectory points, '
                                f'{sampler.duration:.2f} s at time scale {scale:g}')
 
@@ -116,61 +179,179 @@ class ExecutorNode(Node):
         order = self._robot.joint_order(trajectory.joint_names)
         return TrajectorySampler(times - times[0], positions[:, order], velocities[:, order])
 
+    def _preempt(self, reason: str) -> None:
+        """End the running trajectory or goal because a newer one starts (lock held)."""
+        if self._run is not None:
+            self._publish_status(ExecutionStatus.PREEMPTED, self._run.reached,
+                                 self._run.sampler.duration, len(self._run.sampler.times),
+                                 self._run.tracking, reason)
+            self._run = None
+            self.get_logger().info(f'running trajectory {reason}')
+        if self._goal is not None and self._goal.outcome is None:
+            self._joints.stop()
+            self._goal.outcome = ('INVALID_GOAL', reason)
+            self._goal = None
+
+    def _execute(self, handle):
+        """Run one FollowJointTrajectory goal to its outcome (the tick advances it)."""
+        result = self._action.Result()
+        try:
+            goal = self._start_goal(handle)
+        except (GoalError, ValueError) as exc:
+            code = getattr(exc, 'code', 'INVALID_GOAL')
+            self.get_logger().warning(f'goal refused ({code}): {exc}')
+            handle.abort()
+            result.error_code, result.error_string = getattr(result, code), str(exc)
+            return result
+        while goal.outcome is None:
+            time.sleep(RESULT_POLL_S)
+        code, message = goal.outcome
+        result.error_string = f'{message}; {goal.tracking.text()}'
+        if code == 'CANCELED':
+            handle.canceled()
+        elif code == 'SUCCESSFUL':
+            handle.succeed()
+        else:
+            handle.abort()
+        result.error_code = getattr(result, code, result.SUCCESSFUL)
+        self.get_logger().info(f'goal {code}: {result.error_string}')
+        return result
+
+    def _start_goal(self, handle) -> GoalRun:
+        """Validate a goal against the joints now and make it the running one."""
+        request = handle.request
+        names = self._robot.joint_names
+        given = [(t.name, t.position, t.velocity) for t in request.path_tolerance]
+        path = tolerances(names, given, self._settings.path_tolerance, 0.0)
+        given = [(t.name, t.position, t.velocity) for t in request.goal_tolerance]
+        goal = tolerances(names, given, self._settings.goal_tolerance, 0.0)
+        goal_time = cv.duration_to_seconds(request.goal_time_tolerance)
+        settings = Settings(**dict(vars(self._settings),
+                                   goal_time_s=goal_time or self._settings.goal_time_s))
+        trajectory = request.trajectory
+        points = cv.trajectory_points(trajectory)
+        stamp = trajectory.header.stamp
+        delay = 0.0 if stamp.sec == 0 and stamp.nanosec == 0 else \
+            (stamp.sec + stamp.nanosec * 1e-9) - self.get_clock().now().nanoseconds * 1e-9
+        with self._lock:
+            follow = follow_run(names, trajectory.joint_names, points, self._joints, path, goal,
+                                settings)
+            self._preempt('pre-empted by a newer FollowJointTrajectory goal')
+            scale = self._scale(follow.duration)
+            run = GoalRun(handle=handle, follow=follow, points=len(points[0]),
+                          started=time.monotonic() + delay, time_scale=scale)
+            self._goal = run
+        self.get_logger().info(f'goal accepted: {run.points} points, {follow.duration:.2f} s '
+                               f'at time scale {scale:g}')
+        return run
+
     def _tick(self) -> None:
-        """Advance the running trajectory: joint states, nozzle pose, tracking, status."""
+        """Advance what runs, publish the joints and the nozzle pose."""
+        with self._lock:
+            header = cv.make_header(self._robot.base_frame, self.get_clock().now().to_msg())
+            visited = self._advance_goal(header) if self._goal else self._advance_run(header)
+            self._joints_pub.publish(cv.joint_state(self._robot.joint_names,
+                                                    self._joints.positions,
+                                                    self._joints.velocities, header))
+            if visited is not None:
+                self._nozzle_pub.publish(cv.path_message(*visited, header).poses[0])
+
+    def _advance_run(self, header) -> Optional[tuple]:
+        """Play the latched trajectory on; return the nozzle pose, None when idle."""
         run = self._run
         if run is None:
-            return
+            return None
         t = min((time.monotonic() - run.started) * run.time_scale, run.sampler.duration)
-        q, dq = run.sampler.sample(t)
-        header = cv.make_header(run.frame_id, self.get_clock().now().to_msg())
-        self._joints_pub.publish(cv.joint_state(self._robot.joint_names, q, dq, header))
+        self._joints.positions, self._joints.velocities = run.sampler.sample(t)
         knots = run.sampler.positions[run.sampler.knots_between(run.reached, t)]
-        positions, axes = self._robot.nozzle(np.vstack([knots, q]))
-        self._nozzle_pub.publish(cv.path_message(positions[-1:], axes[-1:], header).poses[0])
-        run.positions.append(positions[-1])
-        run.axes.append(axes[-1])
-        run.unchecked.append(positions)
-        self._track(run)
+        visited = self._track(run.tracking, np.vstack([knots, self._joints.positions]))
         run.reached = t
         if t >= run.sampler.duration:
-            self._finish(run, header)
-        elif time.monotonic() - run.last_status >= STATUS_PERIOD_S:
-            self._publish_status(run, ExecutionStatus.RUNNING, 'running')
+            self._finish(run.tracking, header, ExecutionStatus.DONE,
+                         f'done: {len(run.sampler.times)} trajectory points in '
+                         f'{run.sampler.duration:.2f} s', t, run.sampler.duration,
+                         len(run.sampler.times))
+            self._run = None
+        elif time.monotonic() - run.tracking.last_status >= STATUS_PERIOD_S:
+            self._publish_status(ExecutionStatus.RUNNING, t, run.sampler.duration,
+                                 len(run.sampler.times), run.tracking, 'running')
+        return visited
 
-    def _track(self, run: Run) -> None:
+    def _advance_goal(self, header) -> tuple:
+        """Run the goal's control steps due by now: tolerances, feedback, the outcome."""
+        run = self._goal
+        follow = run.follow
+        t = (time.monotonic() - run.started) * run.time_scale
+        if run.handle.is_cancel_requested:
+            self._joints.stop()
+            outcome = ('CANCELED', f'cancelled at {follow.time:.3f} s')
+        else:
+            outcome = follow.advance(self._joints, t)
+        visited = self._track(run.tracking, np.vstack(follow.visited + [self._joints.positions]))
+        follow.visited.clear()
+        self._feedback(run, header)
+        status = (follow.time, follow.duration, run.points, run.tracking)
+        if outcome is not None:
+            self._finish(run.tracking, header, ExecutionStatus.DONE, f'goal {outcome[0]}: '
+                         f'{outcome[1]}', *status[:3])
+            run.outcome, self._goal = outcome, None
+        elif time.monotonic() - run.tracking.last_status >= STATUS_PERIOD_S:
+            self._publish_status(ExecutionStatus.RUNNING, *status, 'running a goal')
+        return visited
+
+    def _feedback(self, run: GoalRun, header) -> None:
+        """Publish the goal's feedback: desired, actual and error at the last control step."""
+        desired = run.follow.desired
+        stamp = cv.seconds_to_duration(run.follow.time)
+        actual = (self._joints.positions, self._joints.velocities)
+
+        def point(*values):
+            return cv.ros_make('trajectory_msgs/msg/JointTrajectoryPoint', time_from_start=stamp,
+                               **dict(zip(('positions', 'velocities', 'accelerations'),
+                                          (np.asarray(v, dtype=float) for v in values))))
+        run.handle.publish_feedback(self._action.Feedback(
+            header=header, joint_names=list(self._robot.joint_names), desired=point(*desired),
+            actual=point(*actual), error=point(*(d - a for d, a in zip(desired, actual)))))
+
+    def _track(self, tracking: Tracking, joints: np.ndarray) -> tuple:
+        """Measure the nozzle at the joint rows (i, j) against the path; return the last pose."""
+        positions, axes = self._robot.nozzle(joints)
+        tracking.positions.append(positions[-1])
+        tracking.axes.append(axes[-1])
+        tracking.unchecked.append(positions)
+        self._measure(tracking)
+        return positions[-1:], axes[-1:]
+
+    def _measure(self, tracking: Tracking) -> None:
         """Measure the nozzle positions not yet checked against the path, once there is one."""
-        if self._path is None or not run.unchecked:
+        if self._path is None or not tracking.unchecked:
             return
-        positions = np.vstack(run.unchecked)
-        run.max_error = max(run.max_error, float(self._path.distances(positions).max()))
-        run.checked += len(positions)
-        run.unchecked.clear()
+        positions = np.vstack(tracking.unchecked)
+        tracking.max_error = max(tracking.max_error,
+                                 float(self._path.distances(positions).max()))
+        tracking.checked += len(positions)
+        tracking.unchecked.clear()
 
-    def _finish(self, run: Run, header) -> None:
+    def _finish(self, tracking: Tracking, header, state: int, text: str, reached: float,
+                duration: float, points: int) -> None:
         """Publish the executed path (one pose per tick) and the final status; log the error."""
-        self._track(run)
-        self._executed_pub.publish(cv.path_message(np.array(run.positions), np.array(run.axes),
-                                                   header))
-        message = (f'done: {len(run.sampler.times)} trajectory points in '
-                   f'{run.sampler.duration:.2f} s, {run.checked} nozzle positions checked, '
-                   'max tracking error ' +
-                   (f'{m_to_mm(run.max_error):.4f} mm' if run.max_error >= 0 else
-                    'unknown (no /deposition_path received)'))
+        self._measure(tracking)
+        self._executed_pub.publish(cv.path_message(np.array(tracking.positions),
+                                                   np.array(tracking.axes), header))
+        message = f'{text}, {tracking.text()}'
         self.get_logger().info(message)
-        self._publish_status(run, ExecutionStatus.DONE, message)
-        self._run = None
+        self._publish_status(state, reached, duration, points, tracking, message)
 
-    def _publish_status(self, run: Run, state: int, message: str) -> None:
-        """Publish the run's ExecutionStatus."""
-        duration = run.sampler.duration
+    def _publish_status(self, state: int, reached: float, duration: float, points: int,
+                        tracking: Tracking, message: str) -> None:
+        """Publish an ExecutionStatus."""
+        reached = max(reached, 0.0)
         self._status_pub.publish(ExecutionStatus(
-            state=state, progress=1.0 if duration <= 0 else max(run.reached, 0.0) / duration,
-            time_from_start_s=max(run.reached, 0.0), duration_s=duration,
-            trajectory_points=len(run.sampler.times),
-            executed_points=run.checked,
-            max_tracking_error_m=run.max_error, message=message))
-        run.last_status = time.monotonic()
+            state=state, progress=1.0 if duration <= 0 else min(reached / duration, 1.0),
+            time_from_start_s=reached, duration_s=duration, trajectory_points=points,
+            executed_points=tracking.checked, max_tracking_error_m=tracking.max_error,
+            message=message))
+        tracking.last_status = time.monotonic()
 
 
 def main(args: Optional[list] = None) -> None:

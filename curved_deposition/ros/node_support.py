@@ -14,6 +14,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from curved_deposition.config import config_dir, read_ros_parameters
 
+# control_msgs has no PyPI wheel: a wheel venv has it only when built from its vendored sources.
+NO_CONTROL_MSGS = ('control_msgs is not installed: no FollowJointTrajectory action (on a Jazzy '
+                   'install: apt ros-jazzy-control-msgs; in the venv: make setup with '
+                   '../shared/vendor/control-msgs-jazzy present)')
+
 # Plans are published once and kept for late subscribers; big messages need RELIABLE.
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE,
@@ -55,3 +60,12 @@ def spin(make_node: Callable[[], Node], args: Optional[list] = None, threads: in
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def follow_joint_trajectory() -> Optional[type]:
+    """Return control_msgs' FollowJointTrajectory action type, None without control_msgs."""
+    try:
+        from control_msgs.action import FollowJointTrajectory
+    except ImportError:
+        return None
+    return FollowJointTrajectory

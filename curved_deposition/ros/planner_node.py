@@ -11,6 +11,15 @@ at the trajectory's stamps).
 The reply carries the summary, the output files and an error code; the Path and the trajectory
 only when the request sets ``return_trajectory``. One request is planned at a time; another one
 meanwhile is refused with error code BUSY.
+
+With the parameter ``execute`` true, every successful plan is also sent, as a
+control_msgs/action/FollowJointTrajectory goal, to the action ``controller_action`` (the
+executor's by default; ``/scaled_joint_trajectory_controller/follow_joint_trajectory`` for a UR
+under ur_robot_driver), and the reply waits for its result: the message names the result code,
+and a goal the controller refuses or fails is ``success`` false, PLAN_FAILED (cancelling the
+plan action cancels the goal too). The goal holds the trajectory's knots (positions,
+velocities, accelerations; :func:`curved_deposition.robot.controller.plan_knots`), which a
+controller interpolating with quintics follows within the path tolerance, not every sample.
 """
 
 from dataclasses import fields
@@ -19,7 +28,7 @@ import time
 from typing import Callable, Optional
 
 from nav_msgs.msg import Path
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
@@ -29,9 +38,10 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanCancelled
 from curved_deposition.geometry.frames import m_to_mm, mm_to_m
 from curved_deposition.outputs.plan_folder import summary_json
+from curved_deposition.robot.controller import plan_knots
 from curved_deposition.ros import conversions as cv
-from curved_deposition.ros.node_support import declare_yaml_parameters, LATCHED, parameter_values
-from curved_deposition.ros.node_support import spin
+from curved_deposition.ros.node_support import declare_yaml_parameters, follow_joint_trajectory
+from curved_deposition.ros.node_support import LATCHED, NO_CONTROL_MSGS, parameter_values, spin
 from curved_deposition.ros.request import failure_kind, PlanOutcome, PlanRequest, RequestError
 from curved_deposition.ros.request import run_request
 from curved_deposition_interfaces.action import PlanDeposition as PlanAction
@@ -39,6 +49,9 @@ from curved_deposition_interfaces.msg import DepositionSummary
 from curved_deposition_interfaces.srv import PlanDeposition
 
 FEEDBACK_PERIOD_S = 0.1
+SERVER_WAIT_S = 5.0       # how long the planner waits for the controller's action server
+POLL_S = 0.02             # how often it looks at the goal's futures
+CANCEL_WAIT_S = 5.0       # how long a cancelled goal may take to report its result
 
 
 class FeedbackThrottle:
@@ -82,6 +95,11 @@ class PlannerNode(Node):
                                     goal_callback=lambda goal: GoalResponse.ACCEPT,
                                     cancel_callback=self._on_cancel,
                                     callback_group=group)
+        self._group = group
+        self._follow = follow_joint_trajectory()
+        self._controllers = {}               # action name -> ActionClient
+        if self._follow is None:
+            self.get_logger().info(NO_CONTROL_MSGS + ': execute is unavailable')
         self.get_logger().info('planner ready: service and action plan_deposition')
 
     def config(self) -> PlannerConfig:
@@ -146,6 +164,8 @@ class PlannerNode(Node):
                                   self.get_parameter('allowed_directories').value,
                                   self.get_parameter('output_directory').value, progress)
             self._reply(outcome, reply, message.return_trajectory)
+            if self.get_parameter('execute').value:
+                self._execute(outcome, reply, progress)
         except PlanCancelled as exc:
             waited = time.monotonic() - self._current['cancel_asked']
             self._fail(reply, 'cancelled', f'{exc}, stopped after {waited:.2f} s',
@@ -158,6 +178,71 @@ class PlannerNode(Node):
             self._fail(reply, kind, str(exc), message.part_path)
         finally:
             self._busy.release()
+
+    def _execute(self, outcome: PlanOutcome, reply, progress: Optional[Callable]) -> None:
+        """Send the plan's knots to the controller as a goal; its result goes into reply."""
+        name = self.get_parameter('controller_action').value
+        if self._follow is None:
+            self._fail(reply, 'plan_failed', f'planned, not executed: {NO_CONTROL_MSGS}', name)
+            return
+        if name not in self._controllers:
+            self._controllers[name] = ActionClient(self, self._follow, name,
+                                                   callback_group=self._group)
+        client = self._controllers[name]
+        if not client.wait_for_server(timeout_sec=SERVER_WAIT_S):
+            self._fail(reply, 'plan_failed', f'planned, not executed: no FollowJointTrajectory '
+                       f'server at {name} within {SERVER_WAIT_S:g} s', name)
+            return
+        goal, duration = self._goal(outcome)
+        state = {'fraction': 0.0}
+
+        def on_feedback(message) -> None:
+            elapsed = cv.duration_to_seconds(message.feedback.desired.time_from_start)
+            state['fraction'] = min(elapsed / duration, 1.0) if duration > 0 else 1.0
+        handle = wait_done(client.send_goal_async(goal, feedback_callback=on_feedback))
+        if handle is None or not handle.accepted:
+            self._fail(reply, 'plan_failed', f'planned, not executed: {name} did not accept '
+                       'the goal', name)
+            return
+        result = self._await_result(handle, progress, state).result
+        codes = {getattr(result, k): k for k in dir(result) if k.isupper()}
+        text = f'{name}: {codes.get(result.error_code, result.error_code)} ' \
+            f'({result.error_string})'
+        if result.error_code != result.SUCCESSFUL:
+            self._fail(reply, 'plan_failed', f'planned, but the controller did not run it: '
+                       f'{text}', name)
+            return
+        reply.message += f'; executed on {text}'
+        self.get_logger().info(f'executed on {text}')
+
+    def _goal(self, outcome: PlanOutcome) -> tuple:
+        """Return the FollowJointTrajectory goal of a plan's knots and its duration, s."""
+        joints = outcome.joints
+        start = time.perf_counter()
+        rows = plan_knots(joints)
+        header = cv.make_header(self.get_parameter('frame_id').value or joints.base_frame)
+        trajectory = cv.joint_trajectory(joints.joint_names, *(
+            a[rows] for a in (joints.times, joints.positions, joints.velocities,
+                              joints.accelerations)), header)     # stamp 0: start on arrival
+        self.get_logger().info(f'goal: {len(rows)} knots of {len(joints.times)} samples, built '
+                               f'in {time.perf_counter() - start:.2f} s')
+        return self._follow.Goal(trajectory=trajectory), float(joints.times[rows[-1]])
+
+    def _await_result(self, handle, progress: Optional[Callable], state: dict):
+        """Wait for an accepted goal's result; a cancelled plan cancels the goal, then raises."""
+        future = handle.get_result_async()
+        while not future.done():
+            try:
+                if progress is not None:
+                    progress('execute', state['fraction'])
+            except PlanCancelled:
+                wait_done(handle.cancel_goal_async())
+                deadline = time.monotonic() + CANCEL_WAIT_S
+                while not future.done() and time.monotonic() < deadline:
+                    time.sleep(POLL_S)
+                raise
+            time.sleep(POLL_S)
+        return future.result()
 
     def _fail(self, reply, kind: str, text: str, part_path: str) -> None:
         """Fill a failed reply with the error code of kind and log it."""
@@ -200,6 +285,16 @@ class PlannerNode(Node):
         self._marker_pub.publish(markers)
         self._extrusion_pub.publish(cv.extrusion_trajectory(joints.times, joints.bead_mm, header))
         return path, trajectory
+
+
+def wait_done(future, timeout: float = SERVER_WAIT_S):
+    """Wait for a future that another executor thread completes; its result, None on time-out."""
+    deadline = time.monotonic() + timeout
+    while not future.done():
+        if time.monotonic() > deadline:
+            return None
+        time.sleep(POLL_S)
+    return future.result()
 
 
 def summary_message(outcome: PlanOutcome) -> DepositionSummary:
