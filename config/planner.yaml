@@ -55,7 +55,8 @@ planner:
     frame_id: ''                # frame of /deposition_path and markers; '' = the robot's base frame
     allowed_directories: ['~', '/tmp']  # part files must lie inside one of these folders
     output_directory: '~/.ros/curved_deposition'  # each plan's files go to a new folder here
-    execute: false              # true: send each plan to controller_action and wait for its result
+    execute: false              # true: send each plan to controller_action, wait for its result
+    #                             (the executor then runs with play_topic: false)
     controller_action: /executor/follow_joint_trajectory  # a FollowJointTrajectory server; a UR:
     #                             /scaled_joint_trajectory_controller/follow_joint_trajectory
 # The simulated loopback executor (ROS node `executor`).
@@ -65,6 +66,8 @@ executor:
     time_scale: 1.0             # trajectory seconds per wall-clock second (10 = ten times faster)
     max_run_s: 0.0              # > 0: run faster than time_scale when needed to end within this
     publish_rate_hz: 50.0       # rate of /joint_states, the nozzle pose and progress
+    play_topic: true            # play each /deposition_trajectory; false beside a planner that
+    #                             sends its plans to the action (execute: true)
     # --- the FollowJointTrajectory action, run as joint_trajectory_controller does ---
     control_rate_hz: 250.0      # control steps per trajectory second (tolerances checked at each)
     start_tolerance: 0.01       # rad (m): a goal's point at time 0 must be this close to the

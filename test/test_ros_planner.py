@@ -26,7 +26,8 @@ from visualization_msgs.msg import MarkerArray
 from curved_deposition.geometry import parts
 from curved_deposition.outputs.plan_folder import read_plan_folder
 from curved_deposition.ros import conversions as cv
-from curved_deposition.ros.node_support import LATCHED
+from curved_deposition.ros.node_support import follow_joint_trajectory, LATCHED
+from curved_deposition.ros.node_support import NO_CONTROL_MSGS
 from curved_deposition_interfaces.action import PlanDeposition as PlanAction
 from curved_deposition_interfaces.msg import ExecutionStatus
 from curved_deposition_interfaces.srv import PlanDeposition
@@ -38,6 +39,7 @@ PLANNER = 'curved_deposition.ros.planner_node'
 DISCOVERY_SETTLE_S = 1.0  # s for a server to match a new client's readers
 SERVICE_CLIENTS = weakref.WeakKeyDictionary()  # test node -> its plan_deposition client
 EXECUTOR = 'curved_deposition.ros.executor_node'
+FOLLOW = '/executor/follow_joint_trajectory'
 
 
 def bundled_part(tmp_path: Path) -> Path:
@@ -289,3 +291,43 @@ def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ro
                                                  **COARSE), 120, planner)
     assert ok.success, ok.message
     assert len(ok.path.poses) == ok.summary.path_points > 0
+
+
+def test_with_execute_the_planner_sends_its_knots_to_the_controller_and_reports_the_result(
+        start_node, ros_client, tmp_path):
+    action = follow_joint_trajectory()
+    if action is None:
+        pytest.skip(NO_CONTROL_MSGS)
+    part = bundled_part(tmp_path)
+    planner = start_node(PLANNER, *planner_args(tmp_path, part.parent, extra=(
+        '-p', 'execute:=true', '-p', f'controller_action:={FOLLOW}')))
+    executor = start_node(EXECUTOR, '-p', 'time_scale:=20.0', '-p', 'play_topic:=false')
+    statuses = []
+    ros_client.node.create_subscription(ExecutionStatus, '/deposition_execution',
+                                        statuses.append, LATCHED)
+    request = PlanDeposition.Request(part_path=str(part), return_trajectory=True, **COARSE)
+    response = call(ros_client, request, 180, planner, executor)
+    if not response.success:
+        # The plan starts at the part, the executor's joints at home: refused as
+        # joint_trajectory_controller (with a start check) would, the code named in the reply.
+        assert response.error_code == response.PLAN_FAILED
+        assert f'{FOLLOW}: INVALID_GOAL' in response.message, response.message
+        assert 'start tolerance' in response.message
+        first = response.trajectory.points[0]
+        mover = ActionClient(ros_client.node, action, FOLLOW)
+        goal = action.Goal(trajectory=cv.joint_trajectory(
+            response.trajectory.joint_names, np.array([0.5]), np.array([first.positions]),
+            np.zeros((1, 6)), np.zeros((1, 6)), cv.make_header('')))
+        handle = ros_client.wait_for(mover.send_goal_async(goal), 20, 'goal response', executor)
+        ros_client.wait_for(handle.get_result_async(), 20, 'move to the start', executor)
+        response = call(ros_client, request, 180, planner, executor)
+    assert response.success, response.message
+    assert f'executed on {FOLLOW}: SUCCESSFUL' in response.message
+    assert 'goal: ' in planner.output() and ' knots of ' in planner.output()
+    final = statuses[-1]
+    assert final.state == ExecutionStatus.DONE and 'SUCCESSFUL' in final.message
+    knots = int(final.trajectory_points)
+    assert 1 < knots < response.summary.trajectory_points / 3      # knots, not the samples
+    assert final.duration_s == pytest.approx(response.summary.duration_s, abs=1e-6)
+    tolerance_m = json.loads(response.summary.summary_json)['robot']['path_tolerance_mm'] * 1e-3
+    assert 0.0 <= final.max_tracking_error_m <= tolerance_m, final.message

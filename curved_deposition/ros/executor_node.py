@@ -15,7 +15,9 @@ The simulated joints start at the robot's home posture and go out on ``/joint_st
   a newer goal; header stamp 0 = start now. The joints follow each control step
   (``control_rate_hz``) at most at the robot's velocity limits. Without control_msgs the node
   says so in one log line and serves the topic mode only;
-- the latched ``/deposition_trajectory`` (trajectory_msgs/JointTrajectory), played as given.
+- the latched ``/deposition_trajectory`` (trajectory_msgs/JointTrajectory), played as given
+  (unless ``play_topic`` is false: with a planner that sends its plans to this action, the
+  topic's copy would pre-empt them).
 
 Both run on a simulated clock at ``time_scale`` trajectory seconds per wall second (like a UR's
 speed scaling, but above 1 too: tests run fast). Every nozzle position is measured against the
@@ -117,8 +119,9 @@ class ExecutorNode(Node):
         self._goal: Optional[GoalRun] = None
         self._path: Optional[Polyline] = None
         group = MutuallyExclusiveCallbackGroup()
-        self.create_subscription(JointTrajectory, '/deposition_trajectory', self._on_trajectory,
-                                 LATCHED, callback_group=group)
+        if params['play_topic']:
+            self.create_subscription(JointTrajectory, '/deposition_trajectory',
+                                     self._on_trajectory, LATCHED, callback_group=group)
         self.create_subscription(Path, '/deposition_path', self._on_path, LATCHED,
                                  callback_group=group)
         self._joints_pub = self.create_publisher(JointState, '/joint_states', 10)
@@ -214,7 +217,6 @@ class ExecutorNode(Node):
         else:
             handle.abort()
         result.error_code = getattr(result, code, result.SUCCESSFUL)
-        self.get_logger().info(f'goal {code}: {result.error_string}')
         return result
 
     def _start_goal(self, handle) -> GoalRun:

@@ -165,7 +165,7 @@ class PlannerNode(Node):
                                   self.get_parameter('output_directory').value, progress)
             self._reply(outcome, reply, message.return_trajectory)
             if self.get_parameter('execute').value:
-                self._execute(outcome, reply, progress)
+                self._execute(outcome, reply, progress, message.part_path)
         except PlanCancelled as exc:
             waited = time.monotonic() - self._current['cancel_asked']
             self._fail(reply, 'cancelled', f'{exc}, stopped after {waited:.2f} s',
@@ -179,11 +179,13 @@ class PlannerNode(Node):
         finally:
             self._busy.release()
 
-    def _execute(self, outcome: PlanOutcome, reply, progress: Optional[Callable]) -> None:
+    def _execute(self, outcome: PlanOutcome, reply, progress: Optional[Callable],
+                 part_path: str) -> None:
         """Send the plan's knots to the controller as a goal; its result goes into reply."""
         name = self.get_parameter('controller_action').value
         if self._follow is None:
-            self._fail(reply, 'plan_failed', f'planned, not executed: {NO_CONTROL_MSGS}', name)
+            self._fail(reply, 'plan_failed', f'planned, not executed: {NO_CONTROL_MSGS}',
+                       part_path)
             return
         if name not in self._controllers:
             self._controllers[name] = ActionClient(self, self._follow, name,
@@ -191,7 +193,7 @@ class PlannerNode(Node):
         client = self._controllers[name]
         if not client.wait_for_server(timeout_sec=SERVER_WAIT_S):
             self._fail(reply, 'plan_failed', f'planned, not executed: no FollowJointTrajectory '
-                       f'server at {name} within {SERVER_WAIT_S:g} s', name)
+                       f'server at {name} within {SERVER_WAIT_S:g} s', part_path)
             return
         goal, duration = self._goal(outcome)
         state = {'fraction': 0.0}
@@ -202,15 +204,13 @@ class PlannerNode(Node):
         handle = wait_done(client.send_goal_async(goal, feedback_callback=on_feedback))
         if handle is None or not handle.accepted:
             self._fail(reply, 'plan_failed', f'planned, not executed: {name} did not accept '
-                       'the goal', name)
+                       'the goal', part_path)
             return
         result = self._await_result(handle, progress, state).result
-        codes = {getattr(result, k): k for k in dir(result) if k.isupper()}
-        text = f'{name}: {codes.get(result.error_code, result.error_code)} ' \
-            f'({result.error_string})'
+        text = f'{name}: {result_code_name(result)} ({result.error_string})'
         if result.error_code != result.SUCCESSFUL:
             self._fail(reply, 'plan_failed', f'planned, but the controller did not run it: '
-                       f'{text}', name)
+                       f'{text}', part_path)
             return
         reply.message += f'; executed on {text}'
         self.get_logger().info(f'executed on {text}')
@@ -237,9 +237,7 @@ class PlannerNode(Node):
                     progress('execute', state['fraction'])
             except PlanCancelled:
                 wait_done(handle.cancel_goal_async())
-                deadline = time.monotonic() + CANCEL_WAIT_S
-                while not future.done() and time.monotonic() < deadline:
-                    time.sleep(POLL_S)
+                wait_done(future, CANCEL_WAIT_S)
                 raise
             time.sleep(POLL_S)
         return future.result()
@@ -285,6 +283,15 @@ class PlannerNode(Node):
         self._marker_pub.publish(markers)
         self._extrusion_pub.publish(cv.extrusion_trajectory(joints.times, joints.bead_mm, header))
         return path, trajectory
+
+
+def result_code_name(result) -> str:
+    """Return the name of a FollowJointTrajectory result's error code (its constant's)."""
+    for name in dir(type(result)):
+        value = getattr(result, name)
+        if name.isupper() and isinstance(value, int) and value == result.error_code:
+            return name
+    return str(result.error_code)
 
 
 def wait_done(future, timeout: float = SERVER_WAIT_S):
