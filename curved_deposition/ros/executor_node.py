@@ -12,7 +12,8 @@ The simulated joints start at the robot's home posture and go out on ``/joint_st
   ``start_tolerance`` of the joints (else INVALID_GOAL), quintic (cubic, linear) interpolation
   of the points, path and goal tolerances (PATH_TOLERANCE_VIOLATED, GOAL_TOLERANCE_VIOLATED),
   feedback (desired, actual, error), cancel (the joints hold where they are) and preemption by
-  a newer goal; header stamp 0 = start now. The joints follow each control step
+  a newer goal; header stamp 0 = start now (a stamp whose trajectory is over:
+  OLD_HEADER_TIMESTAMP). The joints follow each control step
   (``control_rate_hz``) at most at the robot's velocity limits. Without control_msgs the node
   says so in one log line and serves the topic mode only;
 - the latched ``/deposition_trajectory`` (trajectory_msgs/JointTrajectory), played as given
@@ -207,6 +208,8 @@ class ExecutorNode(Node):
             result.error_code, result.error_string = getattr(result, code), str(exc)
             return result
         while goal.outcome is None:
+            if not self.context.ok():
+                goal.outcome = ('INVALID_GOAL', 'the executor is shutting down')
             time.sleep(RESULT_POLL_S)
         code, message = goal.outcome
         result.error_string = f'{message}; {goal.tracking.text()}'
@@ -238,8 +241,11 @@ class ExecutorNode(Node):
         with self._lock:
             follow = follow_run(names, trajectory.joint_names, points, self._joints, path, goal,
                                 settings)
-            self._preempt('pre-empted by a newer FollowJointTrajectory goal')
             scale = self._scale(follow.duration)
+            if delay + follow.duration / scale < 0.0:
+                raise GoalError('OLD_HEADER_TIMESTAMP', f'the trajectory ended {-delay:.3f} s '
+                                'ago (header stamp)')
+            self._preempt('pre-empted by a newer FollowJointTrajectory goal')
             run = GoalRun(handle=handle, follow=follow, points=len(points[0]),
                           started=time.monotonic() + delay, time_scale=scale)
             self._goal = run

@@ -232,6 +232,8 @@ class PlannerNode(Node):
         """Wait for an accepted goal's result; a cancelled plan cancels the goal, then raises."""
         future = handle.get_result_async()
         while not future.done():
+            if not self.context.ok():
+                raise PlanCancelled('the planner is shutting down')
             try:
                 if progress is not None:
                     progress('execute', state['fraction'])
