@@ -257,22 +257,32 @@ class ExecutorNode(Node):
         """Advance what runs, publish the joints and the nozzle pose."""
         with self._lock:
             header = cv.make_header(self._robot.base_frame, self.get_clock().now().to_msg())
-            visited = self._advance_goal(header) if self._goal else self._advance_run(header)
-            self._joints_pub.publish(cv.joint_state(self._robot.joint_names,
-                                                    self._joints.positions,
-                                                    self._joints.velocities, header))
-            if visited is not None:
-                self._nozzle_pub.publish(cv.path_message(*visited, header).poses[0])
+            if self._goal is not None:
+                self._advance_goal(header)
+            elif self._run is not None:
+                self._advance_run(header)
+            else:
+                self._publish_joints(header)
 
-    def _advance_run(self, header) -> Optional[tuple]:
-        """Play the latched trajectory on; return the nozzle pose, None when idle."""
+    def _publish_joints(self, header, tracking: Optional[Tracking] = None,
+                        joints: Optional[np.ndarray] = None) -> None:
+        """Publish /joint_states; given joint rows (i, j) passed, track and publish the nozzle.
+
+        Before any status of the same tick, so a DONE status finds the final joint state.
+        """
+        self._joints_pub.publish(cv.joint_state(self._robot.joint_names, self._joints.positions,
+                                                self._joints.velocities, header))
+        if tracking is not None:
+            self._nozzle_pub.publish(cv.path_message(*self._track(tracking, joints), header)
+                                     .poses[0])
+
+    def _advance_run(self, header) -> None:
+        """Play the latched trajectory on: joints, nozzle, tracking, status."""
         run = self._run
-        if run is None:
-            return None
         t = min((time.monotonic() - run.started) * run.time_scale, run.sampler.duration)
         self._joints.positions, self._joints.velocities = run.sampler.sample(t)
         knots = run.sampler.positions[run.sampler.knots_between(run.reached, t)]
-        visited = self._track(run.tracking, np.vstack([knots, self._joints.positions]))
+        self._publish_joints(header, run.tracking, np.vstack([knots, self._joints.positions]))
         run.reached = t
         if t >= run.sampler.duration:
             self._finish(run.tracking, header, ExecutionStatus.DONE,
@@ -283,9 +293,8 @@ class ExecutorNode(Node):
         elif time.monotonic() - run.tracking.last_status >= STATUS_PERIOD_S:
             self._publish_status(ExecutionStatus.RUNNING, t, run.sampler.duration,
                                  len(run.sampler.times), run.tracking, 'running')
-        return visited
 
-    def _advance_goal(self, header) -> tuple:
+    def _advance_goal(self, header) -> None:
         """Run the goal's control steps due by now: tolerances, feedback, the outcome."""
         run = self._goal
         follow = run.follow
@@ -295,7 +304,8 @@ class ExecutorNode(Node):
             outcome = ('CANCELED', f'cancelled at {follow.time:.3f} s')
         else:
             outcome = follow.advance(self._joints, t)
-        visited = self._track(run.tracking, np.vstack(follow.visited + [self._joints.positions]))
+        self._publish_joints(header, run.tracking,
+                             np.vstack(follow.visited + [self._joints.positions]))
         follow.visited.clear()
         self._feedback(run, header)
         status = (follow.time, follow.duration, run.points, run.tracking)
@@ -305,7 +315,6 @@ class ExecutorNode(Node):
             run.outcome, self._goal = outcome, None
         elif time.monotonic() - run.tracking.last_status >= STATUS_PERIOD_S:
             self._publish_status(ExecutionStatus.RUNNING, *status, 'running a goal')
-        return visited
 
     def _feedback(self, run: GoalRun, header) -> None:
         """Publish the goal's feedback: desired, actual and error at the last control step."""
