@@ -293,6 +293,17 @@ def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ro
     assert len(ok.path.poses) == ok.summary.path_points > 0
 
 
+def move_executor(ros_client, action, trajectory, executor) -> None:
+    """Bring the executor's joints to a trajectory's first point (one goal point at 0.5 s)."""
+    mover = ActionClient(ros_client.node, action, FOLLOW)
+    first = np.array([trajectory.points[0].positions])
+    goal = action.Goal(trajectory=cv.joint_trajectory(
+        trajectory.joint_names, np.array([0.5]), first, 0 * first, 0 * first, cv.make_header('')))
+    handle = ros_client.wait_for(mover.send_goal_async(goal), 20, 'goal response', executor)
+    result = ros_client.wait_for(handle.get_result_async(), 20, 'move to the start', executor)
+    assert result.result.error_code == result.result.SUCCESSFUL, result.result.error_string
+
+
 def test_with_execute_the_planner_sends_its_knots_to_the_controller_and_reports_the_result(
         start_node, ros_client, tmp_path):
     action = follow_joint_trajectory()
@@ -301,25 +312,20 @@ def test_with_execute_the_planner_sends_its_knots_to_the_controller_and_reports_
     part = bundled_part(tmp_path)
     planner = start_node(PLANNER, *planner_args(tmp_path, part.parent, extra=(
         '-p', 'execute:=true', '-p', f'controller_action:={FOLLOW}')))
-    executor = start_node(EXECUTOR, '-p', 'time_scale:=20.0', '-p', 'play_topic:=false')
+    executor = start_node(EXECUTOR, '-p', 'time_scale:=2.0', '-p', 'play_topic:=false')
     statuses = []
     ros_client.node.create_subscription(ExecutionStatus, '/deposition_execution',
                                         statuses.append, LATCHED)
     request = PlanDeposition.Request(part_path=str(part), return_trajectory=True, **COARSE)
     response = call(ros_client, request, 180, planner, executor)
+    trajectory = response.trajectory
     if not response.success:
         # The plan starts at the part, the executor's joints at home: refused as
         # joint_trajectory_controller (with a start check) would, the code named in the reply.
         assert response.error_code == response.PLAN_FAILED
         assert f'{FOLLOW}: INVALID_GOAL' in response.message, response.message
         assert 'start tolerance' in response.message
-        first = response.trajectory.points[0]
-        mover = ActionClient(ros_client.node, action, FOLLOW)
-        goal = action.Goal(trajectory=cv.joint_trajectory(
-            response.trajectory.joint_names, np.array([0.5]), np.array([first.positions]),
-            np.zeros((1, 6)), np.zeros((1, 6)), cv.make_header('')))
-        handle = ros_client.wait_for(mover.send_goal_async(goal), 20, 'goal response', executor)
-        ros_client.wait_for(handle.get_result_async(), 20, 'move to the start', executor)
+        move_executor(ros_client, action, trajectory, executor)
         response = call(ros_client, request, 180, planner, executor)
     assert response.success, response.message
     assert f'executed on {FOLLOW}: SUCCESSFUL' in response.message
@@ -331,3 +337,22 @@ def test_with_execute_the_planner_sends_its_knots_to_the_controller_and_reports_
     assert final.duration_s == pytest.approx(response.summary.duration_s, abs=1e-6)
     tolerance_m = json.loads(response.summary.summary_json)['robot']['path_tolerance_mm'] * 1e-3
     assert 0.0 <= final.max_tracking_error_m <= tolerance_m, final.message
+
+    # The plan action executes too, with feedback; cancelling it cancels the controller's goal.
+    move_executor(ros_client, action, trajectory, executor)
+    client = ActionClient(ros_client.node, PlanAction, 'plan_deposition')
+    assert client.wait_for_server(timeout_sec=30.0)
+    stages = []
+    handle = ros_client.wait_for(client.send_goal_async(
+        PlanAction.Goal(part_path=str(part), **COARSE),
+        feedback_callback=lambda message: stages.append(message.feedback.stage)), 20,
+        'plan goal response', planner)
+    ros_client.spin_until(lambda: 'execute' in stages, 120, 'the execute stage', planner)
+    asked = time.monotonic()
+    ros_client.wait_for(handle.cancel_goal_async(), 10, 'cancel response', planner)
+    result = ros_client.wait_for(handle.get_result_async(), 20, 'cancelled result', planner)
+    assert result.status == GoalStatus.STATUS_CANCELED, result.result.message
+    assert result.result.error_code == result.result.CANCELLED
+    assert time.monotonic() - asked < 2.0
+    ros_client.spin_until(lambda: 'goal CANCELED' in statuses[-1].message, 10,
+                          'the cancelled goal in the executor', executor)
