@@ -312,7 +312,7 @@ def test_with_execute_the_planner_sends_its_knots_to_the_controller_and_reports_
     part = bundled_part(tmp_path)
     planner = start_node(PLANNER, *planner_args(tmp_path, part.parent, extra=(
         '-p', 'execute:=true', '-p', f'controller_action:={FOLLOW}')))
-    executor = start_node(EXECUTOR, '-p', 'time_scale:=2.0', '-p', 'play_topic:=false')
+    executor = start_node(EXECUTOR, '-p', 'time_scale:=4.0', '-p', 'play_topic:=false')
     statuses = []
     ros_client.node.create_subscription(ExecutionStatus, '/deposition_execution',
                                         statuses.append, LATCHED)

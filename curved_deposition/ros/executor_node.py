@@ -28,7 +28,7 @@ sample) goes out on ``/deposition_executed_path`` at the end. A new trajectory o
 pre-empts the running one.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 import threading
 import time
 from typing import List, Optional
@@ -111,8 +111,7 @@ class ExecutorNode(Node):
         self._max_run_s = float(params['max_run_s'])
         if self._time_scale <= 0.0:
             raise ValueError(f'time_scale must be > 0, got {self._time_scale}')
-        self._settings = Settings(**{name: float(params[name]) for name in
-                                     Settings.__dataclass_fields__})
+        self._settings = Settings(**{f.name: float(params[f.name]) for f in fields(Settings)})
         self._joints = SimulatedJoints(self._robot.home_joints,
                                        self._robot.config.limits_velocity)
         self._lock = threading.Lock()       # the joints, the runs and the path
