@@ -41,8 +41,9 @@ def test_the_knots_quintic_keeps_the_nozzle_on_the_path_and_the_joints_in_limits
     samples = (plan.times, plan.positions, plan.velocities, plan.accelerations)
     spline = through_points(*(a[rows] for a in samples))
     fine = np.arange(0.0, plan.times[-1], 1e-3)
-    tips, _ = robot.nozzle(spline(fine))
-    path = Polyline(part_points_in_base(toolpath.points, plan.part_pose))
+    first, last = plan.times[plan.path_span[0]], plan.times[plan.path_span[1]]
+    tips, _ = robot.nozzle(spline(fine[(fine >= first) & (fine <= last)]))   # the approach and
+    path = Polyline(part_points_in_base(toolpath.points, plan.part_pose))  # retreat leave it
     tolerance = robot.config.timing_path_tolerance_mm
     assert m_to_mm(path.distances(tips)).max() <= tolerance
     check = finite_difference_check(plan.times, spline(plan.times), robot.limits)

@@ -171,27 +171,29 @@ def test_a_follow_joint_trajectory_goal_from_a_plan_tracks_the_path(start_node, 
     _, result = send(ros_client, client, goal_of(action, names[:5] + ['elbow'], *knots),
                      executor)
     assert result.error_code == result.INVALID_JOINTS, result.error_string
-    _, result = send(ros_client, client, goal_of(action, names, *knots), executor)
+    on_path = [a[plan.path_span[0]:] for a in (plan.times - plan.times[plan.path_span[0]],
+                                                plan.positions, plan.velocities,
+                                                plan.accelerations)]
+    _, result = send(ros_client, client, goal_of(action, names, *on_path), executor)
     assert result.error_code == result.INVALID_GOAL, result.error_string
-    assert 'start tolerance' in result.error_string        # home is far from the first knot
-    # one point after time 0: the executor moves there from where it stands
-    _, result = send(ros_client, client, goal_of(action, names, np.array([0.5]),
-                                                 knots[1][:1]), executor)
-    assert result.error_code == result.SUCCESSFUL, result.error_string
+    assert 'start tolerance' in result.error_string   # the path starts far from home
 
     path = cv.part_points_in_base(toolpath.points, plan.part_pose)
-    path_pub = node.create_publisher(Path, '/deposition_path', LATCHED)
-    path_pub.publish(cv.path_message(path, cv.part_axes_in_base(toolpath.axes, plan.part_pose),
-                                     cv.make_header(ur5.base_frame)))
-    time.sleep(1.0)                                   # the executor keeps the latched path
+    header = cv.make_header(ur5.base_frame)
+    node.create_publisher(Path, '/deposition_path', LATCHED).publish(
+        cv.path_message(path, cv.part_axes_in_base(toolpath.axes, plan.part_pose), header))
+    node.create_publisher(JointTrajectory, '/deposition_extrusion', LATCHED).publish(
+        cv.extrusion_trajectory(plan.times, plan.bead_mm, header))   # the depositing span
+    time.sleep(1.0)                                   # the executor keeps the latched topics
     start = time.monotonic()
     _, result = send(ros_client, client, goal_of(action, names, *knots), executor,
-                     feedback=feedback.append)
+                     feedback=feedback.append)         # from home, as the plan starts
     assert result.error_code == result.SUCCESSFUL, result.error_string
     assert time.monotonic() - start >= plan.times[-1] / 10.0 - 0.1   # at the simulated rate
     final = statuses[-1]
     assert final.state == ExecutionStatus.DONE and 'SUCCESSFUL' in final.message
-    assert final.executed_points >= 250 * plan.times[-1] * 0.99      # every control step
+    on_path_s = plan.times[plan.path_span[1]] - plan.times[plan.path_span[0]]
+    assert final.executed_points >= 250 * on_path_s * 0.99     # every control step on the path
     assert 0.0 <= final.max_tracking_error_m <= 1e-4, final.message  # 0.1 mm
     last = feedback[-1].feedback
     assert list(last.joint_names) == names
