@@ -15,8 +15,8 @@ from curved_deposition.geometry.frames import m_to_mm, part_points_in_base
 from curved_deposition.robot.controller import follow_run, GoalError, knot_rows
 from curved_deposition.robot.controller import Settings, SimulatedJoints, tolerances
 from curved_deposition.robot.joints import plan_joints
-from curved_deposition.robot.registry import load_robot
 from curved_deposition.robot.quintic import through_points
+from curved_deposition.robot.registry import load_robot
 from curved_deposition.robot.timing import finite_difference_check
 from curved_deposition.ros.loopback import Polyline
 

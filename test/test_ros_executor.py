@@ -171,9 +171,9 @@ def test_a_follow_joint_trajectory_goal_from_a_plan_tracks_the_path(start_node, 
     _, result = send(ros_client, client, goal_of(action, names[:5] + ['elbow'], *knots),
                      executor)
     assert result.error_code == result.INVALID_JOINTS, result.error_string
-    on_path = [a[plan.path_span[0]:] for a in (plan.times - plan.times[plan.path_span[0]],
-                                                plan.positions, plan.velocities,
-                                                plan.accelerations)]
+    samples = (plan.times - plan.times[plan.path_span[0]], plan.positions, plan.velocities,
+               plan.accelerations)
+    on_path = [a[plan.path_span[0]:] for a in samples]
     _, result = send(ros_client, client, goal_of(action, names, *on_path), executor)
     assert result.error_code == result.INVALID_GOAL, result.error_string
     assert 'start tolerance' in result.error_string   # the path starts far from home

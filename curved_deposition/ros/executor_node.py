@@ -25,8 +25,8 @@ speed scaling, but above 1 too: tests run fast). Every nozzle position is measur
 latched ``/deposition_path`` over the depositing span (from ``/deposition_extrusion`` of the
 same stamp, or of the same duration for a goal: the approach from home and the retreat lie off
 the path; over all of it when no such extrusion arrives); ``/deposition_execution``
-(ExecutionStatus, latched) reports progress and the max tracking error, and the executed nozzle path (one pose per published
-sample) goes out on ``/deposition_executed_path`` at the end. A new trajectory or goal
+(ExecutionStatus, latched) reports progress and the max tracking error, and the executed nozzle
+path (one pose per published sample) goes out on ``/deposition_executed_path`` at the end. A new trajectory or goal
 pre-empts the running one.
 """
 
@@ -130,8 +130,8 @@ class ExecutorNode(Node):
                                      self._on_trajectory, LATCHED, callback_group=group)
         self.create_subscription(Path, '/deposition_path', self._on_path, LATCHED,
                                  callback_group=group)
-        self._extrusion: Tuple[tuple, float, Tuple[float, float]] = ((), -1.0,
-                                                                      (-np.inf, np.inf))
+        self._extrusion: Tuple[tuple, float, Tuple[float, float]] = (
+            (), -1.0, (-np.inf, np.inf))
         self.create_subscription(JointTrajectory, '/deposition_extrusion', self._on_extrusion,
                                  LATCHED, callback_group=group)
         self._joints_pub = self.create_publisher(JointState, '/joint_states', 10)
@@ -184,7 +184,7 @@ class ExecutorNode(Node):
                 self._goal.tracking.span = self._span(None, self._goal.follow.duration)
 
     def _span(self, stamp: Optional[tuple], duration: float) -> Optional[Tuple[float, float]]:
-        """The depositing span of the run with this stamp (a goal: this duration), if known."""
+        """Return the depositing span of the run of this stamp (a goal: duration), if known."""
         known, length, span = self._extrusion
         if stamp == known or (stamp is None and abs(length - duration) < SAME_DURATION_S):
             return span
