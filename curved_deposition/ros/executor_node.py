@@ -26,8 +26,8 @@ latched ``/deposition_path`` over the depositing span (from ``/deposition_extrus
 same stamp, or of the same duration for a goal: the approach from home and the retreat lie off
 the path; over all of it when no such extrusion arrives); ``/deposition_execution``
 (ExecutionStatus, latched) reports progress and the max tracking error, and the executed nozzle
-path (one pose per published sample) goes out on ``/deposition_executed_path`` at the end. A new trajectory or goal
-pre-empts the running one.
+path (one pose per published sample) goes out on ``/deposition_executed_path`` at the end. A
+new trajectory or goal pre-empts the running one.
 """
 
 from dataclasses import dataclass, field, fields
