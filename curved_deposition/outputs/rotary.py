@@ -23,7 +23,7 @@ from scipy.linalg import solveh_banded
 CONE_MARGIN_DEG = 0.1     # the chosen axis keeps this far inside the cone and the tilt limit
 SMOOTH_BY_ACCEL = 2.0     # smoothing time scale = this x max speed / max acceleration, s,
 MAX_SMOOTH_S = 1.0        # but at most this (a longer one only bends the fit's conditioning)
-ACTIVE_ROUNDS = 12        # least-squares solves that move violated intervals onto their bounds
+ACTIVE_ROUNDS = 16        # least-squares solves that move violated intervals onto their bounds
 HOLD_WEIGHT = 1e4         # weight of a bound the active set holds, x a free point's weight
 MIN_TIME_S = 1e-3         # move times below this count as this in the smoothing (conditioning)
 NULL_MOVE_S = 1e-4        # moves shorter than this (no XYZ travel) set no rotary acceleration
@@ -94,8 +94,9 @@ def smooth_within(target: np.ndarray, weight: np.ndarray, low: np.ndarray, high:
     Return the sequence nearest the weighted target with the least rate and acceleration.
 
     Minimises sum w (x - target)^2 dt + scale^2 sum x'^2 dt + scale^4 sum x''^2 dt over the
-    moves' times (a banded solve); bounds a solution breaks are held by a stiff weight and the
-    fit solved again (an active set), then the result is clipped into [low, high].
+    moves' times (a banded solve); bounds a solution breaks are held by a stiff weight, holds
+    that pull the solution back inside are let go, and the fit is solved again (an active set,
+    ACTIVE_ROUNDS at most), then the result is clipped into [low, high].
     """
     n = len(target)
     if n < 3:
@@ -103,18 +104,21 @@ def smooth_within(target: np.ndarray, weight: np.ndarray, low: np.ndarray, high:
     h = np.maximum(np.asarray(times, dtype=float), MIN_TIME_S)
     share = np.concatenate([[h[0]], h[1:] + h[:-1], [h[-1]]]) / 2.0
     smooth = _penalty_bands(h, scale)
-    goal, stiff = np.asarray(target, dtype=float).copy(), weight * share
-    held = np.zeros(n, dtype=bool)
+    target = np.asarray(target, dtype=float)
+    free = weight * share
+    held = np.zeros(n, dtype=np.int8)            # -1 held at low, +1 held at high
     for _ in range(ACTIVE_ROUNDS):
+        goal = np.where(held < 0, low, np.where(held > 0, high, target))
+        stiff = np.where(held != 0, HOLD_WEIGHT * share, free)
         bands = smooth.copy()
         bands[2] += stiff
         x = solveh_banded(bands, stiff * goal, check_finite=False)
-        over = (~held) & ((x < low - 1e-9) | (x > high + 1e-9))
-        if not over.any():
+        inside = ((held < 0) & (x > low)) | ((held > 0) & (x < high))   # the hold pulls out
+        below, above = (held == 0) & (x < low - 1e-9), (held == 0) & (x > high + 1e-9)
+        if not (inside.any() or below.any() or above.any()):
             break
-        held |= over
-        goal[over] = np.where(x[over] < low[over], low[over], high[over])
-        stiff[over] = HOLD_WEIGHT * share[over]
+        held[inside] = 0
+        held[below], held[above] = -1, 1
     return np.clip(x, low, high)
 
 
@@ -131,8 +135,7 @@ def _penalty_bands(h: np.ndarray, scale: float) -> np.ndarray:
     rows *= np.sqrt(scale ** 4 / mid)[:, None]
     for j in range(3):
         for k in range(j, 3):
-            product = rows[:, j] * rows[:, k]
-            np.add.at(bands[2 - (k - j)], np.arange(len(mid)) + k, product)
+            bands[2 - (k - j), k:k + len(mid)] += rows[:, j] * rows[:, k]
     return bands
 
 
