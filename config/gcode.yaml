@@ -17,7 +17,9 @@ gcode:
     z_limits_mm: [-100.0, 200.0]
     a_limits_deg: [-100.0, 100.0]       # tilting cradle travel
     c_limits_deg: [-36000.0, 36000.0]   # C table travel (a wide range = continuous rotation)
-    a_branch: auto                      # positive | negative | auto: sign of A (one per path)
+    a_branch: auto                      # positive | negative: one sign of A per path; auto: the
+                                        # sign that fits, or with axis_choice cone both signs
+                                        # (across the pole) when a_limits_deg hold +-max_tilt
     c_hold_below_tilt_deg: 0.05         # axis_choice path: axes closer to vertical keep C
     a_direction: 1                      # +1 or -1: controller sign of A relative to Rx(A)
     c_direction: 1                      # +1 or -1: controller sign of C relative to Rz(C)

@@ -204,3 +204,5 @@ def test_machine_axes_keep_the_print_speed(small_part, tmp_path):
     c_turns = [np.abs(np.diff(read_gcode(tmp_path / f'{mode}.gcode').xyzac[:, 4]))
                for mode in ('cone', 'path')]
     assert (c_turns[0] > 5.0).sum() <= (c_turns[1] > 5.0).sum() / 3
+    if name.startswith('turned'):             # every normal within the cone of +Z: C held
+        assert chosen.max_c_turn_deg == 0.0 and followed.max_c_turn_deg > 5.0

@@ -12,9 +12,14 @@ carried by an A tilting cradle. A rotates the cradle about the machine X axis th
 
 and the nozzle axis ``n`` of the part frame is brought to +Z: ``Rx(A) Rz(C) n = (0, 0, 1)``, so
 ``C = atan2(n_x, n_y)`` and ``A = atan2(hypot(n_x, n_y), n_z)`` (or C + 180 deg and -A, the
-negative branch). C is unwrapped along the path (no 360 deg jumps) and held where the axis is
-near vertical, where it is undefined. The G-code carries machine axes (no tool-centre-point
-control is assumed): G21, G90, relative E (M83), inverse-time feed (G93) or units per minute.
+negative branch). With ``axis_choice: cone`` the machine chooses its own A and C within the
+cone the path allows (``outputs/rotary.py``: C held near the pole, elsewhere smooth and within
+the rotary limits where the cone lets it); with ``path`` it follows the path's axes, C
+unwrapped along the path (no 360 deg jumps) and held where the axis is near vertical. Each
+move's feed keeps the print (or the robot's) speed unless A or C would turn or accelerate past
+``max_rotary_speed_deg_s`` / ``max_rotary_accel_deg_s2``; the file's time is the sum of its
+feeds. The G-code carries machine axes (no tool-centre-point control is assumed): G21, G90,
+relative E (M83), inverse-time feed (G93) or units per minute.
 """
 
 from dataclasses import dataclass
