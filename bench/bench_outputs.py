@@ -6,7 +6,7 @@ Time and size of the outputs people take to their machines, for 10k and 100k pat
 The path is a spiral over stacked spherical caps (r = 25 mm, 0.4 mm apart, nozzle axis = cap
 normal, tilt <= 40 deg), the part a 20k-face sphere; G-code, pose list, MCAP bag (path, markers
 and a 6-joint trajectory sampled every 10 path points) and the HTML viewer are written to a
-temporary folder.
+temporary folder, and the plan folder's toolpath.csv and preview.png.
 
 Run: .venv/bin/python bench/bench_outputs.py
 """
@@ -20,8 +20,9 @@ import trimesh
 
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.outputs.gcode import write_gcode
-from curved_deposition.outputs.plan_folder import JointSamples
+from curved_deposition.outputs.plan_folder import JointSamples, write_toolpath_csv
 from curved_deposition.outputs.poses import write_poses
+from curved_deposition.outputs.preview import write_preview
 from curved_deposition.outputs.recording import write_mcap
 from curved_deposition.outputs.viewer import write_viewer
 
@@ -76,6 +77,8 @@ def main() -> None:
             timed('poses', lambda: write_poses(toolpath, out / 'p.csv', np.eye(4)), out / 'p.csv')
             timed('mcap', lambda: write_mcap(toolpath, out / 'bag', joints=joints), out / 'bag')
             timed('viewer', lambda: write_viewer(part, toolpath, out / 'v.html'), out / 'v.html')
+            timed('csv', lambda: write_toolpath_csv(toolpath, out / 't.csv'), out / 't.csv')
+            timed('preview', lambda: write_preview(toolpath, out / 'p.png'), out / 'p.png')
 
 
 if __name__ == '__main__':

@@ -140,7 +140,7 @@ def _shade(facing: np.ndarray, along: np.ndarray, depth: np.ndarray, far: float,
     """
     Brightness 0.3..1 per sample, from the light and the depth.
 
-    facing : cosine between the nozzle axis (the layer's normal) and the light
+    facing : cosine between the layer's normal and the light
     along : cosine between the bead's direction and the light: a bead is lit as a thin
         cylinder, brightest across the light (how the rings of a wall show its roundness)
     """
