@@ -5,8 +5,9 @@ Time and size of the outputs people take to their machines; the 5-axis G-code's 
 
 Writers: the path is a spiral over stacked spherical caps (r = 25 mm, 0.4 mm apart, nozzle axis
 = cap normal, tilt <= 40 deg), the part a 20k-face sphere; G-code, pose list, MCAP bag (path,
-markers and a 6-joint trajectory sampled every 10 path points) and the HTML viewer are written
-to a temporary folder, for 10k and 100k path points.
+markers and a 6-joint trajectory sampled every 10 path points), the HTML viewer and the plan
+folder's toolpath.csv and preview.png are written to a temporary folder, for 10k and 100k path
+points.
 
 G-code time (``--gcode``): generated parts in four families (small polyhedra and domed stars
 with a 20-30 deg top, 5-15 mm; medium smooth domes 30-60 mm; mostly flat turned parts 10-40 mm;
@@ -36,8 +37,9 @@ from curved_deposition.geometry import parts
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.outputs.gcode import (
     bead_area_mm2, forward_kinematics, MachineConfig, read_gcode, write_gcode)
-from curved_deposition.outputs.plan_folder import JointSamples
+from curved_deposition.outputs.plan_folder import JointSamples, write_toolpath_csv
 from curved_deposition.outputs.poses import write_poses
+from curved_deposition.outputs.preview import write_preview
 from curved_deposition.outputs.recording import write_mcap
 from curved_deposition.outputs.viewer import write_viewer
 
@@ -163,6 +165,8 @@ def writers_table() -> None:
             timed('poses', lambda: write_poses(toolpath, out / 'p.csv', np.eye(4)), out / 'p.csv')
             timed('mcap', lambda: write_mcap(toolpath, out / 'bag', joints=joints), out / 'bag')
             timed('viewer', lambda: write_viewer(part, toolpath, out / 'v.html'), out / 'v.html')
+            timed('csv', lambda: write_toolpath_csv(toolpath, out / 't.csv'), out / 't.csv')
+            timed('preview', lambda: write_preview(toolpath, out / 'p.png'), out / 'p.png')
 
 
 def main() -> None:
