@@ -166,7 +166,7 @@ def test_bead_follows_the_nozzle(planned):
 
 def test_gcode_feeds_follow_the_robot(planned, tmp_path):
     robot, toolpath, config, plan = planned
-    machine = MachineConfig.load(max_rotary_speed_deg_s=1e6)
+    machine = MachineConfig.load(max_rotary_speed_deg_s=1e6, max_rotary_accel_deg_s2=1e9)
     moving = np.diff(plan.path_times)
     assert np.all(moving >= 0.0) and plan.path_times[-1] <= plan.times[-1]
     write_gcode(toolpath, tmp_path / 'part.gcode', machine, config, move_times=moving)
