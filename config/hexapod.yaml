@@ -54,3 +54,6 @@ timing:
   limit_margin: 0.95              # TOPP-RA plans to this fraction of the scaled v/a limits
   jerk_method: fir                # after TOPP-RA: fir (moving average of u(t)) | ruckig
   #                                 (1-D offline ruckig on u; README, Robots: measured)
+collision:                        # the trajectory check (robot/collision.py)
+  table_z_m: -0.57                # table top in base_link, a horizontal plane: the print bed (the default
+  #                                 placement stands the part on it)

@@ -36,6 +36,11 @@ planner:
     holder_radius_mm: 12.0      # radius of the holder (heater block, carriage), a cylinder
     travel_lift_mm: 1.0         # a travel move between layers that would pass through printed
     #                             material rises this far above it (0 = straight travel)
+    # --- collision check of the robot's trajectory (robot/collision.py) ---
+    collision_tip_mm: 1.0       # the nozzle cone's first mm above its tip is not checked against
+    #                             the part and table: it lays the bead (0.4 mm) on the layer below.
+    #                             Above it the 40 deg cone, its axis up to 15 deg off the layer
+    #                             normal, stays 0.75 x this above the layer through the tip
     # --- processes ---
     workers: 0                  # processes sharing the per-layer work (level sets, rings, fills):
     #                             0 = one per usable core (at most 8), 1 = all in the planning process

@@ -55,3 +55,6 @@ timing:
   #                                 the jerk pass and its repairs use the rest
   jerk_method: fir                # after TOPP-RA: fir (moving average of u(t)) | ruckig
   #                                 (1-D offline ruckig on u; README, Robots: measured)
+collision:                        # the trajectory check (robot/collision.py)
+  table_z_m: 0.0                  # table top in base_link, a horizontal plane: the arm stands on it, and
+  #                                 the default placement stands the part on it

@@ -71,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help='planner parameter file, merged over config/planner.yaml')
     plan.add_argument('--no-preview', action='store_true', help='skip preview.png')
     plan.add_argument('--robot', help='also solve joints for this robot (config/<robot>.yaml)')
+    plan.add_argument('--part-pose', type=float, nargs='+', metavar='V',
+                      help='with --robot: the part frame in the robot base frame, X Y Z [ROLL '
+                      'PITCH YAW] (m, deg); default: the robot config placement')
     plan.add_argument('--gcode', type=Path, metavar='FILE',
                       help='also write 5-axis G-code (machine: config/gcode.yaml)')
     plan.add_argument('--poses', type=Path, metavar='FILE', help='also write the pose list CSV')
@@ -78,6 +81,17 @@ def build_parser() -> argparse.ArgumentParser:
     report = commands.add_parser('report', help='write report.md and plots for a plan folder')
     report.add_argument('dir', type=Path, help='plan folder written by `plan`')
     return parser
+
+
+def part_pose(values: Optional[List[float]]) -> Optional[np.ndarray]:
+    """Return the (4, 4) part pose of ``--part-pose X Y Z [ROLL PITCH YAW]`` (m, deg)."""
+    if values is None:
+        return None
+    if len(values) not in (3, 6):
+        raise PlanError(f'--part-pose takes X Y Z [ROLL PITCH YAW] (m, deg), got {len(values)} '
+                        'values')
+    from curved_deposition.robot.model import pose_matrix
+    return pose_matrix(values[:3], np.radians(values[3:] or [0.0, 0.0, 0.0]))
 
 
 def write_extras(args: argparse.Namespace, plan, joints, summary: dict,
@@ -113,8 +127,9 @@ def run_plan(args: argparse.Namespace) -> dict:
         plan = plan_file(args.part, config, progress=bars)
         joints = None
         if args.robot:
-            from curved_deposition.robot.joints import plan_joints
-            joints = plan_joints(plan.toolpath, args.robot, progress=bars)
+            from curved_deposition.robot.collision import plan_checked_joints
+            joints = plan_checked_joints(plan.toolpath, plan.part, args.robot, config, bars,
+                                         part_pose(args.part_pose))
     finally:
         bars.close()
     out = Path(args.out)

@@ -109,6 +109,7 @@ class PlannerConfig:
     nozzle_length_mm: float
     holder_radius_mm: float
     travel_lift_mm: float
+    collision_tip_mm: float
     workers: int
     workers_min_path_m: float
     mode: str

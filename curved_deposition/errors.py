@@ -15,5 +15,9 @@ class UnreachableError(PlanError):
     """The robot cannot reach some path points; the message names the first of them."""
 
 
+class CollisionError(PlanError):
+    """The robot, nozzle or holder would hit the table, the part or itself; names when and what."""
+
+
 class PlanCancelled(Exception):
     """Planning was cancelled by the caller (raised from a progress callback)."""

@@ -83,6 +83,7 @@ class RobotConfig:
     timing_sample_rate_hz: float
     timing_limit_margin: float
     timing_jerk_method: str         # fir | ruckig (robot/timing.py)
+    collision_table_z_m: float      # table top in the base frame (base z up), robot/collision.py
     hexapod_platform_frame: str = ''
     hexapod_base_anchors: tuple = ()
     hexapod_platform_anchors: tuple = ()
@@ -246,10 +247,15 @@ class Robot:
             raise PlanError(f'{self.name}: no frame {parent_name!r} for the nozzle')
         parent_id = model.getFrameId(parent_name)
         parent = model.frames[parent_id]
-        offset = pin.SE3(pose_matrix(mm_to_m(self.config.tool_offset_mm),
-                                     np.radians(self.config.tool_rpy_deg)))
         return model.addFrame(pin.Frame('nozzle', parent.parentJoint, parent_id,
-                                        parent.placement * offset, pin.FrameType.OP_FRAME))
+                                        parent.placement * self.tool_placement,
+                                        pin.FrameType.OP_FRAME))
+
+    @property
+    def tool_placement(self) -> pin.SE3:
+        """Return the nozzle frame in the tool parent frame (the configured offset), m."""
+        return pin.SE3(pose_matrix(mm_to_m(self.config.tool_offset_mm),
+                                   np.radians(self.config.tool_rpy_deg)))
 
     def _frame_pose(self, name: str, fixed: bool = False) -> np.ndarray:
         """Return the world pose (4, 4) of an IK-model frame at the neutral configuration.
@@ -315,6 +321,14 @@ class Robot:
     def actuate(self, q_ik: np.ndarray) -> np.ndarray:
         """Actuated joint values (k, j) of IK configurations (k, nq)."""
         return np.atleast_2d(q_ik).copy()
+
+    def full_configurations(self, q: np.ndarray) -> np.ndarray:
+        """Configurations (k, nq) of ``full_model`` at actuated values (k, j), the rest neutral."""
+        q = np.atleast_2d(q)
+        full = np.repeat(pin.neutral(self.full_model)[None], len(q), axis=0)
+        for k, name in enumerate(self.joint_names):
+            full[:, self.full_model.joints[self.full_model.getJointId(name)].idx_q] = q[:, k]
+        return full
 
     def forward(self, q: np.ndarray,
                 near: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:

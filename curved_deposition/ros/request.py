@@ -17,10 +17,12 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from curved_deposition.config import PlannerConfig
-from curved_deposition.errors import MeshError, PlanCancelled, PlanError, UnreachableError
+from curved_deposition.errors import (
+    CollisionError, MeshError, PlanCancelled, PlanError, UnreachableError)
 from curved_deposition.outputs.plan_folder import write_plan_folder, write_summary
 from curved_deposition.pipeline import MODES, Plan, plan_file
-from curved_deposition.robot.joints import JointPlan, plan_joints
+from curved_deposition.robot.collision import plan_checked_joints
+from curved_deposition.robot.joints import JointPlan
 from curved_deposition.robot.model import robot_config_path, RobotConfig
 
 LOG = logging.getLogger(__name__)
@@ -41,7 +43,8 @@ def failure_kind(exc: BaseException) -> str:
     if isinstance(exc, RequestError):
         return exc.kind
     for kind, error in (('cancelled', PlanCancelled), ('bad_mesh', MeshError),
-                        ('unreachable', UnreachableError), ('plan_failed', PlanError)):
+                        ('unreachable', UnreachableError), ('collision', CollisionError),
+                        ('plan_failed', PlanError)):
         if isinstance(exc, error):
             return kind
     return 'internal_error'
@@ -167,7 +170,8 @@ def run_request(request: PlanRequest, config: PlannerConfig, allowed_directories
         spacing_mm=positive_or_none('spacing', request.spacing_mm))
     start = time.perf_counter()
     plan = plan_file(path, config, progress)
-    joints = plan_joints(plan.toolpath, robot, progress, request.part_pose)
+    joints = plan_checked_joints(plan.toolpath, plan.part, robot, config, progress,
+                                 request.part_pose)
     elapsed = time.perf_counter() - start
     output_directory = write_outputs(plan, joints, output_root, path.stem, config.up_axis)
     LOG.info('planned %s for %s in %.1f s -> %s', path, robot, elapsed, output_directory)
