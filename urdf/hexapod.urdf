@@ -25,6 +25,8 @@
     leg angles are 0 at home.
   The wide platform-side gimbals let the nozzle tilt 60 deg (the planner's default max_tilt_deg);
   real hexapods often tilt only 20-30 deg: tighten these limits to model one.
+  Collision elements (robot/collision.py): the base and platform plates and each leg's cylinder and
+  rod, as drawn; the nozzle and its holder come from the planner config.
 -->
 <robot name="hexapod">
   <material name="grey"><color rgba="0.6 0.6 0.6 1"/></material>
@@ -32,6 +34,7 @@
   <material name="orange"><color rgba="0.9 0.5 0.1 1"/></material>
   <link name="base_link">
     <visual><origin xyz="0 0 0.01"/><geometry><cylinder radius="0.34" length="0.02"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0.01"/><geometry><cylinder radius="0.34" length="0.02"/></geometry></collision>
   </link>
   <link name="platform_x_link"/>
   <joint name="platform_x" type="prismatic">
@@ -64,6 +67,7 @@
   </joint>
   <link name="platform">
     <visual><origin xyz="0 0 0.01"/><geometry><cylinder radius="0.12" length="0.02"/></geometry><material name="blue"/></visual>
+    <collision><origin xyz="0 0 0.01"/><geometry><cylinder radius="0.12" length="0.02"/></geometry></collision>
     <visual><origin xyz="0 0 -0.02"/><geometry><cylinder radius="0.008" length="0.04"/></geometry><material name="orange"/></visual>
   </link>
   <!-- leg 1 -->
@@ -82,12 +86,12 @@
     <parent link="base_anchor1"/><child link="leg1_cardan"/><axis xyz="1 0 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg1_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual></link>
+  <link name="leg1_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry></collision></link>
   <joint name="leg1_base_y" type="revolute">
     <parent link="leg1_cardan"/><child link="leg1_cylinder"/><axis xyz="0 1 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg1_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual></link>
+  <link name="leg1_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry></collision></link>
   <joint name="leg1" type="prismatic">
     <parent link="leg1_cylinder"/><child link="leg1_rod"/><axis xyz="0 0 1"/>
     <limit lower="0.45" upper="0.72" effort="1000" velocity="0.2"/>
@@ -123,12 +127,12 @@
     <parent link="base_anchor2"/><child link="leg2_cardan"/><axis xyz="1 0 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg2_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual></link>
+  <link name="leg2_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry></collision></link>
   <joint name="leg2_base_y" type="revolute">
     <parent link="leg2_cardan"/><child link="leg2_cylinder"/><axis xyz="0 1 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg2_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual></link>
+  <link name="leg2_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry></collision></link>
   <joint name="leg2" type="prismatic">
     <parent link="leg2_cylinder"/><child link="leg2_rod"/><axis xyz="0 0 1"/>
     <limit lower="0.45" upper="0.72" effort="1000" velocity="0.2"/>
@@ -164,12 +168,12 @@
     <parent link="base_anchor3"/><child link="leg3_cardan"/><axis xyz="1 0 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg3_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual></link>
+  <link name="leg3_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry></collision></link>
   <joint name="leg3_base_y" type="revolute">
     <parent link="leg3_cardan"/><child link="leg3_cylinder"/><axis xyz="0 1 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg3_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual></link>
+  <link name="leg3_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry></collision></link>
   <joint name="leg3" type="prismatic">
     <parent link="leg3_cylinder"/><child link="leg3_rod"/><axis xyz="0 0 1"/>
     <limit lower="0.45" upper="0.72" effort="1000" velocity="0.2"/>
@@ -205,12 +209,12 @@
     <parent link="base_anchor4"/><child link="leg4_cardan"/><axis xyz="1 0 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg4_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual></link>
+  <link name="leg4_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry></collision></link>
   <joint name="leg4_base_y" type="revolute">
     <parent link="leg4_cardan"/><child link="leg4_cylinder"/><axis xyz="0 1 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg4_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual></link>
+  <link name="leg4_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry></collision></link>
   <joint name="leg4" type="prismatic">
     <parent link="leg4_cylinder"/><child link="leg4_rod"/><axis xyz="0 0 1"/>
     <limit lower="0.45" upper="0.72" effort="1000" velocity="0.2"/>
@@ -246,12 +250,12 @@
     <parent link="base_anchor5"/><child link="leg5_cardan"/><axis xyz="1 0 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg5_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual></link>
+  <link name="leg5_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry></collision></link>
   <joint name="leg5_base_y" type="revolute">
     <parent link="leg5_cardan"/><child link="leg5_cylinder"/><axis xyz="0 1 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg5_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual></link>
+  <link name="leg5_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry></collision></link>
   <joint name="leg5" type="prismatic">
     <parent link="leg5_cylinder"/><child link="leg5_rod"/><axis xyz="0 0 1"/>
     <limit lower="0.45" upper="0.72" effort="1000" velocity="0.2"/>
@@ -287,12 +291,12 @@
     <parent link="base_anchor6"/><child link="leg6_cardan"/><axis xyz="1 0 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg6_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual></link>
+  <link name="leg6_cylinder"><visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry></collision></link>
   <joint name="leg6_base_y" type="revolute">
     <parent link="leg6_cardan"/><child link="leg6_cylinder"/><axis xyz="0 1 0"/>
     <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="1.0"/>
   </joint>
-  <link name="leg6_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual></link>
+  <link name="leg6_rod"><visual><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry><material name="grey"/></visual><collision><origin xyz="0 0 -0.15"/><geometry><cylinder radius="0.012" length="0.3"/></geometry></collision></link>
   <joint name="leg6" type="prismatic">
     <parent link="leg6_cylinder"/><child link="leg6_rod"/><axis xyz="0 0 1"/>
     <limit lower="0.45" upper="0.72" effort="1000" velocity="0.2"/>

@@ -1,8 +1,7 @@
 # Copyright 2026 curved_deposition contributors
 # SPDX-License-Identifier: Apache-2.0
 """
-Stage 7d: the timed trajectory checked for collisions of the robot, its tool, the table and
-the part as printed so far.
+Stage 7d: the timed trajectory checked for collisions: robot, tool, table, printed part.
 
 Bodies (Pinocchio ``GeometryModel`` from the URDF collision elements, coal shapes):
 
@@ -35,7 +34,7 @@ is measured again with its own material and the next one follows.
 from dataclasses import dataclass
 import logging
 import time
-from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import Callable, Iterator, List, Optional, Sequence, Tuple, Union
 
 import coal
 import numpy as np
@@ -54,7 +53,7 @@ from curved_deposition.robot.model import example_robot_data_dir, load_robot, Ro
 LOG = logging.getLogger(__name__)
 TOOL_SIDES = 16          # the tool's cone and cylinder as circumscribed 16-gon frusta for coal
 LOOKAHEAD = 50           # samples whose later material a part measurement already counts
-FREE_M = {'nozzle': 0.0005, 'holder': 0.005, 'link': 0.02}  # against the printed part,
+FREE_M = {'nozzle': 0.0005, 'holder': 0.002, 'link': 0.02}  # against the printed part,
 #                          clearances are measured up to this (m); beyond it they count as it
 BALL_ITERATIONS = 100     # steps towards a body's smallest enclosing ball
 STRIDE = {'nozzle': 1, 'holder': 8}  # tool bodies: samples measured against the part at once
@@ -79,7 +78,7 @@ class Samples:
 
     @classmethod
     def of_plan(cls, joints: JointPlan) -> 'Samples':
-        """Samples of a joint plan: a path point counts as laid once its time has come.
+        """Return the samples of a joint plan: a path point is laid once its time has come.
 
         Samples before the path's first point (an approach) lay nothing, after its last (a
         retreat) everything.
@@ -117,6 +116,7 @@ class Pair:
     group: str
     first: int
     second: Union[int, str]
+    index: int = -1                     # the GeometryModel's collision pair (not the part's)
     minimum: float = np.inf
     checks: int = 0
     hit: Optional[int] = None           # first colliding sample
@@ -182,7 +182,7 @@ def enclosing_ball(points: np.ndarray) -> Tuple[np.ndarray, float]:
 
 
 def tool_bodies(robot: Robot, config: PlannerConfig) -> List[Body]:
-    """The nozzle cone (above collision_tip_mm) and the holder on the nozzle frame."""
+    """Return the nozzle cone (above collision_tip_mm) and the holder, on the nozzle frame."""
     full = robot.full_model
     parent = full.frames[full.getFrameId(robot.config.tool_parent_frame)]
     placement = parent.placement * robot.tool_placement
@@ -203,7 +203,7 @@ def tool_bodies(robot: Robot, config: PlannerConfig) -> List[Body]:
 
 
 def link_bodies(robot: Robot) -> List[Body]:
-    """The robot's links from the URDF collision elements (convex hulls)."""
+    """Return the robot's links from the URDF collision elements (convex hulls)."""
     model = robot.full_model
     geometry = pin.buildGeomFromUrdf(model, str(robot.urdf_path), pin.COLLISION,
                                      package_dirs=[str(example_robot_data_dir().parent)])
@@ -330,6 +330,12 @@ class Checker:
         self.table = coal.Halfspace(base[:3, 2].copy(),
                                     float(base[:3, 2] @ base[:3, 3]
                                           + robot.config.collision_table_z_m))
+        self.geometry = pin.GeometryModel()
+        for body in self.bodies:
+            self.geometry.addGeometryObject(pin.GeometryObject(body.name, body.joint,
+                                                               body.placement, body.shape))
+        self.table_id = self.geometry.addGeometryObject(
+            pin.GeometryObject(TABLE, 0, pin.SE3.Identity(), self.table))
         self.table_z = robot.config.collision_table_z_m
         depositing = toolpath.extrude.copy()
         depositing[:-1] |= toolpath.extrude[1:]
@@ -342,28 +348,40 @@ class Checker:
                             + 0.5 * float(steps.max(initial=0.0)))
         self.excluded: List[str] = []
         self.pairs = self._pairs()
-        self._placed: Dict[int, List[pin.SE3]] = {}
+        self.at = -1                    # the sample the geometry data is placed at
 
     # --- pairs -------------------------------------------------------------------------------
     def _pairs(self) -> List[Pair]:
         """Every pair checked, by group; records the self pairs left out and why."""
-        q_home = self.robot.full_configurations(self.robot.home_joints)[0]
-        home = self.placements(q_home)
         links = [i for i, b in enumerate(self.bodies) if b.kind == 'link']
         moving = [i for i, b in enumerate(self.bodies) if b.joint != 0]
-        pairs = []
+        candidates = []
         for i in range(len(self.bodies)):
             for j in range(i + 1, len(self.bodies)):
                 if self.adjacent(i, j):
                     self.excluded.append(f'{self.pair_name(i, j)}: adjacent')
-                elif self.body_distance(i, j, home) <= 0.0:
-                    self.excluded.append(f'{self.pair_name(i, j)}: touching at home')
                 else:
-                    pairs.append(Pair('self', i, j))
-        pairs += [Pair('table', i, TABLE) for i in moving]
+                    candidates.append(self.add_pair(Pair('self', i, j)))
+        candidates += [self.add_pair(Pair('table', i, TABLE)) for i in moving]
+        self.data_geometry = self.geometry.createData()
+        self.place(self.robot.full_configurations(self.robot.home_joints)[0])
+        pairs = []
+        for pair in candidates:
+            if pair.group == 'self' and self.pair_distance(pair) <= 0.0:
+                self.excluded.append(f'{self.pair_name(pair.first, pair.second)}: touching at '
+                                     'home')
+            else:
+                pairs.append(pair)
         pairs += [Pair('part', i, PART) for i in links if i in moving]
         pairs += [Pair(self.bodies[i].kind, i, PART) for i in moving if i not in links]
         return pairs
+
+    def add_pair(self, pair: Pair) -> Pair:
+        """Add a pair of bodies (or a body and the table) to the GeometryModel."""
+        second = self.table_id if pair.second == TABLE else pair.second
+        self.geometry.addCollisionPair(pin.CollisionPair(pair.first, second))
+        pair.index = len(self.geometry.collisionPairs) - 1
+        return pair
 
     def geometry_parent(self, joint: int) -> int:
         """Return the nearest joint above ``joint`` that carries a body (0 for the base)."""
@@ -385,29 +403,22 @@ class Checker:
         return f'{self.bodies[i].name} - {other}'
 
     # --- distances ---------------------------------------------------------------------------
-    def placements(self, q_full: np.ndarray) -> List[pin.SE3]:
-        """World placements of every body at one full configuration."""
-        pin.forwardKinematics(self.model, self.data, q_full)
-        return [self.data.oMi[b.joint] * b.placement for b in self.bodies]
+    def place(self, q_full: np.ndarray) -> None:
+        """Place every body at a full configuration (forward kinematics)."""
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry, self.data_geometry,
+                                     q_full)
 
-    def body_distance(self, i: int, j: int, placed: List[pin.SE3]) -> float:
-        """Distance between two bodies' hulls (negative: penetration), m."""
-        return coal.distance(self.bodies[i].shape, transform(placed[i]),
-                             self.bodies[j].shape, transform(placed[j]),
-                             coal.DistanceRequest(), coal.DistanceResult())
+    def pair_distance(self, pair: Pair) -> float:
+        """Distance of a body pair, or a body and the table, as placed (< 0: penetration), m."""
+        return pin.computeDistance(self.geometry, self.data_geometry, pair.index).min_distance
 
-    def table_distance(self, i: int, placed: List[pin.SE3]) -> float:
-        """Distance from a body's hull to the table (negative: below its top), m."""
-        return coal.distance(self.bodies[i].shape, transform(placed[i]), self.table,
-                             coal.Transform3s(), coal.DistanceRequest(), coal.DistanceResult())
-
-    def part_distance(self, i: int, placed: List[pin.SE3], laid: int) -> float:
-        """Lower bound on the distance from a body to the first ``laid`` path points' beads, m.
+    def part_distance(self, i: int, laid: int) -> float:
+        """Lower bound on the distance from a body as placed to the first ``laid`` beads, m.
 
         First from the boxes of the blocks laid (cheap, and enough for a link far away), else
         :meth:`part_gaps`.
         """
-        body, pose = self.bodies[i], placed[i]
+        body, pose = self.bodies[i], self.data_geometry.oMg[i]
         count = int(np.searchsorted(self.laid_index, laid))
         bound = self.printed.box_distance(pose.act(body.centre), count) - body.radius - self.bead
         if bound > 0.0:
@@ -433,8 +444,12 @@ class Checker:
             if body.profile is None:
                 gap = (local @ body.planes[:, :3].T + body.planes[:, 3]).max(axis=1)
             else:
-                gap = profile_distance(-local[:, 2], np.hypot(local[:, 0], local[:, 1]),
-                                       body.profile)
+                a, rho = -local[:, 2], np.hypot(local[:, 0], local[:, 1])
+                low, high = body.profile.min(axis=0) - free - self.bead, \
+                    body.profile.max(axis=0) + free + self.bead
+                close = (a > low[0]) & (a < high[0]) & (rho < high[1])   # else beyond free
+                sample = sample[close]
+                gap = profile_distance(a[close], rho[close], body.profile)
             np.minimum.at(gaps, sample, gap - self.bead)
         return gaps
 
@@ -455,17 +470,13 @@ class Checker:
         return rotations, origins
 
     def distance(self, pair: Pair, q_full: np.ndarray, sample: int, laid: int) -> float:
-        """Distance of one pair at one sample (its placements cached), m."""
-        placed = self._placed.get(sample)
-        if placed is None:
-            if len(self._placed) > 4096:
-                self._placed.clear()
-            placed = self._placed[sample] = self.placements(q_full)
-        if pair.second == TABLE:
-            return self.table_distance(pair.first, placed)
+        """Distance of one pair at one sample (placed there unless already), m."""
+        if self.at != sample:
+            self.place(q_full)
+            self.at = sample
         if pair.second == PART:
-            return self.part_distance(pair.first, placed, laid)
-        return self.body_distance(pair.first, pair.second, placed)
+            return self.part_distance(pair.first, laid)
+        return self.pair_distance(pair)
 
     # --- the check ---------------------------------------------------------------------------
     def check(self, samples: Samples) -> None:
@@ -507,12 +518,12 @@ class Checker:
 
     def strided_part_gaps(self, pair: Pair, body: Body, frames: Tuple[np.ndarray, np.ndarray],
                           laid: np.ndarray) -> np.ndarray:
-        """Lower bounds (k,) on a tool body's distance to the printed part at every sample.
+        """Return a tool body's clearance (k,) from the printed part, proven at every sample.
 
-        Measured at every STRIDE-th sample (nozzle: every sample) against the material laid by the last sample of its
-        stride; where that clearance exceeds the body's move over the stride (its origin's path
-        plus the turn times its reach), each sample of the stride is clear by the difference,
-        else every sample of the stride is measured with its own material.
+        Measured at every STRIDE-th sample (the nozzle's: every sample) against the material laid
+        by the last sample of its stride; where that clearance exceeds the body's move over the
+        stride (its origin's path plus the turn times its reach), every sample of the stride is
+        clear and given it; else each is measured with its own material.
         """
         rotations, origins = frames
         k, every = len(laid), STRIDE[body.kind]
@@ -528,7 +539,7 @@ class Checker:
         ends = np.minimum(picks + every - 1, k - 1)
         coarse = self.part_gaps(body, rotations[picks], origins[picks], laid[ends])
         stride = np.arange(k) // every
-        gaps = coarse[stride] - (swept - swept[picks][stride])
+        gaps = coarse[stride]
         unproven = np.flatnonzero(coarse <= swept[ends] - swept[picks])
         rows = (picks[unproven, None] + np.arange(every)).ravel()
         rows = rows[rows < k]
@@ -551,14 +562,19 @@ class Checker:
 
     def walk(self, pair: Pair, q_full: np.ndarray, laid: np.ndarray, swept: np.ndarray,
              stop: int) -> int:
-        """Check one pair up to sample ``stop``; return the earliest collision (or stop)."""
-        ahead = LOOKAHEAD if pair.second == PART else len(swept)
+        """Check one pair up to sample ``stop``; return the earliest collision (or stop).
+
+        Against the printed part the material counted reaches ``ahead`` samples on, doubled
+        from LOOKAHEAD while the jumps it allows are used up, halved back when not.
+        """
+        part = pair.second == PART
+        ahead = LOOKAHEAD if part else len(swept)
         i, last = 0, len(swept) - 1
         while i < stop:
             clear = self.distance(pair, q_full[i], i, laid[min(i + ahead, last)])
             pair.checks += 1
             jump = ahead + 1
-            if clear <= 0.0 and pair.second == PART:
+            if clear <= 0.0 and part:
                 clear = self.distance(pair, q_full[i], i, laid[i])
                 pair.checks += 1
                 jump = 1
@@ -567,6 +583,9 @@ class Checker:
                 return i
             pair.minimum = min(pair.minimum, clear)
             reach = int(np.searchsorted(swept, swept[i] + clear, side='left'))
+            if part:
+                ahead = (2 * ahead if reach > i + jump
+                         else max(LOOKAHEAD, min(ahead, 2 * (reach - i))))
             i = max(i + 1, min(reach, i + jump))
         return stop
 
@@ -614,19 +633,17 @@ class Checker:
         mesh.addVertices(np.ascontiguousarray(points, dtype=float))
         mesh.addTriangles(np.ascontiguousarray(part.faces, dtype=np.int64))
         mesh.endModel()
-        placed = self.placements(pin.neutral(self.model))
+        self.place(pin.neutral(self.model))
+        self.at = -1
         for i, body in enumerate(self.bodies):
             if body.joint == 0:
-                gap = coal.distance(body.shape, transform(placed[i]), mesh, coal.Transform3s(),
+                pose = self.data_geometry.oMg[i]
+                gap = coal.distance(body.shape, coal.Transform3s(pose.rotation, pose.translation),
+                                    mesh, coal.Transform3s(),
                                     coal.DistanceRequest(), coal.DistanceResult())
                 if gap <= 0.0:
                     return f'the part overlaps the robot: part - {body.name}'
         return None
-
-
-def transform(placement: pin.SE3) -> coal.Transform3s:
-    """Return a Pinocchio placement as a coal transform."""
-    return coal.Transform3s(placement.rotation, placement.translation)
 
 
 def check_placement(robot: Robot, config: PlannerConfig, toolpath: Toolpath,

@@ -323,7 +323,7 @@ class Robot:
         return np.atleast_2d(q_ik).copy()
 
     def full_configurations(self, q: np.ndarray) -> np.ndarray:
-        """Configurations (k, nq) of ``full_model`` at actuated values (k, j), the rest neutral."""
+        """Return ``full_model`` configurations (k, nq) of actuated values (k, j), rest neutral."""
         q = np.atleast_2d(q)
         full = np.repeat(pin.neutral(self.full_model)[None], len(q), axis=0)
         for k, name in enumerate(self.joint_names):
