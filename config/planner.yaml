@@ -37,10 +37,11 @@ planner:
     travel_lift_mm: 1.0         # a travel move between layers that would pass through printed
     #                             material rises this far above it (0 = straight travel)
     # --- collision check of the robot's trajectory (robot/collision.py) ---
-    collision_tip_mm: 1.0       # the nozzle cone's first mm above its tip is not checked against
-    #                             the part and table: it lays the bead (0.4 mm) on the layer below.
-    #                             Above it the 40 deg cone, its axis up to 15 deg off the layer
-    #                             normal, stays 0.75 x this above the layer through the tip
+    collision_tip_mm: 0.6       # the nozzle cone is checked against the part and the table from
+    #                             this far above the beads at its tip (their top: half a bead and
+    #                             half a path step above it); below, it lays its bead. Tilted 15
+    #                             deg off the layer normal, the 40 deg cone stays clear of a flat
+    #                             layer's beads around the tip (0.75 x 0.6 mm - bead / 4 above)
     # --- processes ---
     workers: 0                  # processes sharing the per-layer work (level sets, rings, fills):
     #                             0 = one per usable core (at most 8), 1 = all in the planning process

@@ -56,5 +56,6 @@ timing:
   jerk_method: fir                # after TOPP-RA: fir (moving average of u(t)) | ruckig
   #                                 (1-D offline ruckig on u; README, Robots: measured)
 collision:                        # the trajectory check (robot/collision.py)
-  table_z_m: 0.0                  # table top in base_link, a horizontal plane: the arm stands on it, and
-  #                                 the default placement stands the part on it
+  table_raise_m: 0.0              # the table top (horizontal in base_link) this far above the
+  #                                 part's base where the default placement stands it: 0 = the
+  #                                 part rests on the table; a --part-pose below it sinks the part

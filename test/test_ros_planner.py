@@ -254,6 +254,10 @@ def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ro
     elsewhere.pose.orientation.w = 1.0
     zero = PoseStamped()
     zero.pose.orientation.w = 0.0
+    sunk, against = PoseStamped(), PoseStamped()    # into the table; into the robot's base
+    sunk.pose.position.x, sunk.pose.position.y, sunk.pose.position.z = 0.45, 0.11, -0.002
+    against.pose.position.x = 0.05
+    sunk.pose.orientation.w = against.pose.orientation.w = 1.0
     good = str(files['good'])
     code = PlanDeposition.Response
     cases = [
@@ -278,6 +282,13 @@ def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ro
          'zero quaternion'),
         ({'part_path': good, 'use_part_pose': True, 'part_pose': far, **COARSE},
          code.UNREACHABLE, 'ur5 cannot follow'),
+        ({'part_path': good, 'use_part_pose': True, 'part_pose': sunk, **COARSE},
+         code.COLLISION, 'into the table (its lowest point at z = -0.0020 m'),
+        ({'part_path': good, 'use_part_pose': True, 'part_pose': against, **COARSE},
+         code.COLLISION, 'part - base_link'),
+        # the 3.2 mm sphere's curved layers tilt the nozzle 47 deg 2 mm above the table: the
+        # holder (12 mm radius from 8 mm above the tip) would dip 1.6 mm into it
+        ({'part_path': good, **COARSE}, code.COLLISION, 'holder - table'),
     ]
     for fields, error_code, expected in cases:
         response = call(ros_client, PlanDeposition.Request(**fields), 60, planner)
@@ -285,7 +296,9 @@ def test_bad_requests_get_specific_messages_and_the_node_survives(start_node, ro
         assert expected in response.message, (fields, response.message)
         assert len(response.path.poses) == 0
         assert planner.alive(), planner.tail()
-    ok = call(ros_client, PlanDeposition.Request(part_path=good, return_trajectory=True,
+    box = files['good'].parent / 'box.stl'
+    parts.box().export(box)
+    ok = call(ros_client, PlanDeposition.Request(part_path=str(box), return_trajectory=True,
                                                  **COARSE), 120, planner)
     assert ok.success, ok.message
     assert len(ok.path.poses) == ok.summary.path_points > 0

@@ -7,12 +7,14 @@ Bodies (Pinocchio ``GeometryModel`` from the URDF collision elements, coal shape
 
 - the robot's links, each as the convex hull of its collision mesh or primitive (coal's GJK
   on hulls is about 200 times faster than mesh against mesh and never smaller than the link);
+  where two hulls touch, the meshes themselves decide;
 - the ``nozzle``, a cone of ``nozzle_cone_deg`` from its tip up to ``nozzle_length_mm``, and
   the ``holder``, a cylinder of ``holder_radius_mm`` from there up to the tool parent frame, on
-  the nozzle frame (for coal: circumscribed TOOL_SIDES-gon frusta). The cone's first
-  ``collision_tip_mm`` above the tip is left out of the part and table checks: it lays the bead;
-  planner.yaml says why that length;
-- the ``table``, the half-space under ``collision.table_z_m`` of the robot config;
+  the nozzle frame (for coal: circumscribed TOOL_SIDES-gon frusta). The cone up to
+  ``collision_tip_mm`` above the beads at its tip is left out: it lays its bead (planner.yaml
+  says why that length);
+- the ``table``, the half-space under the part's base as the robot config's default placement
+  stands it (raised by ``collision.table_raise_m``): a part placed lower sinks into it;
 - the ``printed part``: the path points deposited so far, each a ball of half the bead
   (max of spacing and layer height) plus half the longest depositing step, so the balls cover
   the bead along every move.
@@ -62,6 +64,14 @@ BLOCK = 256             # ... in blocks of this many beads in path order
 TOUCH_M = 1e-5           # the part may touch the table by this much (its base on the table)
 GROUPS = ('self', 'table', 'part', 'nozzle', 'holder')
 TABLE, PART = 'table', 'printed part'
+ADVICE = {'self': 'Move the part (part_pose, --part-pose): the arm would fold into itself.',
+          'table': 'Move the part (part_pose, --part-pose) or the table (collision.table_raise_m '
+                   'of the robot config).',
+          'part': 'Move the part (part_pose, --part-pose): the arm would reach over it.',
+          'nozzle': 'Material printed earlier stands in the way: print it in another order, '
+                    'or with a slimmer nozzle (nozzle_cone_deg).',
+          'holder': 'Material printed earlier stands in the way: print it in another order, '
+                    'or with a slimmer or longer nozzle (holder_radius_mm, nozzle_length_mm).'}
 
 
 @dataclass(frozen=True)
@@ -94,7 +104,8 @@ class Body:
     joint : full-model joint moving it (0: fixed to the base); placement : body in that joint
     frame; planes : (f, 4) outward unit normals and offsets of its hull, body frame (n x + d
     <= 0 inside); centre, radius : a ball around it, body frame, m; profile : (a, rho) corners
-    of the tool bodies' half-section, a = height above the nozzle tip (None for links)
+    of the tool bodies' half-section, a = height above the nozzle tip (None for links);
+    exact : the link's own coal shape, measured where its hull touches another body
     """
 
     name: str
@@ -107,6 +118,7 @@ class Body:
     centre: np.ndarray
     radius: float
     profile: Optional[np.ndarray] = None
+    exact: Optional[object] = None      # the URDF shape (a mesh's BVH), when the hull is bigger
 
 
 @dataclass
@@ -161,11 +173,12 @@ def ring_points(radius: float, low: float, high: float, top: Optional[float] = N
 
 
 def make_body(name: str, kind: str, joint: int, placement: pin.SE3, points: np.ndarray,
-              profile: Optional[np.ndarray] = None) -> Body:
+              profile: Optional[np.ndarray] = None, exact: Optional[object] = None) -> Body:
     """Build a body from points (p, 3) in its own frame."""
     shape, corners, planes = convex(points)
     centre, radius = enclosing_ball(corners)
-    return Body(name, kind, joint, placement, shape, corners, planes, centre, radius, profile)
+    return Body(name, kind, joint, placement, shape, corners, planes, centre, radius, profile,
+                exact)
 
 
 def enclosing_ball(points: np.ndarray) -> Tuple[np.ndarray, float]:
@@ -181,18 +194,23 @@ def enclosing_ball(points: np.ndarray) -> Tuple[np.ndarray, float]:
     return centre, float(np.linalg.norm(points - centre, axis=1).max())
 
 
-def tool_bodies(robot: Robot, config: PlannerConfig) -> List[Body]:
-    """Return the nozzle cone (above collision_tip_mm) and the holder, on the nozzle frame."""
+def tool_bodies(robot: Robot, config: PlannerConfig, bead: float) -> List[Body]:
+    """Return the nozzle cone and the holder, on the nozzle frame.
+
+    The cone starts collision_tip_mm above the top of the beads at its tip (``bead`` m above
+    it): below, it lays its bead.
+    """
     full = robot.full_model
     parent = full.frames[full.getFrameId(robot.config.tool_parent_frame)]
     placement = parent.placement * robot.tool_placement
     tangent = np.tan(np.radians(config.nozzle_cone_deg))
-    tip, cone = mm_to_m(config.collision_tip_mm), mm_to_m(config.nozzle_length_mm)
+    tip, cone = mm_to_m(config.collision_tip_mm) + bead, mm_to_m(config.nozzle_length_mm)
     top = float(np.linalg.norm(robot.tool_placement.translation))   # tip to the parent frame
     if not 0.0 <= tip < cone < top:
-        raise PlanError(f'{robot.name}: collision_tip_mm ({config.collision_tip_mm}) must be '
-                        f'below nozzle_length_mm ({config.nozzle_length_mm}), and that below '
-                        f'the tool offset ({m_to_mm(top):.1f} mm)')
+        raise PlanError(f'{robot.name}: collision_tip_mm ({config.collision_tip_mm}) plus the '
+                        f'bead ({m_to_mm(bead):.2f} mm) must be below nozzle_length_mm '
+                        f'({config.nozzle_length_mm}), and that below the tool offset '
+                        f'({m_to_mm(top):.1f} mm)')
     radius = mm_to_m(config.holder_radius_mm)
     nozzle = np.array([[tip, 0.0], [tip, tip * tangent], [cone, cone * tangent], [cone, 0.0]])
     holder = np.array([[cone, 0.0], [cone, radius], [top, radius], [top, 0.0]])
@@ -209,10 +227,9 @@ def link_bodies(robot: Robot) -> List[Body]:
                                      package_dirs=[str(example_robot_data_dir().parent)])
     bodies = []
     for item in geometry.geometryObjects:
-        scale = np.asarray(item.meshScale, dtype=float)
-        points = shape_points(item.geometry) * scale
         bodies.append(make_body(model.frames[item.parentFrame].name, 'link', item.parentJoint,
-                                item.placement, points))
+                                item.placement, shape_points(item.geometry),
+                                exact=item.geometry))
     if not bodies:
         raise PlanError(f'{robot.name}: its URDF has no collision geometry')
     return bodies
@@ -320,32 +337,32 @@ class Checker:
     """The collision bodies of a robot with its tool, a table and a printed part, placed."""
 
     def __init__(self, robot: Robot, config: PlannerConfig, toolpath: Toolpath,
-                 part_pose: np.ndarray) -> None:
-        """Build the bodies and the printed part of ``toolpath`` placed at ``part_pose``."""
+                 part: trimesh.Trimesh, part_pose: np.ndarray) -> None:
+        """Build the bodies, the table under ``part`` and the beads of ``toolpath``, placed."""
         self.robot, self.model = robot, robot.full_model
         self.data = self.model.createData()
-        self.bodies = link_bodies(robot) + tool_bodies(robot, config)
+        steps = toolpath.steps[toolpath.extrude[1:]]
+        self.bead = mm_to_m(0.5 * max(config.spacing_mm, config.layer_height_mm)
+                            + 0.5 * float(steps.max(initial=0.0)))
+        self.bodies = link_bodies(robot) + tool_bodies(robot, config, self.bead)
         self.arms = lever_arms(self.model, self.bodies)
         base = robot.world_from_base
+        self.table_z = float(part_points_in_base(part.vertices, robot.config.placement)[:, 2].min()
+                             + robot.config.collision_table_raise_m)
         self.table = coal.Halfspace(base[:3, 2].copy(),
-                                    float(base[:3, 2] @ base[:3, 3]
-                                          + robot.config.collision_table_z_m))
+                                    float(base[:3, 2] @ base[:3, 3] + self.table_z))
         self.geometry = pin.GeometryModel()
         for body in self.bodies:
             self.geometry.addGeometryObject(pin.GeometryObject(body.name, body.joint,
                                                                body.placement, body.shape))
         self.table_id = self.geometry.addGeometryObject(
             pin.GeometryObject(TABLE, 0, pin.SE3.Identity(), self.table))
-        self.table_z = robot.config.collision_table_z_m
         depositing = toolpath.extrude.copy()
         depositing[:-1] |= toolpath.extrude[1:]
         self.laid_index = np.flatnonzero(depositing)
         in_base = part_points_in_base(toolpath.points, part_pose)
         points, _ = robot.base_to_world(in_base, in_base)
         self.printed = Printed(points[self.laid_index])
-        steps = toolpath.steps[toolpath.extrude[1:]]
-        self.bead = mm_to_m(0.5 * max(config.spacing_mm, config.layer_height_mm)
-                            + 0.5 * float(steps.max(initial=0.0)))
         self.excluded: List[str] = []
         self.pairs = self._pairs()
         self.at = -1                    # the sample the geometry data is placed at
@@ -409,8 +426,21 @@ class Checker:
                                      q_full)
 
     def pair_distance(self, pair: Pair) -> float:
-        """Distance of a body pair, or a body and the table, as placed (< 0: penetration), m."""
-        return pin.computeDistance(self.geometry, self.data_geometry, pair.index).min_distance
+        """Distance of a body pair, or a body and the table, as placed (< 0: penetration), m.
+
+        Hulls first; where two bodies' hulls touch, their own shapes (link meshes) decide. A
+        hull's distance to the table is its lowest corner's, a mesh vertex: exact already.
+        """
+        gap = pin.computeDistance(self.geometry, self.data_geometry, pair.index).min_distance
+        if gap > 0.0 or pair.second == TABLE:
+            return gap
+        first, second = self.bodies[pair.first], self.bodies[pair.second]
+        if first.exact is None and second.exact is None:
+            return gap
+        at = self.data_geometry.oMg
+        return coal.distance(first.exact or first.shape, coal_pose(at[pair.first]),
+                             second.exact or second.shape, coal_pose(at[pair.second]),
+                             coal.DistanceRequest(), coal.DistanceResult())
 
     def part_distance(self, i: int, laid: int) -> float:
         """Lower bound on the distance from a body as placed to the first ``laid`` beads, m.
@@ -602,6 +632,7 @@ class Checker:
                                      if v and not any(p.hit is not None for p in v) else None)
                                  for g, v in groups.items()},
             'free_mm': {k: float(m_to_mm(v)) for k, v in FREE_M.items()},
+            'table_z_m': self.table_z,
             'excluded_pairs': self.excluded,
             'first_collision': None if first is None else self.collision(first, samples,
                                                                          path_times),
@@ -626,7 +657,7 @@ class Checker:
         if height.min() < -TOUCH_M:
             return (f'the part sinks {m_to_mm(-height.min()):.2f} mm into the table (its lowest '
                     f'point at z = {height.min() + self.table_z:.4f} m in '
-                    f'{self.robot.base_frame}, the table top at {self.table_z} m): '
+                    f'{self.robot.base_frame}, the table top at {self.table_z:.4f} m): '
                     f'part - {TABLE}')
         mesh = coal.BVHModelOBBRSS()
         mesh.beginModel(len(part.faces), len(points))
@@ -637,8 +668,7 @@ class Checker:
         self.at = -1
         for i, body in enumerate(self.bodies):
             if body.joint == 0:
-                pose = self.data_geometry.oMg[i]
-                gap = coal.distance(body.shape, coal.Transform3s(pose.rotation, pose.translation),
+                gap = coal.distance(body.shape, coal_pose(self.data_geometry.oMg[i]),
                                     mesh, coal.Transform3s(),
                                     coal.DistanceRequest(), coal.DistanceResult())
                 if gap <= 0.0:
@@ -646,10 +676,15 @@ class Checker:
         return None
 
 
+def coal_pose(placement: pin.SE3) -> coal.Transform3s:
+    """Return a Pinocchio placement as a coal transform."""
+    return coal.Transform3s(placement.rotation, placement.translation)
+
+
 def check_placement(robot: Robot, config: PlannerConfig, toolpath: Toolpath,
                     part: trimesh.Trimesh, part_pose: np.ndarray) -> Checker:
     """Build the checker; raise CollisionError if the part itself stands in the way."""
-    checker = Checker(robot, config, toolpath, part_pose)
+    checker = Checker(robot, config, toolpath, part, part_pose)
     problem = checker.placement_problem(part, part_pose)
     if problem:
         raise CollisionError(f'{robot.name}: {problem}. Place the part on the table and clear '
@@ -666,8 +701,7 @@ def check_trajectory(checker: Checker, samples: Samples, path_times: np.ndarray)
         raise CollisionError(
             f'{checker.robot.name}: collision at t = {hit["time_s"]:.3f} s (path point '
             f'#{hit["path_point"]}): {hit["bodies"][0]} - {hit["bodies"][1]}, '
-            f'{hit["depth_mm"]:.2f} mm deep. Move the part (part_pose, --part-pose), change '
-            'the order it prints in, or the tool sizes.')
+            f'{hit["depth_mm"]:.2f} mm deep. {ADVICE[hit["group"]]}')
     return report
 
 

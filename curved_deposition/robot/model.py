@@ -83,7 +83,7 @@ class RobotConfig:
     timing_sample_rate_hz: float
     timing_limit_margin: float
     timing_jerk_method: str         # fir | ruckig (robot/timing.py)
-    collision_table_z_m: float      # table top in the base frame (base z up), robot/collision.py
+    collision_table_raise_m: float  # table top above the default-placed part's base (collision.py)
     hexapod_platform_frame: str = ''
     hexapod_base_anchors: tuple = ()
     hexapod_platform_anchors: tuple = ()
