@@ -55,10 +55,10 @@ from curved_deposition.robot.model import example_robot_data_dir, load_robot, Ro
 LOG = logging.getLogger(__name__)
 TOOL_SIDES = 16          # the tool's cone and cylinder as circumscribed 16-gon frusta for coal
 LOOKAHEAD = 50           # samples whose later material a part measurement already counts
-FREE_M = {'nozzle': 0.0005, 'holder': 0.002, 'link': 0.02}  # against the printed part,
+FREE_M = {'nozzle': 0.0005, 'holder': 0.002, 'link': 0.05}  # against the printed part,
 #                          clearances are measured up to this (m); beyond it they count as it
 BALL_ITERATIONS = 100     # steps towards a body's smallest enclosing ball
-STRIDE = {'nozzle': 1, 'holder': 8}  # tool bodies: samples measured against the part at once
+STRIDE = {'nozzle': 4, 'holder': 8}  # tool bodies: samples measured against the part at once
 WINDOW = 256             # samples searched for printed beads together ...
 BLOCK = 256             # ... in blocks of this many beads in path order
 TOUCH_M = 1e-5           # the part may touch the table by this much (its base on the table)
@@ -467,12 +467,13 @@ class Checker:
         free = FREE_M[body.kind]
         gaps = np.full(len(laid), free)
         counts = np.searchsorted(self.laid_index, laid)
-        centres = origins + rotations @ body.centre
+        centres = origins + np.einsum('kij,j->ki', rotations, body.centre)
         for sample, index in self.printed.near(centres, counts, body.radius + free + self.bead):
             local = np.einsum('kji,kj->ki', rotations[sample],
                               self.printed.points[index] - origins[sample])
             if body.profile is None:
-                gap = (local @ body.planes[:, :3].T + body.planes[:, 3]).max(axis=1)
+                gap = (np.einsum('ki,fi->kf', local, body.planes[:, :3])
+                       + body.planes[:, 3]).max(axis=1)
             else:
                 a, rho = -local[:, 2], np.hypot(local[:, 0], local[:, 1])
                 low, high = body.profile.min(axis=0) - free - self.bead, \
@@ -486,18 +487,19 @@ class Checker:
     def table_gaps(self, body: Body, rotations: np.ndarray, origins: np.ndarray) -> np.ndarray:
         """Distances (k,) of a body's hull to the table top at k placements, m (exact)."""
         normal = np.asarray(self.table.n, dtype=float)
-        lowest = (body.points @ np.einsum('kji,j->ki', rotations, normal).T).min(axis=0)
-        return origins @ normal + lowest - float(self.table.d)
+        lowest = np.einsum('pi,ki->kp', body.points,
+                           np.einsum('kji,j->ki', rotations, normal)).min(axis=1)
+        return np.einsum('ki,i->k', origins, normal) + lowest - float(self.table.d)
 
     def tool_frames(self, q_full: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """World rotations (k, 3, 3) and origins (k, 3) of the nozzle frame (the tool bodies)."""
-        body = next(b for b in self.bodies if b.kind == 'nozzle')
-        rotations, origins = np.empty((len(q_full), 3, 3)), np.empty((len(q_full), 3))
-        for k, q in enumerate(q_full):
-            pin.forwardKinematics(self.model, self.data, q)
-            pose = self.data.oMi[body.joint] * body.placement
-            rotations[k], origins[k] = pose.rotation, pose.translation
-        return rotations, origins
+        """World rotations (k, 3, 3) and origins (k, 3) of the nozzle frame (the tool bodies).
+
+        From the robot's IK model (its nozzle frame is where the tool bodies hang), whose
+        variables are columns of the full configurations: fewer joints to move.
+        """
+        full = self.model
+        columns = [full.joints[full.getJointId(n)].idx_q for n in self.robot.config.ik_joints]
+        return self.robot.nozzle_frames(q_full[:, columns])
 
     def distance(self, pair: Pair, q_full: np.ndarray, sample: int, laid: int) -> float:
         """Distance of one pair at one sample (placed there unless already), m."""
@@ -527,7 +529,8 @@ class Checker:
         for pair in self.pairs:
             if pair in tools:
                 continue
-            swept = np.concatenate([[0.0], np.cumsum(steps @ self.relative_arms(pair))])
+            swept = np.concatenate([[0.0], np.cumsum(np.einsum('kj,j->k', steps,
+                                                               self.relative_arms(pair)))])
             stop = self.walk(pair, q_full, samples.laid, swept, stop)
 
     def sweep(self, pair: Pair, frames: Tuple[np.ndarray, np.ndarray], laid: np.ndarray,
