@@ -20,7 +20,7 @@ import time
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.pipeline import plan_file
-from curved_deposition.robot.collision import check_placement, check_trajectory, Samples
+from curved_deposition.robot.collision import check_trajectory, placed_checker, Samples
 from curved_deposition.robot.joints import plan_joints
 from curved_deposition.robot.model import load_robot
 
@@ -40,7 +40,7 @@ def measure(path: Path, robot_name: str, config: PlannerConfig) -> None:
         start = time.perf_counter()
         joints = plan_joints(toolpath, robot)
         planned = time.perf_counter()
-        checker = check_placement(robot, config, toolpath, plan.part, joints.part_pose)
+        checker = placed_checker(robot, config, toolpath, plan.part, joints.part_pose)
         report = check_trajectory(checker, Samples.of_plan(joints), joints.path_times)
         joints_s.append(planned - start)
         check_s.append(time.perf_counter() - planned)

@@ -122,6 +122,9 @@ def run_plan(args: argparse.Namespace) -> dict:
                                 spacing_mm=args.spacing, up_axis=args.up, mode=args.mode,
                                 walls=args.walls, min_layer_height_mm=args.min_layer_height,
                                 max_layer_height_mm=args.max_layer_height)
+    pose = part_pose(args.part_pose)
+    if pose is not None and not args.robot:
+        raise PlanError('--part-pose places the part for a robot: give --robot too')
     bars = StageBars()
     try:
         plan = plan_file(args.part, config, progress=bars)
@@ -129,7 +132,7 @@ def run_plan(args: argparse.Namespace) -> dict:
         if args.robot:
             from curved_deposition.robot.collision import plan_checked_joints
             joints = plan_checked_joints(plan.toolpath, plan.part, args.robot, config, bars,
-                                         part_pose(args.part_pose))
+                                         pose)
     finally:
         bars.close()
     out = Path(args.out)

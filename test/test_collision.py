@@ -15,7 +15,7 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import CollisionError
 from curved_deposition.geometry import parts
 from curved_deposition.robot.collision import (
-    check_placement, check_trajectory, plan_checked_joints, profile_distance, Samples)
+    check_trajectory, placed_checker, plan_checked_joints, profile_distance, Samples)
 from curved_deposition.robot.joints import plan_joints
 from curved_deposition.robot.model import load_robot
 
@@ -68,9 +68,11 @@ def test_a_part_in_the_table_or_against_the_robot_is_refused_in_one_line(sphere,
                                                                          capsys):
     cases = ((['0.45', '0.11', '-0.002'], 'sinks 2.00 mm into the table', 'part - table'),
              (['0.05', '0', '0'], 'overlaps the robot', 'part - base_link'),
-             (['0.45', '0.11', '0', '90'], 'X Y Z [ROLL PITCH YAW]', '4 values'))
+             (['0.45', '0.11', '0', '90'], 'X Y Z [ROLL PITCH YAW]', '4 values'),
+             (['0.45', '0.11', '0'], 'give --robot too', '--part-pose'))
     for pose, reason, bodies in cases:
-        assert main(['plan', str(sphere), '--robot', 'ur5', '--part-pose', *pose,
+        robot = [] if '--robot' in reason else ['--robot', 'ur5']
+        assert main(['plan', str(sphere), *robot, '--part-pose', *pose,
                      '--out', str(tmp_path / 'out'), *COARSE]) == 2
         lines = error_lines(capsys)
         assert len(lines) == 1 and reason in lines[0] and bodies in lines[0], lines
@@ -107,7 +109,7 @@ def test_samples_before_the_path_are_checked_too(config):
     robot = load_robot('ur5')
     toolpath, mesh = post_and_pad(post_first=False)
     joints = plan_joints(toolpath, robot)
-    checker = check_placement(robot, config, toolpath, mesh, joints.part_pose)
+    checker = placed_checker(robot, config, toolpath, mesh, joints.part_pose)
     low = robot.home_joints.copy()
     low[1] = 0.0                      # upper arm level, forearm hanging into the table
     approach = low + np.linspace(0.0, 1.0, 500)[:, None] * (joints.positions[0] - low)
@@ -134,7 +136,7 @@ def test_the_hexapod_has_its_legs_checked():
 def test_motion_bounds_hold_for_random_steps(name, config):
     robot = load_robot(name)
     toolpath, _ = post_and_pad(post_first=False)
-    checker = check_placement(robot, config, toolpath, parts.sphere(), robot.config.placement)
+    checker = placed_checker(robot, config, toolpath, parts.sphere(), robot.config.placement)
     rng = np.random.default_rng(7)
     spread = 0.01 if name == 'hexapod' else 0.5          # m of leg, rad of joint
     for _ in range(20):

@@ -49,6 +49,7 @@ from curved_deposition.errors import CollisionError, PlanError
 from curved_deposition.geometry.frames import m_to_mm, mm_to_m, part_points_in_base
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
+from curved_deposition.outputs.poses import check_placement
 from curved_deposition.robot.joints import JointPlan, plan_joints
 from curved_deposition.robot.model import example_robot_data_dir, load_robot, Robot
 
@@ -684,8 +685,8 @@ def coal_pose(placement: pin.SE3) -> coal.Transform3s:
     return coal.Transform3s(placement.rotation, placement.translation)
 
 
-def check_placement(robot: Robot, config: PlannerConfig, toolpath: Toolpath,
-                    part: trimesh.Trimesh, part_pose: np.ndarray) -> Checker:
+def placed_checker(robot: Robot, config: PlannerConfig, toolpath: Toolpath,
+                   part: trimesh.Trimesh, part_pose: np.ndarray) -> Checker:
     """Build the checker; raise CollisionError if the part itself stands in the way."""
     checker = Checker(robot, config, toolpath, part, part_pose)
     problem = checker.placement_problem(part, part_pose)
@@ -719,12 +720,14 @@ def plan_checked_joints(toolpath: Toolpath, part: trimesh.Trimesh, robot: Union[
     """
     robot = robot if isinstance(robot, Robot) else load_robot(robot)
     start = time.perf_counter()
-    checker = None if part_pose is None else check_placement(robot, config, toolpath, part,
-                                                             part_pose)
+    checker = None if part_pose is None else placed_checker(
+        robot, config, toolpath, part, check_placement(part_pose))
     joints = plan_joints(toolpath, robot, progress, part_pose)
+    notify = progress or (lambda stage, fraction: None)
+    notify('collision', 0.0)
     planned = time.perf_counter()
     if checker is None:
-        checker = check_placement(robot, config, toolpath, part, joints.part_pose)
+        checker = placed_checker(robot, config, toolpath, part, joints.part_pose)
     report = check_trajectory(checker, Samples.of_plan(joints), joints.path_times)
     end = time.perf_counter()
     report.update(seconds=end - planned, robot_stage_seconds=end - start,
@@ -733,4 +736,5 @@ def plan_checked_joints(toolpath: Toolpath, part: trimesh.Trimesh, robot: Union[
              robot.name, end - planned, 100 * report['share_of_robot_stage'],
              report['min_clearance_mm'])
     joints.report['collision'] = report
+    notify('collision', 1.0)
     return joints
