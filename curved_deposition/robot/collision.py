@@ -24,13 +24,17 @@ as MoveIt's setup assistant does), ``table`` (every moving body), ``part`` (link
 printed part), ``nozzle`` and ``holder`` (against the printed part). Before any of it the part
 itself must stand clear of the table and of the links fixed to the base.
 
-Every sample of the trajectory is covered, without measuring each: a pair measured at a
-clearance d at sample i cannot touch before the bound on its bodies' relative motion
-(joint steps times the lever arms of the chain, :func:`lever_arms`) sums to d, so the next
-sample measured is the first where it could (conservative advancement). Against the printed
-part a measurement at sample i counts the material laid by sample i + LOOKAHEAD, a superset of
-what is there until then, so the jump never passes it; where that superset touches, the sample
-is measured again with its own material and the next one follows.
+Every sample of the trajectory is covered without measuring each. A link pair, or a link and
+the table or part, measured at a clearance d at sample i cannot touch before the bound on its
+bodies' relative motion (joint steps times the lever arms of the chain, :func:`lever_arms`;
+joints above both bodies do not count) sums to d, so the next sample measured is the first
+where it could (conservative advancement). Against the printed part a measurement counts the
+material laid some samples on (LOOKAHEAD, doubled while the jumps use it up), a superset of
+what is there until then; where that superset touches, the sample is measured with its own
+material and the next one follows. The tool bodies meet the table at every sample, exactly,
+and the printed part at every STRIDE-th sample, against the material of the stride's last
+sample: the stride is clear if that clearance exceeds the nozzle frame's move over it (its
+origin's path plus its turn times the body's reach), else each of its samples is measured.
 """
 
 from dataclasses import dataclass
@@ -56,12 +60,12 @@ from curved_deposition.robot.model import example_robot_data_dir, load_robot, Ro
 LOG = logging.getLogger(__name__)
 TOOL_SIDES = 16          # the tool's cone and cylinder as circumscribed 16-gon frusta for coal
 LOOKAHEAD = 50           # samples whose later material a part measurement already counts
-FREE_M = {'nozzle': 0.0005, 'holder': 0.002, 'link': 0.05}  # against the printed part,
+FREE_M = {'nozzle': 0.0005, 'holder': 0.002, 'link': 0.1}  # against the printed part,
 #                          clearances are measured up to this (m); beyond it they count as it
-BALL_ITERATIONS = 100     # steps towards a body's smallest enclosing ball
+BALL_ITERATIONS = 100    # steps towards a body's smallest enclosing ball
 STRIDE = {'nozzle': 4, 'holder': 8}  # tool bodies: samples measured against the part at once
 WINDOW = 256             # samples searched for printed beads together ...
-BLOCK = 256             # ... in blocks of this many beads in path order
+BLOCK = 256              # ... in blocks of this many beads in path order
 TOUCH_M = 1e-5           # the part may touch the table by this much (its base on the table)
 GROUPS = ('self', 'table', 'part', 'nozzle', 'holder')
 TABLE, PART = 'table', 'printed part'
@@ -103,9 +107,10 @@ class Body:
     """One rigid collision body: its shape in its joint's frame and its bounds.
 
     joint : full-model joint moving it (0: fixed to the base); placement : body in that joint
-    frame; planes : (f, 4) outward unit normals and offsets of its hull, body frame (n x + d
-    <= 0 inside); centre, radius : a ball around it, body frame, m; profile : (a, rho) corners
-    of the tool bodies' half-section, a = height above the nozzle tip (None for links);
+    frame; points : (p, 3) its hull's corners and planes : (f, 4) the outward unit normals and
+    offsets of its faces (n x + d <= 0 inside), body frame; centre, radius : a ball around
+    it, body frame, m; profile : (a, rho) corners of the tool bodies' half-section, a = height
+    above the nozzle tip (None for links);
     exact : the link's own coal shape, measured where its hull touches another body
     """
 
@@ -302,12 +307,15 @@ class Printed:
         self.high = np.array([points[i:i + BLOCK].max(axis=0) for i in self.starts]
                              ).reshape(-1, 3)
 
-    def box_distance(self, point: np.ndarray, count: int) -> float:
-        """Lower bound on the distance from a point (3,) to the first ``count`` beads, m."""
+    def box_distance(self, low: np.ndarray, high: np.ndarray, count: int) -> float:
+        """Lower bound on the distance from a box (low, high (3,)) to ``count`` bead centres, m.
+
+        The distance to the boxes of the blocks they lie in.
+        """
         laid = self.starts < count
         if not laid.any():
             return np.inf
-        outside = np.maximum(np.maximum(self.low[laid] - point, point - self.high[laid]), 0.0)
+        outside = np.maximum(np.maximum(self.low[laid] - high, low - self.high[laid]), 0.0)
         return float(np.linalg.norm(outside, axis=1).min())
 
     def near(self, centres: np.ndarray, counts: np.ndarray, reach: float
@@ -446,12 +454,14 @@ class Checker:
     def part_distance(self, i: int, laid: int) -> float:
         """Lower bound on the distance from a body as placed to the first ``laid`` beads, m.
 
-        First from the boxes of the blocks laid (cheap, and enough for a link far away), else
-        :meth:`part_gaps`.
+        First from its hull's box and the boxes of the blocks laid (cheap, and enough for a link
+        far away), else :meth:`part_gaps`.
         """
         body, pose = self.bodies[i], self.data_geometry.oMg[i]
         count = int(np.searchsorted(self.laid_index, laid))
-        bound = self.printed.box_distance(pose.act(body.centre), count) - body.radius - self.bead
+        corners = np.einsum('ij,pj->pi', pose.rotation, body.points) + pose.translation
+        bound = self.printed.box_distance(corners.min(axis=0), corners.max(axis=0),
+                                          count) - self.bead
         if bound > 0.0:
             return bound
         return float(self.part_gaps(body, pose.rotation[None], pose.translation[None],

@@ -150,22 +150,24 @@ class Hexapod(Robot):
 
         With it every legN_end frame coincides with platform_anchorN (the closed loops).
         """
-        return self._full_of_poses(np.atleast_2d(q_ik))[0]
+        q_ik = np.atleast_2d(q_ik)
+        return self._full_of_poses(q_ik, *self.platform_frames(q_ik))[0]
 
     def full_configurations(self, q: np.ndarray) -> np.ndarray:
         """Full URDF configurations (k, nq_full) at leg lengths (k, 6): platform and legs."""
         rotations, positions = self.platform_from_legs(np.atleast_2d(q))
         angles = Rotation.from_matrix(rotations).as_euler('XYZ')    # R = Rx Ry Rz
-        return self._full_of_poses(np.column_stack([positions, angles]))
+        return self._full_of_poses(np.column_stack([positions, angles]), rotations, positions)
 
-    def _full_of_poses(self, q_ik: np.ndarray) -> np.ndarray:
-        """Full configurations (k, nq_full) of IK configurations (k, 6)."""
+    def _full_of_poses(self, q_ik: np.ndarray, rotations: np.ndarray,
+                       positions: np.ndarray) -> np.ndarray:
+        """Full configurations (k, nq_full) of IK configurations (k, 6) and their platforms."""
         full = self.full_model
         q = np.repeat(pin.neutral(full)[None], len(q_ik), axis=0)
         column = {full.names[j]: full.joints[j].idx_q for j in range(1, full.njoints)}
         for k, name in enumerate(self.config.ik_joints):
             q[:, column[name]] = q_ik[:, k]
-        state = self.legs(*self.platform_frames(q_ik))
+        state = self.legs(rotations, positions)
         for i, leg in enumerate(self.joint_names):
             values = [state['base_angles'][:, i, 0], state['base_angles'][:, i, 1],
                       state['lengths'][:, i], *state['top_angles'][:, i].T]
