@@ -634,7 +634,12 @@ class Checker:
         return stop
 
     def report(self, samples: Samples, path_times: np.ndarray) -> dict:
-        """Return the summary's ``collision`` object (clearances mm, the first collision)."""
+        """Return the summary's ``collision`` object (clearances mm, the first collision).
+
+        A group's clearance is the least measured; against the printed part a measurement
+        stops at FREE_M (``free_mm``) and a link far away is bounded by boxes, so there it is a
+        lower bound.
+        """
         groups = {g: [p for p in self.pairs if p.group == g] for g in GROUPS}
         hits = [p for p in self.pairs if p.hit is not None]
         first = min(hits, key=lambda p: p.hit) if hits else None
