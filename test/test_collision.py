@@ -139,20 +139,26 @@ def test_motion_bounds_hold_for_random_steps(name, config):
     checker = placed_checker(robot, config, toolpath, parts.sphere(), robot.config.placement)
     rng = np.random.default_rng(7)
     spread = 0.01 if name == 'hexapod' else 0.5          # m of leg, rad of joint
+    self_pairs = [p for p in checker.pairs if p.group == 'self']
     for _ in range(20):
         start = robot.home_joints + rng.uniform(-spread, spread, len(robot.home_joints))
         step = rng.uniform(-spread, spread, len(start)) * 0.05
         full = robot.full_configurations(np.stack([start, start + step]))
-        corners = []
+        corners, gaps = [], []
         for row in full:
             checker.place(row)
             placed = checker.data_geometry.oMg
             corners.append([b.points @ placed[i].rotation.T + placed[i].translation
                             for i, b in enumerate(checker.bodies)])
-        bound = np.abs(full[1] - full[0]) @ checker.arms
+            gaps.append([checker.pair_distance(p) for p in self_pairs])
+        steps = np.abs(full[1] - full[0])
+        bound = steps @ checker.arms
         for b in range(len(checker.bodies)):
             moved = np.linalg.norm(corners[1][b] - corners[0][b], axis=1).max()
             assert moved <= bound[b] + 1e-12, (checker.bodies[b].name, moved, bound[b])
+        for pair, before, after in zip(self_pairs, *gaps):     # relative: joints above both
+            closer = before - after                           # bodies move them together
+            assert closer <= steps @ checker.relative_arms(pair) + 1e-9, (pair, closer)
 
 
 def test_profile_distance_matches_a_sampled_cone():
