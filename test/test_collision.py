@@ -61,7 +61,8 @@ def test_a_clean_plan_reports_positive_clearances(tmp_path):
     assert collision['pairs_checked']['nozzle'] == collision['pairs_checked']['holder'] == 1
     assert 'wrist_2_link - wrist_3_link: adjacent' in collision['excluded_pairs']
     assert collision['distance_checks'] >= 2 * collision['samples']   # nozzle and table: all
-    assert 0.0 < collision['seconds'] < collision['robot_stage_seconds']
+    seconds = collision['stage_seconds']
+    assert 0.0 < seconds['collision'] < seconds['joints']
 
 
 def test_a_part_in_the_table_or_against_the_robot_is_refused_in_one_line(sphere, tmp_path,

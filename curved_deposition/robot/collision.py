@@ -731,24 +731,26 @@ def plan_checked_joints(toolpath: Toolpath, part: trimesh.Trimesh, robot: Union[
 
     The part's placement is checked first (a part sunk into the table is refused before its
     joints are planned); the report goes to the plan's summary as ``collision``, with the
-    check's time and its share of the robot stage (joints and check).
+    seconds of the joints and of the check (``stage_seconds``) and the check's share of both.
     """
     robot = robot if isinstance(robot, Robot) else load_robot(robot)
+    notify = progress or (lambda stage, fraction: None)
     start = time.perf_counter()
     checker = None if part_pose is None else placed_checker(
         robot, config, toolpath, part, check_placement(part_pose))
+    planning = time.perf_counter()
     joints = plan_joints(toolpath, robot, progress, part_pose)
-    notify = progress or (lambda stage, fraction: None)
-    notify('collision', 0.0)
     planned = time.perf_counter()
+    notify('collision', 0.0)
     if checker is None:
         checker = placed_checker(robot, config, toolpath, part, joints.part_pose)
     report = check_trajectory(checker, Samples.of_plan(joints), joints.path_times)
-    end = time.perf_counter()
-    report.update(seconds=end - planned, robot_stage_seconds=end - start,
-                  share_of_robot_stage=(end - planned) / max(end - start, 1e-9))
+    seconds = {'joints': planned - planning,
+               'collision': time.perf_counter() - planned + planning - start}
+    report.update(stage_seconds=seconds,
+                  share_of_robot_stage=seconds['collision'] / sum(seconds.values()))
     LOG.info('%s: collision check %.2f s (%.0f %% of the robot stage), clearances %s mm',
-             robot.name, end - planned, 100 * report['share_of_robot_stage'],
+             robot.name, seconds['collision'], 100 * report['share_of_robot_stage'],
              report['min_clearance_mm'])
     joints.report['collision'] = report
     notify('collision', 1.0)
