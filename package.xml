@@ -39,6 +39,7 @@
   <exec_depend>python3-pyclipper</exec_depend>
   <exec_depend>python3-lxml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <exec_depend>coal</exec_depend>
   <!-- No rosdep rule for Jazzy on Ubuntu 24.04, or only a pip one (which stops at PEP 668):
        trimesh, potpourri3d, libigl, toppra, ruckig, example-robot-data, rosbags.
        They are the README's pip step ("Jazzy workspace"), pinned in requirements.txt. -->
