@@ -60,3 +60,7 @@ approach:                         # moves before and after the path: ruckig (rob
   #                                 it; after the path, up this far along the last point's axis
   speed_mm_s: 20.0                # largest nozzle speed on those two lines
   return_home: true               # then back to the home posture (seed); false: stay above
+collision:                        # the trajectory check (robot/collision.py)
+  table_raise_m: 0.0              # the table top (horizontal in base_link) this far above the
+  #                                 part's base where the default placement stands it: 0 = the
+  #                                 part rests on the table; a --part-pose below it sinks the part

@@ -39,6 +39,12 @@ planner:
     # --- checks ---
     top_surface_samples: 2000   # points on the followable upward faces for summary.json's
     #                             top_surface error (geometry/surface_error.py); 0 = not measured
+    # --- collision check of the robot's trajectory (robot/collision.py) ---
+    collision_tip_mm: 0.6       # the nozzle cone is checked against the part and the table from
+    #                             this far above the beads at its tip (their top: half a bead and
+    #                             half a path step above it); below, it lays its bead. Tilted 15
+    #                             deg off the layer normal, the 40 deg cone stays clear of a flat
+    #                             layer's beads around the tip (0.75 x 0.6 mm - bead / 4 above)
     # --- processes ---
     workers: 0                  # processes sharing the per-layer work (level sets, rings, fills):
     #                             0 = one per usable core (at most 8), 1 = all in the planning process

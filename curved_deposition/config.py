@@ -110,6 +110,7 @@ class PlannerConfig:
     holder_radius_mm: float
     travel_lift_mm: float
     top_surface_samples: int
+    collision_tip_mm: float
     workers: int
     workers_min_path_m: float
     mode: str

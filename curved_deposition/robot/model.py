@@ -87,6 +87,7 @@ class RobotConfig:
     #                                 its axis from this far (robot/approach.py)
     approach_speed_mm_s: float      # largest nozzle speed on those lines
     approach_return_home: bool      # after the retreat, return to the home posture (seed)
+    collision_table_raise_m: float  # table top above the default-placed part's base (collision.py)
     hexapod_platform_frame: str = ''
     hexapod_base_anchors: tuple = ()
     hexapod_platform_anchors: tuple = ()
@@ -250,10 +251,15 @@ class Robot:
             raise PlanError(f'{self.name}: no frame {parent_name!r} for the nozzle')
         parent_id = model.getFrameId(parent_name)
         parent = model.frames[parent_id]
-        offset = pin.SE3(pose_matrix(mm_to_m(self.config.tool_offset_mm),
-                                     np.radians(self.config.tool_rpy_deg)))
         return model.addFrame(pin.Frame('nozzle', parent.parentJoint, parent_id,
-                                        parent.placement * offset, pin.FrameType.OP_FRAME))
+                                        parent.placement * self.tool_placement,
+                                        pin.FrameType.OP_FRAME))
+
+    @property
+    def tool_placement(self) -> pin.SE3:
+        """Return the nozzle frame in the tool parent frame (the configured offset), m."""
+        return pin.SE3(pose_matrix(mm_to_m(self.config.tool_offset_mm),
+                                   np.radians(self.config.tool_rpy_deg)))
 
     def _frame_pose(self, name: str, fixed: bool = False) -> np.ndarray:
         """Return the world pose (4, 4) of an IK-model frame at the neutral configuration.
@@ -319,6 +325,14 @@ class Robot:
     def actuate(self, q_ik: np.ndarray) -> np.ndarray:
         """Actuated joint values (k, j) of IK configurations (k, nq)."""
         return np.atleast_2d(q_ik).copy()
+
+    def full_configurations(self, q: np.ndarray) -> np.ndarray:
+        """Return ``full_model`` configurations (k, nq) of actuated values (k, j), rest neutral."""
+        q = np.atleast_2d(q)
+        full = np.repeat(pin.neutral(self.full_model)[None], len(q), axis=0)
+        for k, name in enumerate(self.joint_names):
+            full[:, self.full_model.joints[self.full_model.getJointId(name)].idx_q] = q[:, k]
+        return full
 
     def forward(self, q: np.ndarray,
                 near: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
