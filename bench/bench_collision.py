@@ -22,7 +22,7 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.pipeline import plan_file
 from curved_deposition.robot.collision import check_trajectory, placed_checker, Samples
 from curved_deposition.robot.joints import plan_joints
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.registry import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 PARTS = (ROOT / 'samples' / 'domed_star.stl',

@@ -17,7 +17,7 @@ from curved_deposition.geometry import parts
 from curved_deposition.robot.collision import (
     check_trajectory, placed_checker, plan_checked_joints, profile_distance, Samples)
 from curved_deposition.robot.joints import plan_joints
-from curved_deposition.robot.model import load_robot
+from curved_deposition.robot.registry import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 STAR = ROOT / 'samples' / 'domed_star.stl'

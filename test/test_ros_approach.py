@@ -29,8 +29,8 @@ def state(names, positions) -> JointState:
 
 def test_planner_approaches_from_the_start_state_or_the_last_joint_states(
         start_node, ros_client, tmp_path):
-    part = tmp_path / 'sphere.stl'
-    parts.sphere().export(part)
+    part = tmp_path / 'box.stl'        # a small curved part puts the holder into the table
+    parts.box(4.0, 4.0, 2.0).export(part)
     planner = start_node(PLANNER, *planner_args(tmp_path, tmp_path))
     ur5 = load_robot('ur5')
     names = list(ur5.joint_names)[::-1]                 # by name: any order will do

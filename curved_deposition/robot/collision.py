@@ -50,12 +50,13 @@ import trimesh
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import CollisionError, PlanError
-from curved_deposition.geometry.frames import m_to_mm, mm_to_m, part_points_in_base
+from curved_deposition.geometry.frames import (check_placement, m_to_mm, mm_to_m,
+                                               part_points_in_base)
 from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
-from curved_deposition.outputs.poses import check_placement
 from curved_deposition.robot.joints import JointPlan, plan_joints
-from curved_deposition.robot.model import example_robot_data_dir, load_robot, Robot
+from curved_deposition.robot.model import example_robot_data_dir, Robot
+from curved_deposition.robot.registry import load_robot
 
 LOG = logging.getLogger(__name__)
 TOOL_SIDES = 16          # the tool's cone and cylinder as circumscribed 16-gon frusta for coal
@@ -727,9 +728,9 @@ def check_trajectory(checker: Checker, samples: Samples, path_times: np.ndarray)
 def plan_checked_joints(toolpath: Toolpath, part: trimesh.Trimesh, robot: Union[str, Robot],
                         config: PlannerConfig, progress: Optional[Callable] = None,
                         part_pose: Optional[np.ndarray] = None,
-                        start: Optional[np.ndarray] = None,
+                        start_joints: Optional[np.ndarray] = None,
                         start_name: str = 'start_state') -> JointPlan:
-    """Plan the joints (:func:`plan_joints`, from ``start`` or home) and check for collisions.
+    """Plan the joints (:func:`plan_joints`, from start_joints or home); check for collisions.
 
     The part's placement is checked first (a part sunk into the table is refused before its
     joints are planned); the report goes to the plan's summary as ``collision``, with the
@@ -741,7 +742,7 @@ def plan_checked_joints(toolpath: Toolpath, part: trimesh.Trimesh, robot: Union[
     checker = None if part_pose is None else placed_checker(
         robot, config, toolpath, part, check_placement(part_pose))
     planning = time.perf_counter()
-    joints = plan_joints(toolpath, robot, progress, part_pose, start, start_name)
+    joints = plan_joints(toolpath, robot, progress, part_pose, start_joints, start_name)
     planned = time.perf_counter()
     notify('collision', 0.0)
     if checker is None:
