@@ -4,8 +4,11 @@
 Print time against a slicer: robot motion per part analog and robot, beside CuraEngine's estimate.
 
 For every part analog (the bundled domed star STL and the generated sphere, icosahedron,
-spinning top, queen and 20 mm flat-top dome) it plans the path at the default settings, then
-the UR5 and the hexapod, and prints: the bead length, the motion time, the bead rate over the
+spinning top, queen and 20 mm flat-top dome; issue 25's families: a 12 mm star with a 25 deg
+top, a 10 mm icosahedron, a 40 mm smooth spinning top, a 30 mm queen standing Z up and lying
+Y up) it plans the path at the default settings, then the UR5, the UR10 and the hexapod at
+their default placements, and prints: the bead length, the motion time, the motion time over
+CuraEngine's estimate at the same print speed (``/cura``), the bead rate over the
 print speed (``print_speed_ratio``), the share of the bead laid within +-5 % of the print speed,
 the axis deviation from the layer normal (max, p95), the limit that binds where the nozzle is
 slow (and in which joint); and CuraEngine 4.13's print-time estimate (``;TIME_ELAPSED``) for the
@@ -15,11 +18,12 @@ With ``--jerk-methods fir,ruckig`` each robot runs once per jerk pass after TOPP
 (``timing.jerk_method``) and the row adds the worst finite-difference limit usage and the
 timing's wall time (TOPP-RA, jerk pass and repairs).
 
-Run: .venv/bin/python bench/bench_print_time.py [--parts star,dome] [--no-cura]
-     [--jerk-methods fir,ruckig]
+Run: .venv/bin/python bench/bench_print_time.py [--parts star,dome] [--robots ur5,hexapod]
+     [--no-cura] [--jerk-methods fir,ruckig]
 """
 
 import argparse
+import math
 from pathlib import Path
 import tempfile
 import time
@@ -35,8 +39,20 @@ from curved_deposition.robot.model import load_robot
 SAMPLE = Path(__file__).resolve().parents[1] / 'samples' / 'domed_star.stl'
 PARTS = {'star': lambda: trimesh.load(SAMPLE), 'sphere': parts.sphere,
          'icosahedron': parts.icosahedron, 'top': parts.spinning_top, 'queen': parts.queen,
-         'dome': parts.flat_top_dome}
-ROBOTS = ('ur5', 'hexapod')
+         'dome': parts.flat_top_dome,
+         'star12': lambda: parts.domed_star(12.0, 12.0, 3.6, 0.8),     # top up to ~25 deg
+         'ico10': lambda: parts.icosahedron(10.0, 0.4),
+         'top40': lambda: parts.spinning_top(40.0, 40.0, 1.0, 6.0),
+         'queen30': lambda: parts.queen(30.0, 36.0, 1.0),
+         'queen30_y': lambda: lying(parts.queen(30.0, 36.0, 1.0))}
+ROBOTS = ('ur5', 'ur10', 'hexapod')
+
+
+def lying(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """Return the mesh turned so that its +Z becomes +Y: planned Y up, as the file says."""
+    mesh = mesh.copy()
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0]))
+    return mesh
 
 
 def cura_seconds(mesh: trimesh.Trimesh, name: str, folder: Path, speed: float) -> tuple:
@@ -52,6 +68,7 @@ def main() -> None:
     """Print one row per part and robot."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--parts', default=','.join(PARTS), help='comma-separated subset')
+    parser.add_argument('--robots', default=','.join(ROBOTS), help='comma-separated subset')
     parser.add_argument('--no-cura', action='store_true', help='skip CuraEngine')
     parser.add_argument('--jerk-methods', default='', help='e.g. fir,ruckig (default: YAML)')
     args = parser.parse_args()
@@ -61,18 +78,18 @@ def main() -> None:
     config = PlannerConfig.load()
     methods = args.jerk_methods.split(',') if args.jerk_methods else [None]
     robots = {(name, method): load_robot(name, timing_jerk_method=method)
-              for name in ROBOTS for method in methods}
+              for name in args.robots.split(',') for method in methods}
     print(f'{"part":12} {"robot":8} {"jerk":6} {"usage":>5} {"time s":>6} {"bead mm":>8} '
-          f'{"motion s":>9} {"ratio":>6} {"at 20":>6} '
+          f'{"motion s":>9} {"/cura":>6} {"ratio":>6} {"at 20":>6} '
           f'{"axis max/p95 deg":>16} {"binds where slow":>34} {"plan s":>7} {"cura s":>7} '
           f'{"cura@20 s":>9}')
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.parts.split(','):
             mesh = PARTS[name]()
-            toolpath = plan_mesh(mesh, config).toolpath
-            speed = robots['ur5', methods[0]].config.print_speed_mm_s
-            cura = ('-', '-') if args.no_cura else \
-                tuple(f'{s:.0f}' for s in cura_seconds(mesh, name, Path(tmp), speed))
+            part_config = config.with_overrides(up_axis='y') if name.endswith('_y') else config
+            toolpath = plan_mesh(mesh, part_config).toolpath
+            speed = next(iter(robots.values())).config.print_speed_mm_s
+            cura = (None, None) if args.no_cura else cura_seconds(mesh, name, Path(tmp), speed)
             for (robot_name, _), robot in robots.items():
                 start = time.perf_counter()
                 s = plan_joints(toolpath, robot).summary()
@@ -84,10 +101,12 @@ def main() -> None:
                 print(f'{name:12} {robot_name:8} {robot.config.timing_jerk_method:6} '
                       f'{worst:5.3f} {s["parameterisation_seconds"]:6.1f} {s["bead_mm"]:8.1f} '
                       f'{s["duration_s"]:9.1f} '
+                      f'{"-" if cura[1] is None else format(s["duration_s"] / cura[1], ".2f"):>6} '
                       f'{s["print_speed_ratio"]:6.3f} {s["bead_share_at_print_speed"]:6.2f} '
                       f'{s["axis_deviation_max_deg"]:7.1f}/{s["axis_deviation_p95_deg"]:<8.1f} '
-                      f'{where:>34} {time.perf_counter() - start:7.1f} {cura[0]:>7} '
-                      f'{cura[1]:>9}', flush=True)
+                      f'{where:>34} {time.perf_counter() - start:7.1f} '
+                      f'{"-" if cura[0] is None else format(cura[0], ".0f"):>7} '
+                      f'{"-" if cura[1] is None else format(cura[1], ".0f"):>9}', flush=True)
 
 
 if __name__ == '__main__':

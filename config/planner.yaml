@@ -30,6 +30,8 @@ planner:
     axis_smoothing_mm: 5.0      # Gaussian sigma (mm of path) of the axis field within that cone;
     #                             0 = the layer normal at every point (the UR5 then lays the star
     #                             at 8 mm/s instead of 17: its wrist's acceleration binds)
+    axis_method: least_acceleration  # least_acceleration (least |a''| in the cone, flat layers
+    #                             vertical: geometry/axis_fit.py) | gaussian (the sigma above)
     # --- sub-volumes: a vertical nozzle must miss what is printed (decompose.py) ---
     nozzle_cone_deg: 40.0       # half-angle of the nozzle cone from its tip, degrees
     nozzle_length_mm: 8.0       # height of the cone above the tip; the holder starts there

@@ -105,6 +105,7 @@ class PlannerConfig:
     max_tilt_deg: float
     axis_tolerance_deg: float
     axis_smoothing_mm: float
+    axis_method: str
     nozzle_cone_deg: float
     nozzle_length_mm: float
     holder_radius_mm: float

@@ -12,7 +12,7 @@ nozzle leans off the normal by a few degrees, so the axis is chosen within a con
 the field where the cone binds, and the next filter pass smooths that bend).
 """
 
-from typing import Tuple
+from typing import Tuple, Union
 
 import numpy as np
 from scipy.fft import irfft, next_fast_len, rfft
@@ -95,18 +95,24 @@ def unit(vectors: np.ndarray) -> np.ndarray:
     return vectors / np.sqrt(np.einsum('ij,ij->i', vectors, vectors))[:, None]
 
 
-def within_cone(axes: np.ndarray, centres: np.ndarray, half_angle: float) -> np.ndarray:
-    """Turn unit axes (n, 3) that lie outside the cone around centres (n, 3) onto its rim."""
+def within_cone(axes: np.ndarray, centres: np.ndarray,
+                half_angle: Union[float, np.ndarray]) -> np.ndarray:
+    """Turn unit axes (n, 3) that lie outside the cone around centres (n, 3) onto its rim.
+
+    half_angle : rad, one for all or one (n,) per axis
+    """
     cosine = np.clip(np.einsum('ij,ij->i', axes, centres), -1.0, 1.0)
     out = axes.copy()
-    over = np.flatnonzero(cosine < np.cos(half_angle))
+    limit = np.broadcast_to(np.cos(half_angle), cosine.shape)
+    over = np.flatnonzero(cosine < limit)
     if len(over):
         side = axes[over] - cosine[over, None] * centres[over]
         length = np.sqrt(np.einsum('ij,ij->i', side, side))
         along = length <= 1e-12                 # on the axis: any side will do
         side[~along] /= length[~along, None]
         side[along] = any_normal(centres[over[along]])
-        out[over] = np.cos(half_angle) * centres[over] + np.sin(half_angle) * side
+        half = np.broadcast_to(half_angle, cosine.shape)[over, None]
+        out[over] = np.cos(half) * centres[over] + np.sin(half) * side
     return out
 
 

@@ -12,7 +12,8 @@ from scipy.spatial.distance import cdist
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry.axis import (
-    MAX_TURN_DEG, smooth_axes, split_rows, turn_splits, unit)
+    MAX_TURN_DEG, smooth_axes, split_rows, turn_splits, unit, Z)
+from curved_deposition.geometry.axis_fit import least_acceleration_axes
 from curved_deposition.geometry.connect import BRIDGE, Rings, walk_end
 from curved_deposition.geometry.layers import Layer, RING_SQUEEZE, RING_STRETCH
 from curved_deposition.geometry.mapping import densify, thin
@@ -224,8 +225,7 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     all_travel[0] = False
     points = np.concatenate(points)
     normals = limit_tilt(np.concatenate(axes), config.max_tilt_deg)
-    axes = smooth_axes(points, normals, config.axis_smoothing_mm, config.axis_tolerance_deg,
-                       config.max_tilt_deg)
+    axes = nozzle_axes(points, normals, np.concatenate(layer), config)
     move, fraction = turn_splits(axes, MAX_TURN_DEG)
     inside = fraction > 0.0                     # points added inside a move take its flags
     owner = np.append(np.where(inside, move + 1, move), len(points) - 1)
@@ -233,6 +233,22 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     return Toolpath(points=rows[:, :3], axes=unit(rows[:, 3:6]),
                     layer=np.concatenate(layer).astype(np.int64)[owner],
                     extrude=~all_travel[owner], normals=unit(rows[:, 6:])), hops
+
+
+def nozzle_axes(points: np.ndarray, normals: np.ndarray, layer: np.ndarray,
+                config: PlannerConfig) -> np.ndarray:
+    """Axes (n, 3) of the joined path within the cone: ``axis_method`` chooses the field.
+
+    least_acceleration (:mod:`.axis_fit`) holds the axis of a flat layer (every normal +Z)
+    exactly vertical; gaussian (:mod:`.axis`) smooths with sigma ``axis_smoothing_mm``.
+    """
+    if config.axis_method == 'gaussian' or config.axis_smoothing_mm <= 0.0:
+        return smooth_axes(points, normals, config.axis_smoothing_mm, config.axis_tolerance_deg,
+                           config.max_tilt_deg)
+    vertical = np.all(normals == Z, axis=1)
+    uneven = np.bincount(layer, ~vertical, layer.max() + 1) > 0
+    return least_acceleration_axes(points, normals, ~uneven[layer], config.axis_tolerance_deg,
+                                   config.max_tilt_deg)
 
 
 FillJob = Tuple[int, Optional[np.ndarray], Optional[np.ndarray], Optional[np.ndarray]]
