@@ -54,9 +54,13 @@ JERK_CAP_SHARE = 3.0      # first cap on du/dt from |q'''| du/dt^3 <= share x je
 #                           differences see less than the pointwise |q'''| (repairs do the rest)
 RAMP_SHARE = 0.8          # share of the jerk limit the FIR filter's ramps may use (at 0.5 the
 #                           UR5 ran the star 3 % slower)
-REPAIR_ROUNDS = 12        # TOPP-RA + filter passes that lower the caps where limits break
+REPAIR_ROUNDS = 24        # TOPP-RA + filter passes that lower the caps where limits break
+#                           (at 12 the UR10's 50 m pawn ended with 6 samples 3.6 % over a
+#                           limit and the uniform stretch slowed all of it, 3,317 s; at 24 the
+#                           repairs ended them locally in 17 rounds, 2,885 s)
 REPAIR_SHRINK = 0.95      # extra factor on the needed speed reduction
-RETIME_WINDOW = 400       # a repair times this many grid points on each side again
+RETIME_WINDOW = 100       # a repair times this many grid points on each side again (400:
+#                           the same pawn's repairs took 1.5x longer, to the same timing)
 STRETCH_ROUNDS = 4        # then uniform slow-downs (speeds / s, filter width x s) ...
 STRETCH_SLACK = 1.05      # ... by this much more than the worst sample needs: resampled,
 #                           the finite differences move by a few per cent
