@@ -64,6 +64,7 @@ RETIME_WINDOW = 100       # a repair times this many grid points on each side ag
 STRETCH_ROUNDS = 4        # then uniform slow-downs (speeds / s, filter width x s) ...
 STRETCH_SLACK = 1.05      # ... by this much more than the worst sample needs: resampled,
 #                           the finite differences move by a few per cent
+FREE_SHARE = 0.8          # see first_speeds
 MIN_CAP_MM_S = 0.01       # no cap on du/dt goes below this
 USAGE_TARGET = 0.999      # every finite-difference ratio must end at or below this
 JOINT_SCALE = 1e3         # toppra sees joints in mrad or mm (see CappedPath)
@@ -247,7 +248,7 @@ def time_spline(path: JointSpline, limits: Limits, print_speed: float, sample_ra
     width = filter_width(limits, sample_rate)
     reach = max(1, int(math.ceil(print_speed * width / sample_rate / np.median(np.diff(grid)))))
     strikes = np.zeros(len(grid), dtype=int)
-    speeds = toppra_speeds(path, grid, caps, limits, print_speed, margin)
+    speeds = first_speeds(path, grid, caps, limits, print_speed, margin)
     progress(0.5)
     for rounds in range(1, REPAIR_ROUNDS + 1):
         u = jerk_pass(jerk_method, path, grid, speeds, sample_rate, limits, width, reach)
@@ -483,6 +484,27 @@ def toppra_speeds(path: JointSpline, grid: np.ndarray, caps: np.ndarray, limits:
             return np.maximum(speeds, 0.0)
     raise PlanError('time parameterisation failed: TOPP-RA found no feasible speed along the '
                     'joint path (a joint limit leaves no margin)')
+
+
+def first_speeds(path: JointSpline, grid: np.ndarray, caps: np.ndarray, limits: Limits,
+                 print_speed: float, margin: float) -> np.ndarray:
+    """TOPP-RA's du/dt (g,), run only on windows around the grid points where the caps bind.
+
+    Where the joints follow du/dt = cap with FREE_SHARE of their margin to spare (velocity,
+    and acceleration with the cap's own change along u), there and at both neighbours, the
+    caps are the time-optimal speed already; :func:`retimed` times the rest between them
+    (and the whole path where a window cannot keep its ends).
+    """
+    d1, d2 = np.abs(path(grid, 1)), path(grid, 2)
+    along = 0.5 * np.gradient(caps ** 2, grid)                    # d2u/dt2 at du/dt = cap
+    share = FREE_SHARE * margin
+    free = np.all((d1 * caps[:, None] <= share * limits.velocity) &
+                  (np.abs(d2 * caps[:, None] ** 2) + d1 * np.abs(along)[:, None]
+                   <= share * limits.acceleration), axis=1)
+    free = minimum_filter1d(free.astype(np.uint8), 3).astype(bool)
+    free[[0, -1]] = False                                          # from and to rest
+    start = np.where(free, caps, 0.0)
+    return retimed(path, grid, caps, ~free, start, limits, print_speed, margin)
 
 
 def retimed(path: JointSpline, grid: np.ndarray, caps: np.ndarray, changed: np.ndarray,
