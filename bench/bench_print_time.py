@@ -5,11 +5,11 @@ Print time against a slicer: robot motion per part analog and robot, beside Cura
 
 For every part analog (the bundled domed star STL and the generated sphere, icosahedron,
 spinning top, queen and 20 mm flat-top dome; issue 25's families: a 12 mm star with a 25 deg
-top, a 10 mm icosahedron, a 40 mm smooth spinning top, a 30 mm queen standing Z up and lying
-Y up) it plans the path at the default settings, then the UR5, the UR10 and the hexapod at
-their default placements, and prints: the bead length, the motion time, the motion time over
-CuraEngine's estimate at the same print speed (``/cura``), the bead rate over the
-print speed (``print_speed_ratio``), the share of the bead laid within +-5 % of the print speed,
+top, a 10 mm icosahedron, a 30 mm flat-top dome, a 20 mm queen standing Z up and lying Y up)
+it plans the path at the default settings, then the UR5, the UR10 and the hexapod at their
+default placements, and prints: the bead length, the motion time, the motion time over
+CuraEngine's estimate at the same print speed (``/cura``), the bead rate over the print speed
+(``print_speed_ratio``), the share of the bead laid within +-5 % of the print speed,
 the axis deviation from the layer normal (max, p95), the limit that binds where the nozzle is
 slow (and in which joint); and CuraEngine 4.13's print-time estimate (``;TIME_ELAPSED``) for the
 same STL at 0.4 mm layers and lines, 100 % infill, at its default speeds and at the robots'
@@ -19,7 +19,7 @@ With ``--jerk-methods fir,ruckig`` each robot runs once per jerk pass after TOPP
 timing's wall time (TOPP-RA, jerk pass and repairs).
 
 Run: .venv/bin/python bench/bench_print_time.py [--parts star,dome] [--robots ur5,hexapod]
-     [--no-cura] [--jerk-methods fir,ruckig]
+     [--no-cura] [--jerk-methods fir,ruckig] [--axis-method gaussian]
 """
 
 import argparse
@@ -42,16 +42,16 @@ PARTS = {'star': lambda: trimesh.load(SAMPLE), 'sphere': parts.sphere,
          'dome': parts.flat_top_dome,
          'star12': lambda: parts.domed_star(12.0, 12.0, 3.6, 0.8),     # top up to ~25 deg
          'ico10': lambda: parts.icosahedron(10.0, 0.4),
-         'top40': lambda: parts.spinning_top(40.0, 40.0, 1.0, 6.0),
-         'queen30': lambda: parts.queen(30.0, 36.0, 1.0),
-         'queen30_y': lambda: lying(parts.queen(30.0, 36.0, 1.0))}
+         'dome30': lambda: parts.flat_top_dome(30.0, 4.0, 4.0, 0.8),
+         'queen20': lambda: parts.queen(20.0, 24.0, 0.8),
+         'queen20_y': lambda: lying(parts.queen(20.0, 24.0, 0.8))}
 ROBOTS = ('ur5', 'ur10', 'hexapod')
 
 
-def lying(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    """Return the mesh turned so that its +Z becomes +Y: planned Y up, as the file says."""
+def lying(mesh: trimesh.Trimesh, angle: float = -math.pi / 2) -> trimesh.Trimesh:
+    """Return the mesh turned so that its +Z becomes +Y (planned Y up, as the file says)."""
     mesh = mesh.copy()
-    mesh.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0]))
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(angle, [1, 0, 0]))
     return mesh
 
 
@@ -71,11 +71,12 @@ def main() -> None:
     parser.add_argument('--robots', default=','.join(ROBOTS), help='comma-separated subset')
     parser.add_argument('--no-cura', action='store_true', help='skip CuraEngine')
     parser.add_argument('--jerk-methods', default='', help='e.g. fir,ruckig (default: YAML)')
+    parser.add_argument('--axis-method', default=None, help='least_acceleration | gaussian')
     args = parser.parse_args()
     unknown = sorted(set(args.parts.split(',')) - set(PARTS))
     if unknown:
         parser.error(f'unknown part {", ".join(unknown)}; choose from {", ".join(PARTS)}')
-    config = PlannerConfig.load()
+    config = PlannerConfig.load(axis_method=args.axis_method)
     methods = args.jerk_methods.split(',') if args.jerk_methods else [None]
     robots = {(name, method): load_robot(name, timing_jerk_method=method)
               for name in args.robots.split(',') for method in methods}
@@ -89,7 +90,9 @@ def main() -> None:
             part_config = config.with_overrides(up_axis='y') if name.endswith('_y') else config
             toolpath = plan_mesh(mesh, part_config).toolpath
             speed = next(iter(robots.values())).config.print_speed_mm_s
-            cura = (None, None) if args.no_cura else cura_seconds(mesh, name, Path(tmp), speed)
+            upright = lying(mesh, math.pi / 2) if name.endswith('_y') else mesh   # as printed
+            cura = (None, None) if args.no_cura else cura_seconds(upright, name, Path(tmp),
+                                                                  speed)
             for (robot_name, _), robot in robots.items():
                 start = time.perf_counter()
                 s = plan_joints(toolpath, robot).summary()
