@@ -11,7 +11,8 @@ default placements, and prints: the bead length, the motion time, the motion tim
 CuraEngine's estimate at the same print speed (``/cura``), the bead rate over the print speed
 (``print_speed_ratio``), the share of the bead laid within +-5 % of the print speed,
 the axis deviation from the layer normal (max, p95), the limit that binds where the nozzle is
-slow (and in which joint); and CuraEngine 4.13's print-time estimate (``;TIME_ELAPSED``) for the
+slow (in which joint, and what that joint would need at the print speed over its limit); and
+CuraEngine 4.13's print-time estimate (``;TIME_ELAPSED``) for the
 same STL at 0.4 mm layers and lines, 100 % infill, at its default speeds and at the robots'
 print speed (bench/cura.py; CuraEngine's paths are many separate layers with travel moves).
 With ``--jerk-methods fir,ruckig`` each robot runs once per jerk pass after TOPP-RA
@@ -99,7 +100,8 @@ def main() -> None:
                 worst = max(s['limit_usage'].values())
                 binding = s['binding']
                 where = (f'{binding["limit"]} {binding["joint"]} '
-                         f'({binding["share_of_slow_time"]:.0%}, layers {binding["layers"]})'
+                         f'({binding["share_of_slow_time"]:.0%}, layers {binding["layers"]}, '
+                         f'needs {binding["needed_over_limit"]:.1f}x)'
                          if 'limit' in binding else '-')
                 print(f'{name:12} {robot_name:8} {robot.config.timing_jerk_method:6} '
                       f'{worst:5.3f} {s["parameterisation_seconds"]:6.1f} {s["bead_mm"]:8.1f} '

@@ -72,7 +72,11 @@ def test_random_small_parts_near_the_middle_plan(toolpaths, robots):
             continue
         assert plan.report['limits_ok'] and plan.report['max_path_deviation_mm'] <= 0.1
         if plan.report['print_speed_ratio'] < 0.5:        # slow: the summary says why, where
-            assert {'limit', 'joint', 'layers'} <= set(plan.report['binding'])
+            binding = plan.report['binding']                # and what the print speed needs
+            assert {'limit', 'joint', 'layers'} <= set(binding)
+            assert binding['needed_over_limit'] == pytest.approx(
+                binding['needed_at_print_speed'] / binding['limit_value'])
+            assert binding['needed_over_limit'] > 0.5
     assert not failures, failures
 
 

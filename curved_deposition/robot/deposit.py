@@ -20,11 +20,12 @@ from curved_deposition.geometry.axis import axis_deviation_summary, unit
 from curved_deposition.geometry.frames import m_to_mm
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.robot.model import Robot
-from curved_deposition.robot.timing import Limits
+from curved_deposition.robot.timing import JointSpline, Limits, local_tool_ratio
 
 SPEED_BAND = 0.05          # "at print speed" means within +-5 % of it
 SLOW_SHARE = 0.95          # samples slower than this x the print speed are "slow"
 LIMIT_KINDS = ('velocity', 'acceleration', 'jerk')
+NEED_PERCENTILE = 95       # the demand figure: this percentile over the slow samples
 
 
 @dataclass(frozen=True)
@@ -135,6 +136,30 @@ def binding_limit(positions: np.ndarray, rate: float, limits: Limits, joint_name
     return {'slow_time_s': float(len(rows) / rate), 'limit': LIMIT_KINDS[kind],
             'joint': joint_names[joint], 'share_of_slow_time': float(counts[best] / len(rows)),
             'layers': [int(v) for v in top]}
+
+
+def demand_at_print_speed(binding: dict, spline: JointSpline, parameter: np.ndarray,
+                          slow: np.ndarray, limits: Limits, joint_names: tuple,
+                          print_speed: float) -> dict:
+    """Return what the binding joint needs to keep the print speed where the nozzle is slow.
+
+    At du/dt = print speed / (tool mm per mm of u) the joint's velocity, acceleration or jerk
+    along the spline is |dq/du| du/dt, |d2q/du2| du/dt^2 or |d3q/du3| du/dt^3 (the terms of a
+    changing du/dt left out). Returns its NEED_PERCENTILE over the slow samples (k-1,), the
+    limit and their ratio: above 1 the print speed is out of that joint's reach there.
+    """
+    if 'limit' not in binding:
+        return {}
+    order = LIMIT_KINDS.index(binding['limit']) + 1
+    joint = joint_names.index(binding['joint'])
+    u = parameter[np.flatnonzero(slow) + 1]
+    segment = spline.segment_of(u)
+    rate = print_speed / local_tool_ratio(spline, u, segment)
+    need = np.abs(spline(u, order)[:, joint]) * rate ** order
+    value = float(np.percentile(need, NEED_PERCENTILE))
+    limit = float((limits.velocity, limits.acceleration, limits.jerk)[order - 1][joint])
+    return {'needed_at_print_speed': value, 'limit_value': limit,
+            'needed_over_limit': value / limit}
 
 
 def point_times(toolpath: Toolpath, position: np.ndarray, times: np.ndarray) -> np.ndarray:

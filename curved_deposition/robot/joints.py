@@ -30,8 +30,8 @@ from curved_deposition.geometry.meshtools import segment_distances
 from curved_deposition.geometry.path import Toolpath
 from curved_deposition.outputs.poses import check_placement
 from curved_deposition.robot.deposit import (
-    axis_figures, between_points, binding_limit, Deposit, deposit, part_axes, path_point_of,
-    point_times, SLOW_SHARE, speed_figures)
+    axis_figures, between_points, binding_limit, demand_at_print_speed, Deposit, deposit,
+    part_axes, path_point_of, point_times, SLOW_SHARE, speed_figures)
 from curved_deposition.robot.ik import blend, position_axis_errors, Solver
 from curved_deposition.robot.model import load_robot, Robot
 from curved_deposition.robot.timing import (
@@ -169,7 +169,7 @@ def plan_joints(toolpath: Toolpath, robot: Union[str, Robot], progress: Optional
     report, rotations, tips = verify(robot, knots, refined, spline, timing, ik)
     position = path_point_of(timing.parameter, spline.u, *refined.spans())
     laid = deposit(path, rotations, tips, position, c.timing_sample_rate_hz)
-    report.update(deposit_report(robot, path, pose, timing, laid))
+    report.update(deposit_report(robot, path, pose, timing, laid, spline))
     report.update(knots=len(refined.q), path_points_skipped=int(n - refined.exact.sum()),
                   knots_inserted=int((~refined.exact).sum()), repeated_points=int((~keep).sum()),
                   timing_seconds=time.perf_counter() - start,
@@ -210,16 +210,22 @@ def take_points(toolpath: Toolpath, keep: np.ndarray) -> Toolpath:
 
 
 def deposit_report(robot: Robot, path: Toolpath, pose: np.ndarray, timing: Timing,
-                   laid: Deposit) -> dict:
-    """Speed, bead, axis and binding-limit figures of the timed trajectory."""
+                   laid: Deposit, spline: JointSpline) -> dict:
+    """Speed, bead, axis and binding-limit figures of the timed trajectory.
+
+    The binding limit also says what that joint would need at the print speed (spline).
+    """
     c = robot.config
     slow = laid.speed < SLOW_SHARE * c.print_speed_mm_s
     layer = path.layer[np.minimum(laid.point + 1, len(path.points) - 1)]
+    binding = binding_limit(timing.positions, c.timing_sample_rate_hz, robot.limits,
+                            robot.joint_names, slow, layer)
+    binding.update(demand_at_print_speed(binding, spline, timing.parameter, slow, robot.limits,
+                                         robot.joint_names, c.print_speed_mm_s))
     return {**speed_figures(laid, timing.duration, c.print_speed_mm_s),
             'depositing_length_mm': path.length_mm,
             **axis_figures(path, part_axes(robot, laid.rotations, pose), laid.position),
-            'binding': binding_limit(timing.positions, c.timing_sample_rate_hz, robot.limits,
-                                     robot.joint_names, slow, layer)}
+            'binding': binding}
 
 
 def path_targets(robot: Robot, toolpath: Toolpath,
