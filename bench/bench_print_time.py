@@ -41,7 +41,8 @@ SAMPLE = Path(__file__).resolve().parents[1] / 'samples' / 'domed_star.stl'
 PARTS = {'star': lambda: trimesh.load(SAMPLE), 'sphere': parts.sphere,
          'icosahedron': parts.icosahedron, 'top': parts.spinning_top, 'queen': parts.queen,
          'dome': parts.flat_top_dome,
-         'star12': lambda: parts.domed_star(12.0, 12.0, 3.6, 0.8),     # top up to ~25 deg
+         'star12': lambda: parts.domed_star(12.0, 12.0, 2.2, 0.8),     # 25 deg at the tips
+         'star12_steep': lambda: parts.domed_star(12.0, 12.0, 3.6, 0.8),   # 43 deg
          'ico10': lambda: parts.icosahedron(10.0, 0.4),
          'dome30': lambda: parts.flat_top_dome(30.0, 4.0, 4.0, 0.8),
          'queen20': lambda: parts.queen(20.0, 24.0, 0.8),
