@@ -8,8 +8,9 @@ import pytest
 from curved_deposition.errors import PlanError
 from curved_deposition.robot.model import load_robot
 from curved_deposition.robot.timing import (
-    filter_width, finite_difference_check, initial_caps, joint_spline, Limits, moving_average,
-    ruckig_profile, sample_profile, time_spline, timing_grid, toppra_speeds, usage)
+    filter_width, finite_difference_check, first_speeds, initial_caps, joint_spline, Limits,
+    moving_average, ruckig_profile, sample_profile, time_spline, timing_grid, toppra_speeds,
+    usage)
 
 LIMITS = Limits(lower=np.full(3, -3.0), upper=np.full(3, 3.0), velocity=np.array([1.0, 1.0, 2.0]),
                 acceleration=np.array([2.0, 2.0, 4.0]), jerk=np.array([20.0, 20.0, 40.0]))
@@ -157,3 +158,14 @@ def test_ruckig_profile_never_outruns_toppra():
 def test_an_unknown_jerk_method_is_one_clear_error():
     with pytest.raises(PlanError, match="jerk_method 'rukig' is not one of fir, ruckig"):
         load_robot('ur5', timing_jerk_method='rukig')
+
+
+def test_first_pass_around_the_binding_caps_equals_toppra_on_the_whole_path(timed):
+    """Windows around the kink and the ends give TOPP-RA's speeds; the rest runs at the cap."""
+    _, spline, _ = timed
+    grid = timing_grid(spline)
+    caps = initial_caps(spline, grid, LIMITS, 20.0)
+    whole = toppra_speeds(spline, grid, caps, LIMITS, 20.0, 0.95)
+    windowed = first_speeds(spline, grid, caps, LIMITS, 20.0, 0.95)
+    np.testing.assert_allclose(windowed, whole, rtol=1e-6, atol=1e-6 * whole.max())
+    assert np.mean(np.isclose(whole, caps, rtol=1e-3)) > 0.3      # the caps bind there
