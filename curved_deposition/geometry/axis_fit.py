@@ -13,8 +13,8 @@ come out as (tension) splines. The field g is solved on a uniform arc-length gri
 Cholesky solve; the cones are met by an iterated exterior penalty (:meth:`GridFit.fit`), then
 by projection onto them, so every axis is inside exactly. Flat layers (every normal exactly
 +Z) get a cone of zero: their axis is +Z and the wrist stays still. On the bundled star and a
-12 mm star with a 25 deg top the UR5 ran 25.3 s and 58 s with this field, 26.1 s and 124 s with
-the Gaussian one (:func:`.axis.smooth_axes`, ``axis_method: gaussian``).
+12 mm star 43 deg steep at its tips the UR5 ran 25.3 s and 58 s with this field, 26.1 s and
+124 s with the Gaussian one (:func:`.axis.smooth_axes`, ``axis_method: gaussian``).
 """
 
 import math
