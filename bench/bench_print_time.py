@@ -33,7 +33,7 @@ import trimesh
 
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
-from curved_deposition.pipeline import plan_mesh
+from curved_deposition.pipeline import plan_file, plan_mesh
 from curved_deposition.robot.joints import plan_joints
 from curved_deposition.robot.model import load_robot
 
@@ -66,6 +66,15 @@ def cura_seconds(mesh: trimesh.Trimesh, name: str, folder: Path, speed: float) -
             slice_stl(stl, folder / 'print_speed', speed_mm_s=speed).print_s)
 
 
+def planned(mesh: trimesh.Trimesh, name: str, config: PlannerConfig, folder: Path):
+    """Plan the part; a ``_y`` part from an STL file read Y up (the loader turns it Z up)."""
+    if not name.endswith('_y'):
+        return plan_mesh(mesh, config)
+    stl = folder / f'{name}_file.stl'
+    mesh.export(stl)
+    return plan_file(stl, config.with_overrides(up_axis='y'))
+
+
 def main() -> None:
     """Print one row per part and robot."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -89,8 +98,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.parts.split(','):
             mesh = PARTS[name]()
-            part_config = config.with_overrides(up_axis='y') if name.endswith('_y') else config
-            toolpath = plan_mesh(mesh, part_config).toolpath
+            toolpath = planned(mesh, name, config, Path(tmp)).toolpath
             speed = next(iter(robots.values())).config.print_speed_mm_s
             upright = lying(mesh, math.pi / 2) if name.endswith('_y') else mesh   # as printed
             cura = (None, None) if args.no_cura else cura_seconds(upright, name, Path(tmp),
