@@ -30,6 +30,12 @@ SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
 SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
 NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used
+SPUR_REACH = 0.4   # a tip's spur runs this share of the bare wedge beyond the tip's bead
+SPUR_MIN = 0.5    # a wedge shorter than this × spacing beyond the tip's bead gets no spur
+TIP_TURN = 100.0   # a ring turning by more than this (degrees) between its arms has a tip
+TIP_ARMS = 1.0     # a tip's arms are measured this × spacing either side of it
+WEDGE_STEP = 0.05  # the wedge beyond a tip is probed this × spacing apart
+WEDGE_MAX = 4.0    # and at most this many spacings out
 NEXT_CORNER = np.array([1, 2, 0])                   # edge i of a face runs corner i -> i + 1
 CROSSED_EDGES = np.array([[1, 2], [0, 2], [0, 1]])  # the edges an iso-line crosses, by the other
 
@@ -114,6 +120,113 @@ def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spac
         if loops:
             levels.append(loops)
     return levels
+
+
+def polygon_edges(polygons: Sequence[Polygon]) -> Tuple[np.ndarray, np.ndarray]:
+    """Return the edges of polygons' outlines and holes as segment ends a, b (k, 2), mm."""
+    loops = [np.asarray(ring.coords)[:-1] for poly in polygons
+             for ring in [poly.exterior, *poly.interiors]]
+    return (np.concatenate(loops), np.concatenate([np.roll(loop, -1, axis=0) for loop in loops]))
+
+
+def tip_spurs(levels: List[List[np.ndarray]], rim: Tuple[np.ndarray, np.ndarray],
+              spacing: float) -> Tuple[List[List[np.ndarray]], float]:
+    """Give each sharp ring tip an out-and-back spur into the bare wedge beyond its bead.
+
+    Where a ring has a sharp corner (a star arm's rings, half-angle a), the next ring out (or
+    the rim) runs s / sin(a) beyond it along the bisector, so the wedge between the tip's
+    rounded bead end and the outer bead's sides is left bare on every layer (stacked: a hole
+    in the top surface).  The bisector is probed outwards from the bead end until another
+    bead (any ring's samples within half a spacing) or the rim is reached; a spur of
+    SPUR_REACH of that bare length fills most of the wedge's area (at 18° half-angle 85 % for
+    1.3 s² of bead).  ``rim``: the piece's boundary edges as segment ends a, b (k, d); loops
+    are (m, d) in the coordinates they were traced in, as the rim.  Returns the levels and
+    the length the spurs add (out and back), mm.
+    """
+    loops = [loop for level in levels for loop in level]
+    if not loops or not len(rim[0]):
+        return levels, 0.0
+    step = WEDGE_STEP * spacing
+    samples = [sample_segments(loop, np.roll(loop, -1, axis=0), step) for loop in loops]
+    owner = np.repeat(np.arange(len(loops)), [len(p) for p in samples])
+    beads, walls = cKDTree(np.concatenate(samples)), cKDTree(sample_segments(*rim, step))
+    spurred = [_spurred(loop, i, beads, owner, walls, spacing) for i, loop in enumerate(loops)]
+    added = sum(_length(new) - _length(old) for new, old in zip(spurred, loops))
+    sizes = np.cumsum([0] + [len(level) for level in levels])
+    return [spurred[a:b] for a, b in zip(sizes[:-1], sizes[1:])], float(added)
+
+
+def _length(loop: np.ndarray) -> float:
+    """Length of a closed loop (m, d), mm."""
+    return float(np.linalg.norm(np.diff(loop, axis=0, append=loop[:1]), axis=1).sum())
+
+
+def _spurred(loop: np.ndarray, index: int, beads: cKDTree, owner: np.ndarray, walls: cKDTree,
+             spacing: float) -> np.ndarray:
+    """Return ring ``index`` (m, d) with a spur at each of its tips that leaves a bare wedge.
+
+    A tip's bisector is probed from its bead's end outwards: the wedge is bare until another
+    ring's samples (``beads``, by ``owner``) come within half a spacing, or the rim
+    (``walls``) is reached or passed.
+    """
+    tips, directions = _tips(loop, spacing)
+    if not len(tips):
+        return loop
+    out = np.arange(1, int(WEDGE_MAX / WEDGE_STEP) + 1) * WEDGE_STEP * spacing + 0.5 * spacing
+    probes = loop[tips][:, None] + out[None, :, None] * directions[:, None]   # (t, k, d)
+    flat = probes.reshape(-1, loop.shape[1])
+    near, which = beads.query(flat, k=8, distance_upper_bound=0.5 * spacing)
+    hit = which < len(owner)
+    hit[hit] = owner[which[hit]] != index
+    rim = walls.query(flat)[0].reshape(probes.shape[:2])
+    passed = np.diff(rim, axis=1, prepend=np.inf) > 0
+    covered = hit.any(axis=1).reshape(probes.shape[:2]) | passed | (rim <= WEDGE_STEP * spacing)
+    covered[:, -1] = True
+    bare = out[np.argmax(covered, axis=1)] - 0.5 * spacing   # bare length beyond the bead end
+    keep = bare >= SPUR_MIN * spacing
+    if not keep.any():
+        return loop
+    pieces, last = [], 0
+    for tip, direction, length in zip(tips[keep], directions[keep], bare[keep]):
+        pieces += [loop[last:tip + 1], loop[tip] + SPUR_REACH * length * direction, loop[tip]]
+        last = tip + 1
+    pieces.append(loop[last:])
+    return np.vstack([np.atleast_2d(p) for p in pieces])
+
+
+def _tips(loop: np.ndarray, spacing: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Sharp corners of a closed loop (m, d): vertex indices (t,) and unit bisectors (t, d).
+
+    The turn at a vertex is measured between the loop's points TIP_ARMS spacings before and
+    after it, so a tip rounded over a few traced vertices counts once, at its sharpest vertex; the
+    bisector points out of the tip (incoming direction less outgoing).
+    """
+    closed = np.vstack([loop, loop[:1]])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
+    length = arc[-1]
+    if length < 4 * spacing:
+        return np.zeros(0, dtype=int), np.zeros((0, loop.shape[1]))
+    here = arc[:-1]
+
+    def at(s):
+        s = np.mod(s, length)
+        return np.column_stack([np.interp(s, arc, closed[:, c]) for c in range(loop.shape[1])])
+    before, after = at(here - TIP_ARMS * spacing), at(here + TIP_ARMS * spacing)
+    incoming, outgoing = _units(loop - before), _units(after - loop)
+    turn = np.degrees(np.arccos(np.clip(np.einsum('ij,ij->i', incoming, outgoing), -1, 1)))
+    sharp = turn > TIP_TURN
+    best = sharp & (turn >= np.maximum(np.roll(turn, 1), np.roll(turn, -1)))
+    tips = np.flatnonzero(best)
+    if len(tips) > 1:          # one tip per corner: a later one within a spacing is the same
+        keep = np.concatenate([[True], np.diff(here[tips]) > spacing])
+        tips = tips[keep]
+    return tips, _units(incoming[tips] - outgoing[tips])
+
+
+def _units(vectors: np.ndarray) -> np.ndarray:
+    """Rows (k, d) scaled to unit length (zero rows stay zero)."""
+    norms = np.linalg.norm(vectors, axis=1, keepdims=True)
+    return np.divide(vectors, norms, out=np.zeros_like(vectors), where=norms > 0)
 
 
 def _level_bands(faces: np.ndarray, field: np.ndarray,

@@ -353,6 +353,16 @@ def _same(job: FillJob, other: FillJob) -> bool:
                for a, b in zip(job, other))
 
 
+def shows(layer: Layer, height: float) -> bool:
+    """Tell whether a layer is a top skin: a curved layer within its slab of the surface.
+
+    Its rings' tips are spurred (``fill.tip_spurs``): the bare wedges beyond sharp ring tips
+    are holes in the top surface there, and only there are they worth their bead.
+    """
+    return layer.kind == 'curved' and layer.depth_mm is not None and \
+        layer.depth_mm < layer.slab_mm(height)
+
+
 def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Rings:
     """Return the piece's rings at the spacing whose rings lay its slab's volume best.
 
@@ -368,14 +378,16 @@ def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Ring
     """
     spacing, height = config.path_spacing_mm, config.layer_height_mm
     target = piece.area_mm2 * layer.slab_mm(height) / (spacing * height)
-    own = Rings(piece.rings(layer.ring_spacing(spacing, height)), spacing, piece.place)
-    if abs(own.length_mm - target) <= FIT_TOLERANCE * target:
+    apart, spurs = layer.ring_spacing(spacing, height), shows(layer, height)
+    own = Rings(piece.rings(apart, spurs), spacing, piece.place)
+    if abs(own.length_mm - piece.spur_mm(apart) - target) <= FIT_TOLERANCE * target:
         return own
-    found = [own] + [Rings(piece.rings(apart), spacing, piece.place)
-                     for apart in spacing * np.linspace(RING_SQUEEZE, RING_STRETCH,
-                                                        SPACING_TRIES)]
-    return min((r for r in found if r.walks <= own.walks and r.widest_level <= own.widest_level),
-               key=lambda r: abs(r.length_mm - target))
+    found = [(own, apart)] + [(Rings(piece.rings(a, spurs), spacing, piece.place), a)
+                              for a in spacing * np.linspace(RING_SQUEEZE, RING_STRETCH,
+                                                             SPACING_TRIES)]
+    return min(((r, a) for r, a in found
+                if r.walks <= own.walks and r.widest_level <= own.widest_level),
+               key=lambda ra: abs(ra[0].length_mm - piece.spur_mm(ra[1]) - target))[0]
 
 
 def _off_seam(seam: Optional[np.ndarray], end: Optional[np.ndarray], reach: float) -> bool:

@@ -25,11 +25,12 @@ from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.fill import boundary_distance, geodesic_rings, offset_rings
+from curved_deposition.geometry.fill import polygon_edges, tip_spurs
 from curved_deposition.geometry.flatten import flatten, is_injective, perimeter_distortion
 from curved_deposition.geometry.flatten import signed_areas
 from curved_deposition.geometry.layers import clip_mesh, Layer, split_pinched_vertices
 from curved_deposition.geometry.mapping import FlatMap, PlaneLift, SurfaceNormals
-from curved_deposition.geometry.meshtools import components_and_rim
+from curved_deposition.geometry.meshtools import boundary_edges, components_and_rim
 from curved_deposition.geometry.meshtools import triangle_areas
 
 LOG = logging.getLogger(__name__)
@@ -53,8 +54,8 @@ class LayerPiece:
     boundary_distance: Optional[np.ndarray] = None
     normals: Optional[np.ndarray] = None
 
-    def rings(self, spacing: float) -> List[List[np.ndarray]]:
-        """Ring levels, computed once per spacing.
+    def rings(self, spacing: float, spurs: bool = False) -> List[List[np.ndarray]]:
+        """Ring levels, computed once per spacing; with ``spurs``, tips spurred (``tip_spurs``).
 
         Geodesic iso-lines where a boundary distance is known (traced in 3D, or on the flat map
         when there is one), else flat offsets.
@@ -66,7 +67,23 @@ class LayerPiece:
                 where = self.vertices if self.uv is None else self.uv
                 self._rings[spacing] = geodesic_rings(where, self.faces, self.boundary_distance,
                                                       spacing, self.vertices)
-        return self._rings[spacing]
+        if not spurs:
+            return self._rings[spacing]
+        if (spacing, 'spurs') not in self._rings:
+            self._rings[spacing, 'spurs'] = tip_spurs(self._rings[spacing], self._rim(), spacing)
+        return self._rings[spacing, 'spurs'][0]
+
+    def spur_mm(self, spacing: float) -> float:
+        """Length the tips' spurs add to the rings at ``spacing``, mm (0 before they are made)."""
+        return self._rings.get((spacing, 'spurs'), (None, 0.0))[1]
+
+    def _rim(self) -> Tuple[np.ndarray, np.ndarray]:
+        """Return the piece's outline as segment ends a, b (k, d), where its rings are traced."""
+        if self.boundary_distance is None:
+            return polygon_edges(self.polygons)
+        where = self.vertices if self.uv is None else self.uv
+        edges = boundary_edges(self.faces)
+        return where[edges[:, 0]], where[edges[:, 1]]
 
     @property
     def area_mm2(self) -> float:
