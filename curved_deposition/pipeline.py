@@ -26,7 +26,7 @@ from curved_deposition.geometry.decompose import decompose
 from curved_deposition.geometry.layers import Layer, Share
 from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import (
-    fill_layer, fill_layers, FillJob, fitted_rings, join_layers, LayerPath, Toolpath)
+    fill_layer, fill_layers, FillJob, fitted_rings, join_layers, LayerPath, skin_layers, Toolpath)
 from curved_deposition.geometry.pieces import layer_pieces
 from curved_deposition.geometry.shell import plan_shell, ShellPath
 from curved_deposition.geometry.surface_error import (layer_bead_sizes, toolpath_beads,
@@ -106,9 +106,10 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
     with parallel.Pool(layer_workers(mesh, config), PRELOAD) as pool:
         share = Share(lambda fn, jobs: pool.run(fn, jobs, lambda _: None), pool.width)
         layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify, share)
-        stats, candidates, sizes = all_rings(layers, config, clock, notify, pool)
+        skins = skin_layers(layers, mesh, config.layer_height_mm)
+        stats, candidates, sizes = all_rings(layers, config, clock, notify, pool, skins)
         paths = fill_layers(layers, candidates, sizes, config, clock, notify,
-                            LayerFill(pool, layers, config, clock), ahead=pool.shared)
+                            LayerFill(pool, layers, config, clock, skins), ahead=pool.shared)
     if not paths:
         raise PlanError('no layer is wide enough for one bead: the part is smaller than the '
                         f'nozzle ({config.path_spacing_mm} mm spacing)')
@@ -147,7 +148,8 @@ def layer_workers(mesh: trimesh.Trimesh, config: PlannerConfig) -> int:
 
 
 def all_rings(layers: List[Layer], config: PlannerConfig, clock: StageClock, notify: Progress,
-              pool: parallel.Pool) -> Tuple[List[dict], List[np.ndarray], List[np.ndarray]]:
+              pool: parallel.Pool, skins: List[bool]
+              ) -> Tuple[List[dict], List[np.ndarray], List[np.ndarray]]:
     """Every layer's stats, ring samples (where its walk may start) and their counts per ring.
 
     Layers are independent once built, so the pool's processes share them; each keeps the
@@ -156,23 +158,23 @@ def all_rings(layers: List[Layer], config: PlannerConfig, clock: StageClock, not
     charged to the stages in proportion to the time the layers spent in each.
     """
     start = time.perf_counter()
-    jobs = [(pool.token, i, layer, config) for i, layer in enumerate(layers)]
+    jobs = [(pool.token, i, layer, config, skins[i]) for i, layer in enumerate(layers)]
     done = pool.run(layer_work, jobs, lambda fraction: notify('flatten', fraction))
     _charge(clock, [d[2] for d in done], time.perf_counter() - start)
     return [d[0] for d in done], [d[1] for d in done], [d[3] for d in done]
 
 
-def layer_work(job: Tuple[str, int, Layer, PlannerConfig]
+def layer_work(job: Tuple[str, int, Layer, PlannerConfig, bool]
                ) -> Tuple[dict, np.ndarray, Dict[str, float], np.ndarray]:
     """One layer's stats, ring samples, seconds per stage and samples per ring.
 
     Its pieces and rings are kept in this process for its fill (``fill_work``).
     """
-    token, key, layer, config = job
+    token, key, layer, config, skin = job
     clock = StageClock()
     start = time.perf_counter()
     pieces, info = layer_pieces(layer, config, clock)
-    rings = [clock.run('fill', fitted_rings, piece, layer, config) for piece in pieces]
+    rings = [clock.run('fill', fitted_rings, piece, layer, config, skin) for piece in pieces]
     clock.seconds['fill'] += time.perf_counter() - start - sum(clock.seconds.values())
     parallel.keep(token, key, (pieces, rings))
     points = np.concatenate([r.points for r in rings] or [np.zeros((0, 3))])
@@ -184,16 +186,18 @@ class LayerFill:
     """Fills layers (``fill_layers``' jobs) in the processes that made their rings."""
 
     def __init__(self, pool: parallel.Pool, layers: List[Layer], config: PlannerConfig,
-                 clock: StageClock) -> None:
+                 clock: StageClock, skins: List[bool]) -> None:
         """Fill ``layers`` with ``pool``, whose last run made their rings; time goes to clock."""
         self.pool, self.layers, self.config, self.clock = pool, layers, config, clock
+        self.skins = skins
 
     def __call__(self, jobs: List[FillJob], progress: Callable[[float], None]
                  ) -> List[Optional[LayerPath]]:
         """Return each job's layer path (None for a layer without rings)."""
         start = time.perf_counter()
         done = self.pool.run_where(fill_work, [
-            (i, (self.pool.token, i, self.layers[i], self.config, *rest)) for i, *rest in jobs],
+            (i, (self.pool.token, i, self.layers[i], self.config, self.skins[i], *rest))
+            for i, *rest in jobs],
             progress)
         _charge(self.clock, [d[1] for d in done], time.perf_counter() - start)
         return [d[0] for d in done]
@@ -201,9 +205,9 @@ class LayerFill:
 
 def fill_work(job: tuple) -> Tuple[Optional[LayerPath], Dict[str, float]]:
     """Fill one layer from the pieces and rings kept here (made again where a helper died)."""
-    token, key, layer, config, start, arrive, leave = job
+    token, key, layer, config, _, start, arrive, leave = job
     if parallel.kept(token, key) is None:
-        layer_work(job[:4])
+        layer_work(job[:5])
     pieces, rings = parallel.kept(token, key)
     clock = StageClock()
     path = fill_layer(pieces, rings, layer.index, config, start, clock, arrive, leave)

@@ -10,6 +10,7 @@ from shapely.ops import unary_union
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.fill import offset_rings, polygon_edges, tip_spurs
+from curved_deposition.geometry.path import skin_layers
 from curved_deposition.pipeline import plan_mesh
 
 SPACING = 0.4
@@ -56,5 +57,18 @@ def test_the_domed_star_top_has_no_medial_axis_holes():
     plan = plan_mesh(parts.domed_star(), PlannerConfig.load())
     top = plan.summary['top_surface']
     assert top['p95'] <= 0.1, top
+    assert abs(plan.summary['volume_ratio'] - 1.0) <= 0.03
+    assert plan.summary['travel_moves'] == 0
+
+
+def test_a_flat_star_top_is_its_last_layer_and_has_no_medial_axis_holes():
+    # before the spurs: mean 0.034 mm, 4 % of the top bare through every layer
+    plane, faces, _ = parts.star_triangulation(10.0, 13.0, 0.35)
+    mesh = parts.height_field_prism(plane, faces, np.full(len(plane), 2.0), 0.35)
+    config = PlannerConfig.load()
+    plan = plan_mesh(mesh, config)
+    skins = skin_layers(plan.layers, plan.part, config.layer_height_mm)
+    assert skins == [False] * (len(plan.layers) - 1) + [True]
+    assert plan.summary['top_surface']['mean'] <= 0.025, plan.summary['top_surface']
     assert abs(plan.summary['volume_ratio'] - 1.0) <= 0.03
     assert plan.summary['travel_moves'] == 0

@@ -30,8 +30,8 @@ SLIVER_WIDTH = 0.1  # offset results narrower than this fraction of the step are
 CORE_BAND = 0.25   # a core wider than this × spacing beyond the last ring band gets one more ring
 SATELLITE = 3.0    # a loop shorter than this many spacings beside a longer one is a ripple
 NEAR_RIM = 1.5     # within this many spacings of the rim the straight rim distance is used
-SPUR_REACH = 0.4   # a tip's spur runs this share of the bare wedge beyond the tip's bead
-SPUR_MIN = 0.5    # a wedge shorter than this × spacing beyond the tip's bead gets no spur
+SPUR_REACH = 0.35  # a tip's spur runs this share of the bare wedge beyond the tip's bead
+SPUR_MIN = 0.5     # a wedge shorter than this × spacing beyond the tip's bead gets no spur
 TIP_TURN = 100.0   # a ring turning by more than this (degrees) between its arms has a tip
 TIP_ARMS = 1.0     # a tip's arms are measured this × spacing either side of it
 WEDGE_STEP = 0.05  # the wedge beyond a tip is probed this × spacing apart
@@ -137,9 +137,10 @@ def tip_spurs(levels: List[List[np.ndarray]], rim: Tuple[np.ndarray, np.ndarray]
     the rim) runs s / sin(a) beyond it along the bisector, so the wedge between the tip's
     rounded bead end and the outer bead's sides is left bare on every layer (stacked: a hole
     in the top surface).  The bisector is probed outwards from the bead end until another
-    bead (any ring's samples within half a spacing) or the rim is reached; a spur of
-    SPUR_REACH of that bare length fills most of the wedge's area (at 18° half-angle 85 % for
-    1.3 s² of bead).  ``rim``: the piece's boundary edges as segment ends a, b (k, d); loops
+    ring's bead (its samples within half a spacing) or the rim is reached; a spur of
+    SPUR_REACH of that bare length fills most of the wedge's area (at 18° half-angle about
+    60 % of 0.46 s² for 0.8 s² of bead: the bead is wider than the wedge, and goes out and
+    back).  ``rim``: the piece's boundary edges as segment ends a, b (k, d); loops
     are (m, d) in the coordinates they were traced in, as the rim.  Returns the levels and
     the length the spurs add (out and back), mm.
     """

@@ -8,6 +8,7 @@ from typing import Callable, List, Optional, Tuple
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
+import trimesh
 
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
@@ -74,6 +75,7 @@ class Toolpath:
 
 MAX_SEAMS = 256  # candidate start points per layer for the seam search
 SPACING_TRIES = 5  # ring spacings tried across the bead's spread when fitting a piece's rings
+HORIZONTAL = 0.999  # an upward face with a larger normal z is a horizontal top
 FIT_TOLERANCE = 0.03  # a piece whose rings miss its slab volume by more has its spacing fitted
 CHORD_TOLERANCE = 0.025  # x spacing: how far a thinned walk may stray from its samples
 THIN_STEP = 0.95  # x spacing: the longest move thinning makes (densify splits longer ones)
@@ -353,17 +355,28 @@ def _same(job: FillJob, other: FillJob) -> bool:
                for a, b in zip(job, other))
 
 
-def shows(layer: Layer, height: float) -> bool:
-    """Tell whether a layer is a top skin: a curved layer within its slab of the surface.
+def skin_layers(layers: List[Layer], mesh: trimesh.Trimesh, height: float) -> List[bool]:
+    """Tell which layers are top skins: a layer's rings get tip spurs there (``tip_spurs``).
 
-    Its rings' tips are spurred (``fill.tip_spurs``): the bare wedges beyond sharp ring tips
-    are holes in the top surface there, and only there are they worth their bead.
+    The bare wedges beyond sharp ring tips are holes in the top surface where a layer shows,
+    and only there are they worth their bead: a curved layer within its slab of the surface,
+    or a flat layer whose slab reaches a horizontal upward face of the part.
     """
-    return layer.kind == 'curved' and layer.depth_mm is not None and \
-        layer.depth_mm < layer.slab_mm(height)
+    normals = mesh.face_normals
+    tops = np.sort(mesh.triangles_center[normals[:, 2] >= HORIZONTAL, 2])
+    skins = []
+    for layer in layers:
+        slab = layer.slab_mm(height)
+        if layer.kind == 'curved':
+            skins.append(layer.depth_mm is not None and layer.depth_mm < slab)
+        else:
+            above = np.searchsorted(tops, layer.height_mm, side='right')
+            skins.append(bool(above < len(tops) and tops[above] <= layer.height_mm + slab))
+    return skins
 
 
-def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Rings:
+def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig,
+                 skin: bool = False) -> Rings:
     """Return the piece's rings at the spacing whose rings lay its slab's volume best.
 
     A narrow piece holds a whole number of rings, so the layer's spacing alone
@@ -378,11 +391,11 @@ def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Ring
     """
     spacing, height = config.path_spacing_mm, config.layer_height_mm
     target = piece.area_mm2 * layer.slab_mm(height) / (spacing * height)
-    apart, spurs = layer.ring_spacing(spacing, height), shows(layer, height)
-    own = Rings(piece.rings(apart, spurs), spacing, piece.place)
+    apart = layer.ring_spacing(spacing, height)
+    own = Rings(piece.rings(apart, skin), spacing, piece.place)
     if abs(own.length_mm - piece.spur_mm(apart) - target) <= FIT_TOLERANCE * target:
         return own
-    found = [(own, apart)] + [(Rings(piece.rings(a, spurs), spacing, piece.place), a)
+    found = [(own, apart)] + [(Rings(piece.rings(a, skin), spacing, piece.place), a)
                               for a in spacing * np.linspace(RING_SQUEEZE, RING_STRETCH,
                                                              SPACING_TRIES)]
     return min(((r, a) for r, a in found
