@@ -52,6 +52,11 @@ def test_a_round_outline_gets_no_spurs():
     assert all(np.array_equal(a, b) for la, lb in zip(plain, spurred) for a, b in zip(la, lb))
 
 
+def test_a_piece_without_outline_keeps_its_rings():
+    levels = [[np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])]]
+    assert tip_spurs(levels, polygon_edges([]), SPACING) == (levels, 0.0)
+
+
 def test_the_domed_star_top_has_no_medial_axis_holes():
     # before the spurs: p95 0.18 mm (holes along the arms' bisectors, through the top skin)
     plan = plan_mesh(parts.domed_star(), PlannerConfig.load())

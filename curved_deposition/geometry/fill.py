@@ -124,8 +124,10 @@ def geodesic_rings(uv: np.ndarray, faces: np.ndarray, distance: np.ndarray, spac
 
 def polygon_edges(polygons: Sequence[Polygon]) -> Tuple[np.ndarray, np.ndarray]:
     """Return the edges of polygons' outlines and holes as segment ends a, b (k, 2), mm."""
-    loops = [np.asarray(ring.coords)[:-1] for poly in polygons
+    loops = [np.asarray(ring.coords)[:-1, :2] for poly in polygons
              for ring in [poly.exterior, *poly.interiors]]
+    if not loops:
+        return np.zeros((0, 2)), np.zeros((0, 2))
     return (np.concatenate(loops), np.concatenate([np.roll(loop, -1, axis=0) for loop in loops]))
 
 
