@@ -8,6 +8,7 @@ from typing import Callable, List, Optional, Tuple
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
+import trimesh
 
 from curved_deposition.clock import StageClock
 from curved_deposition.config import PlannerConfig
@@ -75,6 +76,7 @@ class Toolpath:
 
 MAX_SEAMS = 256  # candidate start points per layer for the seam search
 SPACING_TRIES = 5  # ring spacings tried across the bead's spread when fitting a piece's rings
+HORIZONTAL = 0.999  # an upward face with a larger normal z is a horizontal top
 FIT_TOLERANCE = 0.03  # a piece whose rings miss its slab volume by more has its spacing fitted
 CHORD_TOLERANCE = 0.025  # x spacing: how far a thinned walk may stray from its samples
 THIN_STEP = 0.95  # x spacing: the longest move thinning makes (densify splits longer ones)
@@ -369,7 +371,28 @@ def _same(job: FillJob, other: FillJob) -> bool:
                for a, b in zip(job, other))
 
 
-def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Rings:
+def skin_layers(layers: List[Layer], mesh: trimesh.Trimesh, height: float) -> List[bool]:
+    """Tell which layers are top skins: a layer's rings get tip spurs there (``tip_spurs``).
+
+    The bare wedges beyond sharp ring tips are holes in the top surface where a layer shows,
+    and only there are they worth their bead: a curved layer within its slab of the surface,
+    or a flat layer whose slab reaches a horizontal upward face of the part.
+    """
+    normals = mesh.face_normals
+    tops = np.sort(mesh.triangles_center[normals[:, 2] >= HORIZONTAL, 2])
+    skins = []
+    for layer in layers:
+        slab = layer.slab_mm(height)
+        if layer.kind == 'curved':
+            skins.append(layer.depth_mm is not None and layer.depth_mm < slab)
+        else:
+            above = np.searchsorted(tops, layer.height_mm, side='right')
+            skins.append(bool(above < len(tops) and tops[above] <= layer.height_mm + slab))
+    return skins
+
+
+def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig,
+                 skin: bool = False) -> Rings:
     """Return the piece's rings at the spacing whose rings lay its slab's volume best.
 
     A narrow piece holds a whole number of rings, so the layer's spacing alone
@@ -384,14 +407,16 @@ def fitted_rings(piece: LayerPiece, layer: Layer, config: PlannerConfig) -> Ring
     """
     spacing, height = config.path_spacing_mm, config.layer_height_mm
     target = piece.area_mm2 * layer.slab_mm(height) / (spacing * height)
-    own = Rings(piece.rings(layer.ring_spacing(spacing, height)), spacing, piece.place)
-    if abs(own.length_mm - target) <= FIT_TOLERANCE * target:
+    apart = layer.ring_spacing(spacing, height)
+    own = Rings(piece.rings(apart, skin), spacing, piece.place)
+    if abs(own.length_mm - piece.spur_mm(apart) - target) <= FIT_TOLERANCE * target:
         return own
-    found = [own] + [Rings(piece.rings(apart), spacing, piece.place)
-                     for apart in spacing * np.linspace(RING_SQUEEZE, RING_STRETCH,
-                                                        SPACING_TRIES)]
-    return min((r for r in found if r.walks <= own.walks and r.widest_level <= own.widest_level),
-               key=lambda r: abs(r.length_mm - target))
+    found = [(own, apart)] + [(Rings(piece.rings(a, skin), spacing, piece.place), a)
+                              for a in spacing * np.linspace(RING_SQUEEZE, RING_STRETCH,
+                                                             SPACING_TRIES)]
+    return min(((r, a) for r, a in found
+                if r.walks <= own.walks and r.widest_level <= own.widest_level),
+               key=lambda ra: abs(ra[0].length_mm - piece.spur_mm(ra[1]) - target))[0]
 
 
 def _off_seam(seam: Optional[np.ndarray], end: Optional[np.ndarray], reach: float) -> bool:
