@@ -427,6 +427,89 @@ def y_sheet(stem_width: float = 8.0, stem_height: float = 10.0, height: float = 
     return wavy_panel(shapely.union_all([stem, *arms]), wave_amplitude, wavelength, edge_mm)
 
 
+def spiral_sheet(turns: float = 1.5, inner_radius: float = 5.0, pitch: float = 6.0,
+                 height: float = 10.0, edge_mm: float = 0.8) -> trimesh.Trimesh:
+    """Return a vertical sheet standing on z = 0 along an Archimedean spiral (a scroll).
+
+    The spiral's radius grows from ``inner_radius`` by ``pitch`` mm per turn.
+    """
+    theta = np.linspace(0.0, 2.0 * math.pi * turns, PROFILE_SAMPLES * max(1, math.ceil(turns)))
+    radius = inner_radius + pitch * theta / (2.0 * math.pi)
+    curve = resample([np.column_stack([radius * np.cos(theta), radius * np.sin(theta)])],
+                     edge_mm)
+    return grid_sheet(np.column_stack([curve, np.zeros(len(curve))]),
+                      np.linspace(0.0, height, max(1, math.ceil(height / edge_mm)) + 1),
+                      closed=False)
+
+
+def sea_shell(size: float = 30.0, whorls: float = 3.0, growth: float = 0.1,
+              tube: float = 0.35, drop: float = 1.0, open_apex: bool = False,
+              edge_mm: float = 0.8) -> trimesh.Trimesh:
+    """Return a spiral sea shell: a tube winding up a cone, narrowing from its aperture.
+
+    The tube's centre runs along s (cos t, sin t, -drop) size / 2 with s = exp(growth (t - T))
+    (T = 2 pi whorls: s = 1 at the aperture, the lowest rim), its radius tube s size / 2; the
+    whorls clear each other for tube < 0.43.  Rings are spaced and sampled at about
+    ``edge_mm`` at the aperture, finer towards the apex, whose first ring is collapsed to one
+    point (zero-area faces a loader drops: a closed tip), or left open (a small second rim).
+    """
+    end = 2.0 * math.pi * whorls
+    around = max(MIN_RING, math.ceil(2.0 * math.pi * tube * size / 2.0 / edge_mm))
+    rings = max(2, math.ceil(end * size / 2.0 / edge_mm))
+    t = np.linspace(0.0, end, rings)
+    scale = np.exp(growth * (t - end)) * size / 2.0
+    radial = np.column_stack([np.cos(t), np.sin(t), np.zeros(rings)])
+    centre = scale[:, None] * (radial - [0.0, 0.0, drop])
+    u = 2.0 * math.pi * np.arange(around) / around
+    radius = tube * scale * (t > 0.0 if not open_apex else 1.0)
+    vertices = (centre[:, None] + radius[:, None, None]
+                * (np.cos(u)[None, :, None] * radial[:, None] + np.sin(u)[None, :, None]
+                   * np.array([0.0, 0.0, 1.0]))).reshape(-1, 3)
+    mesh = trimesh.Trimesh(vertices, band_faces(rings, around, closed=True), process=False)
+    return mesh.apply_translation([0.0, 0.0, -vertices[:, 2].min()])
+
+
+def grid_sheet(curve: np.ndarray, heights: np.ndarray, closed: bool) -> trimesh.Trimesh:
+    """Return the sheet swept by a curve (k, 3) raised to each of ``heights`` (z offsets)."""
+    vertices = (curve[None] + heights[:, None, None] * np.array([0.0, 0.0, 1.0])).reshape(-1, 3)
+    return trimesh.Trimesh(vertices, band_faces(len(heights), len(curve), closed),
+                           process=False)
+
+
+def band_faces(rows: int, columns: int, closed: bool) -> np.ndarray:
+    """Triangles (m, 3) of a rows x columns vertex grid, row-major; ``closed`` wraps columns."""
+    i, j = np.meshgrid(np.arange(rows - 1), np.arange(columns if closed else columns - 1),
+                       indexing='ij')
+    a = i * columns + j
+    b = i * columns + (j + 1) % columns
+    c, d = a + columns, b + columns
+    return np.concatenate([np.stack([a, b, d], axis=-1).reshape(-1, 3),
+                           np.stack([a, d, c], axis=-1).reshape(-1, 3)])
+
+
+def with_defects(mesh: trimesh.Trimesh, share: float = 0.05, seed: int = 0) -> trimesh.Trimesh:
+    """Return a copy with a file's defects: zero-area faces, duplicate vertices, soup order.
+
+    ``share`` of the faces get a vertex at their first edge's midpoint, a zero-area face
+    along that edge and the two halves (the neighbour keeps the long edge: a T-junction);
+    every face then gets its own corners (as STL stores them), a share of them moved by less
+    than the loader's merge tolerance.
+    """
+    rng = np.random.default_rng(seed)
+    vertices, faces = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces)
+    picked = rng.random(len(faces)) < share
+    a, b, c = faces[picked].T
+    middle = len(vertices) + np.arange(int(picked.sum()))
+    vertices = np.vstack([vertices, 0.5 * (vertices[a] + vertices[b])])
+    faces = np.vstack([faces[~picked], np.column_stack([a, middle, c]),
+                       np.column_stack([middle, b, c]), np.column_stack([a, b, middle])])
+    corners = vertices[faces.ravel()]
+    corners += (rng.random(corners.shape) < share) * rng.uniform(-2e-7, 2e-7, corners.shape)
+    order = rng.permutation(len(faces))
+    return trimesh.Trimesh(corners, np.arange(3 * len(faces)).reshape(-1, 3)[order],
+                           process=False)
+
+
 def wavy_panel(region: Polygon, wave_amplitude: float, wavelength: float,
                edge_mm: float) -> trimesh.Trimesh:
     """Triangulate a plane region (s, z) with about ``edge_mm`` triangles and stand it up wavy.
@@ -469,8 +552,10 @@ OPEN_PARTS: dict[str, Callable[..., trimesh.Trimesh]] = {
     'hemisphere_cap': hemisphere_cap,
     'sheet_with_hole': sheet_with_hole,
     'y_sheet': y_sheet,
+    'spiral_sheet': spiral_sheet,
+    'sea_shell': sea_shell,
 }
-"""The open acceptance surfaces of shell mode by name (the issue's five, then a Y)."""
+"""The open acceptance surfaces of shell mode by name (issue 12's five, a Y, issue 24's two)."""
 
 
 def ribbed_dome(diameter: float = 10.0, wall_height: float = 1.5, cap_height: float = 2.0,

@@ -229,7 +229,7 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
     The start is the lowest run of the chosen loop from which the surface rises (inward
     direction up; the whole loop if none does).  The end (top) is every part from which the
     surface falls steeply, on the start loop and on loops that mostly face down (a hole's lower
-    arc is not a top).
+    arc is not a top), but not the start itself (a top rim chosen as the start falls all round).
     """
     loops = sorted(boundary_loops(faces), key=lambda loop: float(vertices[loop, 2].min()))
     if not loops:
@@ -246,8 +246,9 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
             start.append(lowest_run(loop, rise > UPWARD, vertices[loop, 2]))
         if i == number or np.mean(rise < -DOWNWARD) >= TOP_SHARE:
             end.append(loop[rise < -DOWNWARD])
-    return (np.unique(np.concatenate(start)), np.unique(np.concatenate(end)).astype(np.int64),
-            number, len(loops))
+    start = np.unique(np.concatenate(start))
+    return (start, np.setdiff1d(np.concatenate(end), start).astype(np.int64), number,
+            len(loops))
 
 
 def lowest_run(loop: np.ndarray, chosen: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -279,21 +280,34 @@ def climbing_field(vertices: np.ndarray, faces: np.ndarray, start: np.ndarray, e
     Also returns whether F interpolates to the top boundary (else it is d0 / layer height).
     """
     solver = heat_solver(vertices, faces)
-    d0 = solver.compute_distance_multisource(start.tolist())
+    d0 = source_distance(solver, start)
     if len(end):
-        d1 = solver.compute_distance_multisource(end.tolist())
+        d1 = source_distance(solver, end)
         u = d0 / np.maximum(d0 + d1, 1e-12)
         span = 1.0 / np.maximum(np.linalg.norm(face_gradients(vertices, faces, u), axis=1),
                                 1e-12)
-        areas = triangle_areas(vertices, faces)
-        turns = choose_turns(span, areas, config)
-        if turns is not None:
-            return u * turns, turns, True
+        keep = ~np.isin(faces, np.concatenate([start, end])).any(axis=1)
+        keep |= ~keep.any()  # the faces on the start and top rims carry the heat error
+        turns = choose_turns(span[keep], triangle_areas(vertices, faces)[keep], config)
+        if turns is not None and turns <= d0.max() / config.min_layer_height_mm + 1:
+            return u * turns, turns, True  # (more turns: u is flat, the top is the start)
         LOG.info('no turn count keeps the beads within %g-%g mm up to the top boundary; '
                  'following the start distance', config.min_layer_height_mm,
                  config.max_layer_height_mm)
     field = d0 / config.layer_height_mm
     return field, max(1, int(math.floor(field.max() + 0.5))), False
+
+
+def source_distance(solver, sources: np.ndarray) -> np.ndarray:
+    """Heat-method distance (n,) mm from a set of vertices: 0 on them, never below.
+
+    The heat method smooths the distance near a long source: on a 1.5 mm mesh of a wavy vase
+    its values along the start rim spread over -0.7..+0.4 mm, so the first turn's iso-line
+    dipped through the rim and broke into one piece per wave (a travel move each).
+    """
+    distance = np.maximum(solver.compute_distance_multisource(sources.tolist()), 0.0)
+    distance[sources] = 0.0
+    return distance
 
 
 def choose_turns(span: np.ndarray, areas: np.ndarray, config) -> Optional[int]:
