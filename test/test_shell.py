@@ -16,7 +16,7 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import MeshError, PlanError
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.mesh import load_part
-from curved_deposition.geometry.meshtools import resample_polyline
+from curved_deposition.geometry.meshtools import resample_polyline, sample_segments
 from curved_deposition.geometry.shell import lay_on_surface, Walk
 from curved_deposition.pipeline import plan_mesh
 from curved_deposition.robot.joints import plan_joints
@@ -260,3 +260,71 @@ def test_a_walk_across_a_gap_is_laid_as_a_bridge():
     on_surface = surface_distances(strips, path.points) <= 1e-6
     assert on_surface.sum() >= len(points) - 10  # only the bridge over the 3 mm gap is off it
     assert np.isfinite(path.axes).all() and np.allclose(path.axes, [0.0, 0.0, 1.0], atol=1e-6)
+
+
+def fuzz_surface(rng: np.random.Generator, kind: str) -> tuple:
+    """Draw a random open surface of a kind: the mesh and its holes (rim loops inside a sheet)."""
+    if kind == 'spiral':
+        return parts.spiral_sheet(turns=rng.uniform(0.8, 1.8), inner_radius=rng.uniform(4, 7),
+                                  pitch=rng.uniform(5, 8), height=rng.uniform(5, 8)), 0
+    if kind == 'shell':
+        return parts.sea_shell(size=rng.uniform(10, 14), whorls=rng.uniform(1.5, 2.5),
+                               tube=rng.uniform(0.25, 0.4)), 0
+    if kind == 'vase':  # inward normals
+        return parts.wavy_vase(diameter=rng.uniform(12, 24), height=rng.uniform(3, 6),
+                               waves=int(rng.integers(3, 9)),
+                               amplitude=rng.uniform(0.3, 1.5)).invert(), 0
+    return parts.sheet_with_hole(width=rng.uniform(16, 24), height=rng.uniform(10, 14),
+                                 hole_diameter=rng.uniform(4, 6),
+                                 wave_amplitude=rng.uniform(0.5, 2.0)), 1
+
+
+FUZZ_KINDS = ('spiral', 'shell', 'vase', 'sheet')
+
+
+def fuzz_case(seed: int) -> tuple:
+    """Seeded file content: one surface, one with defects, or several side by side.
+
+    Returns the mesh as a file would hold it, the clean surfaces and the holes in all.
+    """
+    rng = np.random.default_rng(seed)
+    count = 1 if seed % 3 < 2 else int(rng.integers(2, 4))
+    drawn = [fuzz_surface(rng, FUZZ_KINDS[(seed + k) % len(FUZZ_KINDS)]) for k in range(count)]
+    clean, x = [], 0.0
+    for mesh, _ in drawn:
+        low, high = mesh.bounds
+        clean.append(mesh.apply_translation([x - low[0], rng.uniform(-5, 5), -low[2]]))
+        x += high[0] - low[0] + rng.uniform(3.0, 15.0)
+    mesh = trimesh.util.concatenate(clean) if count > 1 else clean[0]
+    if seed % 3 == 1:
+        mesh = parts.with_defects(mesh, share=rng.uniform(0.02, 0.08), seed=seed)
+    return mesh, clean, sum(holes for _, holes in drawn)
+
+
+def bead_coverage(mesh: trimesh.Trimesh, path, radius: float) -> float:
+    """Share of 20 000 random surface samples within ``radius`` mm of a depositing move."""
+    samples, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
+    moves = np.flatnonzero(path.extrude[1:])
+    dense = sample_segments(path.points[moves], path.points[moves + 1], radius / 20.0)
+    return float(np.mean(cKDTree(dense).query(samples)[0] <= radius))
+
+
+@pytest.mark.parametrize('seed', range(8))
+def test_fuzz_open_surfaces_plan_or_are_refused_in_one_line(seed):
+    mesh, clean, holes = fuzz_case(seed)
+    try:
+        plan = plan_mesh(mesh, SHELL)
+    except PlanError as exc:  # a refusal names what to fix, in one line
+        assert '\n' not in str(exc) and len(str(exc)) < 300
+        pytest.fail(f'refused: {exc}')  # none of these generated surfaces should be
+    summary, path = plan.summary, plan.toolpath
+    assert summary['surfaces'] == len(clean)
+    walls = summary.get('walls_per_surface', [summary])
+    if all(wall['interpolated_to_top'] for wall in walls):
+        assert summary['travel_moves'] <= len(clean) + holes - 1
+    else:  # turns following the start distance may still split at a hole (issue 24: open)
+        assert summary['travel_moves'] <= summary['branches'] - 1
+    beads = summary['bead_height_mm']
+    assert SHELL.min_layer_height_mm <= beads['min'] <= beads['max'] <= SHELL.max_layer_height_mm
+    assert bead_coverage(trimesh.util.concatenate(clean), path, 0.3) >= 0.98
+    assert path.steps[path.extrude[1:]].max() <= SHELL.path_spacing_mm + 1e-9

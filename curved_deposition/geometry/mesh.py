@@ -30,6 +30,7 @@ import igl
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 import trimesh
 
 from curved_deposition.config import PlannerConfig, TOL
@@ -193,6 +194,8 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     check_finite(vertices, faces, name)
     repairs: list[str] = []
     vertices, faces = merge_close_vertices(vertices, faces, repairs)
+    if config.mode == 'shell':
+        vertices, faces = weld_straddling_vertices(vertices, faces, repairs)
     faces = drop_repeated_vertex_faces(faces, repairs)
     faces = drop_duplicate_faces(faces, repairs)
     faces = retriangulate_zero_area_faces(vertices, faces, repairs)
@@ -290,6 +293,26 @@ def merge_close_vertices(vertices: np.ndarray, faces: np.ndarray,
         count = plural(welded, 'vertex', 'vertices')
         repairs.append(f'merged {count} closer than {10.0 ** -TOL.merge_digits:g} mm to another')
     return vertices[used[first]], remap[faces]
+
+
+def weld_straddling_vertices(vertices: np.ndarray, faces: np.ndarray,
+                             repairs: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Weld vertices within the merge tolerance that rounding put in neighbouring cells.
+
+    Shell mode only: an open surface has no hole filling to close the crack such a pair
+    leaves, and every crack is a rim (a branch of the wall, or a fragment).
+    """
+    tolerance = 10.0 ** -TOL.merge_digits
+    pairs = cKDTree(vertices).query_pairs(tolerance, output_type='ndarray')
+    if not len(pairs):
+        return vertices, faces
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(vertices), len(vertices)))
+    _, labels = connected_components(graph, directed=False)
+    _, first, remap = np.unique(labels, return_index=True, return_inverse=True)
+    repairs.append(f'welded {plural(len(vertices) - len(first), "vertex", "vertices")} within '
+                   f'{tolerance:g} mm of another across the merge grid')
+    return vertices[first], remap.ravel()[faces]
 
 
 def distinct_positions(points: np.ndarray, first: np.ndarray, inverse: np.ndarray) -> int:

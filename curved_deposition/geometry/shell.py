@@ -228,8 +228,9 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
     Loops are numbered by their lowest point (0 = lowest); ``choice`` is 'lowest' or a number.
     The start is the lowest run of the chosen loop from which the surface rises (inward
     direction up; the whole loop if none does).  The end (top) is every part from which the
-    surface falls steeply, on the start loop and on loops that mostly face down (a hole's lower
-    arc is not a top), but not the start itself (a top rim chosen as the start falls all round).
+    surface falls steeply on the start loop, and every part from which it falls at all on loops
+    that mostly fall steeply (a vase's rim leaning in; a hole's lower arc is not a top), but not
+    the start itself (a top rim chosen as the start falls all round).
     """
     loops = sorted(boundary_loops(faces), key=lambda loop: float(vertices[loop, 2].min()))
     if not loops:
@@ -244,8 +245,10 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
         rise = inward_directions(vertices, faces, loop)[:, 2]
         if i == number:
             start.append(lowest_run(loop, rise > UPWARD, vertices[loop, 2]))
-        if i == number or np.mean(rise < -DOWNWARD) >= TOP_SHARE:
+        if i == number:
             end.append(loop[rise < -DOWNWARD])
+        elif np.mean(rise < -DOWNWARD) >= TOP_SHARE:  # a top rim: wherever it falls at all
+            end.append(loop[rise < 0.0])
     start = np.unique(np.concatenate(start))
     return (start, np.setdiff1d(np.concatenate(end), start).astype(np.int64), number,
             len(loops))
@@ -470,7 +473,10 @@ def walk_stacks(stacks: List[List[Piece]], rests_on: List[set], position: np.nda
             points, labels = spiral(stack, position, step)
             travel, offsets = np.zeros(len(points), dtype=bool), np.zeros(len(points))
         else:
-            points, labels, travel, offsets = passes(stack, position, step, reach, config)
+            exits = [end for i in todo if chosen in rests_on[i]
+                     for end in (stacks[i][0].points[0], stacks[i][0].points[-1])]
+            points, labels, travel, offsets = passes_towards(
+                stack, position, exits, not parts, step, reach, config)
         beads.append(turn_spacing(points, labels, END * config.max_layer_height_mm, step,
                                   ramps=int(config.walls == 1 and stack[0].closed), rim=rim))
         if parts:
@@ -483,6 +489,27 @@ def walk_stacks(stacks: List[List[Piece]], rests_on: List[set], position: np.nda
                 labels=np.concatenate([p[1] for p in parts]).astype(np.int64),
                 extrude=~np.concatenate([p[2] for p in parts]),
                 offsets=np.concatenate([p[3] for p in parts]), bead_heights=np.concatenate(beads))
+
+
+def passes_towards(stack: List[Piece], position: np.ndarray, exits: List[np.ndarray],
+                   free: bool, step: float, reach: float, config) -> Tuple[np.ndarray, ...]:
+    """Walk a stack by ``passes`` from its nearer end, or the farther if that ends nearer an exit.
+
+    The far end is tried when the start is ``free`` or reached by travel anyway: then the
+    last pass may finish next to a branch above (``exits``: its first line's ends), so the hop
+    up to it deposits.
+    """
+    walk = passes(stack, position, step, reach, config)
+    first = stack[0].points
+    if not exits or stack[0].closed or (not free
+                                        and np.linalg.norm(walk[0][0] - position) <= reach):
+        return walk
+    other = first[0] if np.linalg.norm(walk[0][0] - first[-1]) < np.linalg.norm(
+        walk[0][0] - first[0]) else first[-1]
+    flipped = passes(stack, other, step, reach, config)
+    gaps = [float(np.min(np.linalg.norm(np.asarray(exits) - w[0][-1], axis=1)))
+            for w in (walk, flipped)]
+    return flipped if gaps[1] < gaps[0] else walk
 
 
 def join(previous: np.ndarray, points: np.ndarray, labels: np.ndarray, travel: np.ndarray,
