@@ -328,3 +328,23 @@ def test_fuzz_open_surfaces_plan_or_are_refused_in_one_line(seed):
     assert SHELL.min_layer_height_mm <= beads['min'] <= beads['max'] <= SHELL.max_layer_height_mm
     assert bead_coverage(trimesh.util.concatenate(clean), path, 0.3) >= 0.98
     assert path.steps[path.extrude[1:]].max() <= SHELL.path_spacing_mm + 1e-9
+
+
+def test_a_vase_gets_a_ur10_trajectory_at_print_speed():
+    plan = plan_mesh(parts.wavy_vase(diameter=30.0, height=6.0), SHELL)
+    assert plan.summary['travel_moves'] == 0
+    assert plan.summary['axis_deviation_max_deg'] <= SHELL.axis_tolerance_deg + 1e-6
+    joints = plan_joints(plan.toolpath, 'ur10').summary()
+    assert joints['limits_ok'] and not joints['unreachable']
+    assert joints['print_speed_ratio'] >= 0.8
+    assert joints['max_path_deviation_mm'] <= 0.1
+
+
+def test_walls_joined_by_lifted_travel_get_a_robot_trajectory():
+    mesh = trimesh.util.concatenate([parts.open_cylinder(diameter=12.0, height=4.0),
+                                     parts.open_cone(height=3.0).apply_translation([30, 0, 0])])
+    plan = plan_mesh(mesh, SHELL)
+    assert plan.summary['surfaces'] == 2 and plan.summary['travel_moves'] == 1
+    joints = plan_joints(plan.toolpath, 'ur10').summary()
+    assert joints['limits_ok'] and not joints['unreachable']
+    assert joints['max_path_deviation_mm'] <= 0.1

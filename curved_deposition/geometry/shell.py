@@ -47,7 +47,7 @@ LOG = logging.getLogger(__name__)
 
 UPWARD = 0.3       # a rim vertex whose inward surface direction has z above this starts the wall
 DOWNWARD = 0.7     # ... and below minus this ends it (a top; overhanging side edges are not)
-TOP_SHARE = 0.75   # a loop with this share of downward-facing vertices is a top (end boundary)
+TOP_SHARE = 0.75   # a loop with this share of vertices facing down (below -UPWARD) is a top
 LINK = 1.6         # iso-line pieces closer than this x max layer height are stacked; hops
 #                    between branches up to this length deposit, longer ones are travel
 TARGET_SLACK = 0.1  # interpolating to the top may move the mean bead height this much at most
@@ -229,7 +229,7 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
     The start is the lowest run of the chosen loop from which the surface rises (inward
     direction up; the whole loop if none does).  The end (top) is every part from which the
     surface falls steeply on the start loop, and every part from which it falls at all on loops
-    that mostly fall steeply (a vase's rim leaning in; a hole's lower arc is not a top), but not
+    that mostly fall (a vase's rim leaning in; a hole's lower arc is not a top), but not
     the start itself (a top rim chosen as the start falls all round).
     """
     loops = sorted(boundary_loops(faces), key=lambda loop: float(vertices[loop, 2].min()))
@@ -247,7 +247,7 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
             start.append(lowest_run(loop, rise > UPWARD, vertices[loop, 2]))
         if i == number:
             end.append(loop[rise < -DOWNWARD])
-        elif np.mean(rise < -DOWNWARD) >= TOP_SHARE:  # a top rim: wherever it falls at all
+        elif np.mean(rise < -UPWARD) >= TOP_SHARE:  # a top rim: wherever it falls at all
             end.append(loop[rise < 0.0])
     start = np.unique(np.concatenate(start))
     return (start, np.setdiff1d(np.concatenate(end), start).astype(np.int64), number,
