@@ -123,19 +123,28 @@ def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
 
 
 def plan_wall(mesh: trimesh.Trimesh, config) -> ShellPath:
-    """Plan one continuous wall over one surface as a climbing spiral."""
+    """Plan one continuous wall over one surface as a climbing spiral.
+
+    Of the candidate fields (``climbing_fields``) the one whose turns split into the fewest
+    branches is printed (the preferred one on a tie).
+    """
     closed = not len(boundary_edges(mesh.faces))
     if closed:
         mesh = mid_surface(mesh, config.mid_surface_max_thickness_mm)
     vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
     faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
     start, end, number, loops = boundary_sets(vertices, faces, str(config.start_boundary))
-    field, turns, interpolated = climbing_field(vertices, faces, start, end, config)
     normals = trimesh.Trimesh(vertices, faces, process=False).face_normals
     step = STEP * config.path_spacing_mm
-    levels = stacked_levels(vertices, faces, normals, field, turns,
-                            config.min_layer_height_mm, step)
-    stacks, rests_on = branches(levels, LINK * config.max_layer_height_mm)
+    tried = []
+    for field, turns, interpolated in climbing_fields(vertices, faces, start, end, config):
+        levels = stacked_levels(vertices, faces, normals, field, turns,
+                                config.min_layer_height_mm, step)
+        tried.append((field, turns, interpolated,
+                      *branches(levels, LINK * config.max_layer_height_mm)))
+        if len(tried[-1][3]) <= 1:
+            break
+    field, turns, interpolated, stacks, rests_on = min(tried, key=lambda t: len(t[3]) or 1e9)
     if not stacks:
         raise PlanError('the surface is lower than half a bead above its start boundary: '
                         'nothing to print')
@@ -276,29 +285,34 @@ def face_gradients(vertices: np.ndarray, faces: np.ndarray, field: np.ndarray) -
     return np.reshape(igl.grad(vertices, faces) @ field, (3, len(faces))).T
 
 
-def climbing_field(vertices: np.ndarray, faces: np.ndarray, start: np.ndarray, end: np.ndarray,
-                   config) -> Tuple[np.ndarray, int, bool]:
-    """Return the field F (n,) whose levels k + 1/2 are the turns, and the turn count.
+def climbing_fields(vertices: np.ndarray, faces: np.ndarray, start: np.ndarray,
+                    end: np.ndarray, config) -> List[Tuple[np.ndarray, int, bool]]:
+    """Return the fields F (n,) whose levels k + 1/2 would be the turns, preferred first.
 
-    Also returns whether F interpolates to the top boundary (else it is d0 / layer height).
+    Each comes with its turn count and whether it interpolates to the top boundary (else it
+    is d0 / layer height).  The interpolated field alone when its count is on target; the
+    start distance first and the interpolated field second when that count keeps the beads
+    in their limits but off the target height (``choose_turns``); else the start distance.
     """
     solver = heat_solver(vertices, faces)
     d0 = source_distance(solver, start)
-    if len(end):
-        d1 = source_distance(solver, end)
-        u = d0 / np.maximum(d0 + d1, 1e-12)
-        span = 1.0 / np.maximum(np.linalg.norm(face_gradients(vertices, faces, u), axis=1),
-                                1e-12)
-        keep = ~np.isin(faces, np.concatenate([start, end])).any(axis=1)
-        keep |= ~keep.any()  # the faces on the start and top rims carry the heat error
-        turns = choose_turns(span[keep], triangle_areas(vertices, faces)[keep], config)
-        if turns is not None and turns <= d0.max() / config.min_layer_height_mm + 1:
-            return u * turns, turns, True  # (more turns: u is flat, the top is the start)
+    field = d0 / config.layer_height_mm
+    fallback = [(field, max(1, int(math.floor(field.max() + 0.5))), False)]
+    if not len(end):
+        return fallback
+    d1 = source_distance(solver, end)
+    u = d0 / np.maximum(d0 + d1, 1e-12)
+    span = 1.0 / np.maximum(np.linalg.norm(face_gradients(vertices, faces, u), axis=1), 1e-12)
+    keep = ~np.isin(faces, np.concatenate([start, end])).any(axis=1)
+    keep |= ~keep.any()  # the faces on the start and top rims carry the heat error
+    turns, on_target = choose_turns(span[keep], triangle_areas(vertices, faces)[keep], config)
+    if turns is None or turns > d0.max() / config.min_layer_height_mm + 1:
         LOG.info('no turn count keeps the beads within %g-%g mm up to the top boundary; '
                  'following the start distance', config.min_layer_height_mm,
-                 config.max_layer_height_mm)
-    field = d0 / config.layer_height_mm
-    return field, max(1, int(math.floor(field.max() + 0.5))), False
+                 config.max_layer_height_mm)  # (more turns: u is flat, the top is the start)
+        return fallback
+    interpolated = [(u * turns, turns, True)]
+    return interpolated if on_target else fallback + interpolated
 
 
 def source_distance(solver, sources: np.ndarray) -> np.ndarray:
@@ -313,12 +327,13 @@ def source_distance(solver, sources: np.ndarray) -> np.ndarray:
     return distance
 
 
-def choose_turns(span: np.ndarray, areas: np.ndarray, config) -> Optional[int]:
+def choose_turns(span: np.ndarray, areas: np.ndarray,
+                 config) -> Tuple[Optional[int], bool]:
     """Return the turn count n keeping every face's bead height span / n in the limits, or None.
 
     span (m,) mm is the local start-to-top extent 1 / |grad u| per face; among the counts that
     fit, the one nearest the target layer height (area-weighted mean span / layer height).
-    None also when that count is more than TARGET_SLACK off the target: then the beads would
+    Also returns whether that count is within TARGET_SLACK of the target: else the beads would
     mostly be thinner or thicker than asked, which the start distance alone avoids.
     """
     low, high = config.min_layer_height_mm, config.max_layer_height_mm
@@ -326,9 +341,9 @@ def choose_turns(span: np.ndarray, areas: np.ndarray, config) -> Optional[int]:
     most = int(math.floor(span.min() / low))
     target = float(np.average(span, weights=areas)) / config.layer_height_mm
     turns = int(np.clip(round(target), fewest, most))
-    if fewest > most or abs(turns - target) > TARGET_SLACK * target:
-        return None
-    return turns
+    if fewest > most:
+        return None, False
+    return turns, abs(turns - target) <= TARGET_SLACK * target
 
 
 def stacked_levels(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
