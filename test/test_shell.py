@@ -63,9 +63,11 @@ def test_open_part_is_one_wall_on_the_surface(name):
     if name in ('sheet_with_hole', 'y_sheet'):  # a hole or a fork splits the turns: branches
         assert summary['branches'] > 1
         assert 0 < summary['travel_moves'] <= summary['branches'] - 1
+        hops = np.flatnonzero(~path.extrude)  # lifted over the printed wall, off the surface
+        assert surface_distances(mesh, path.points[hops]).max() >= SHELL.travel_lift_mm - 1e-6
     else:
         assert summary['branches'] == 1 and summary['travel_moves'] == 0
-    assert surface_distances(mesh, path.points).max() <= 0.05
+    assert surface_distances(mesh, path.points[path.extrude]).max() <= 0.05
     steps = path.steps[path.extrude[1:]]
     assert steps.max() <= SHELL.path_spacing_mm + 1e-9
     tilt = np.degrees(np.arccos(np.clip(path.axes[:, 2], -1, 1)))
@@ -221,7 +223,7 @@ def test_shared_open_parts_plan_in_shell_mode(name):
     plan = plan_mesh(mesh, config)
     beads = plan.summary['bead_height_mm']
     assert plan.summary['path_points'] > 1000
-    assert surface_distances(mesh, plan.toolpath.points).max() <= 0.05
+    assert surface_distances(mesh, plan.toolpath.points[plan.toolpath.extrude]).max() <= 0.05
     assert 0.5 * height <= beads['p5'] <= beads['p95'] <= 1.5 * height
     assert plan.summary['travel_moves'] <= plan.summary['branches'] - 1
 

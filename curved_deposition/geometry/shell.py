@@ -104,8 +104,10 @@ def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
             raise PlanError(f'surface {number} of {len(pieces)} ({surface.area:.4g} mm^2, '
                             f'x {low[0]:.1f}..{high[0]:.1f}, y {low[1]:.1f}..{high[1]:.1f}, '
                             f'z {low[2]:.1f}..{high[2]:.1f} mm): {exc}') from None
-    if len(walls) == 1:
-        return walls[0]
+    if len(walls) == 1:  # its branch changes are lifted travel too
+        wall = walls[0]
+        return ShellPath(toolpath=join_walls([wall.toolpath], config),
+                         bead_heights=wall.bead_heights, info=wall.info, surface=wall.surface)
     order, conflicts = wall_order([w.toolpath for w in walls], config)
     walls = [walls[i] for i in order]
     info = {'surfaces': len(walls), 'surface_order': [i + 1 for i in order],
