@@ -42,6 +42,7 @@ LOG = logging.getLogger(__name__)
 FORMATS = {'.stl': 'stl', '.obj': 'obj', '.ply': 'ply', '.3mf': '3mf'}
 BODY_SAMPLES = 256        # face centroids per body tested against the other bodies
 FLIP_PASSES = 10          # rounds of zero-area face retriangulation before dropping the rest
+SLIVER_RATIO = 0.01       # shell mode: a face this much higher than its longest edge is a sliver
 FLAT_VOLUME_RATIO = 1e-9  # a body enclosing less than this x (its bbox diagonal)^3 is flat
 MIB = 1024.0 * 1024.0
 
@@ -204,6 +205,7 @@ def validate_mesh(mesh: trimesh.Trimesh, config: PlannerConfig,
     is_open = check_manifold(vertices, faces, name)
     faces = fix_winding(vertices, faces, name, repairs)
     if config.mode == 'shell' and is_open:
+        faces = flip_slivers(vertices, faces, repairs)
         vertices, faces = split_pinches(vertices, faces, repairs)
         faces = drop_fragments(vertices, faces, config.fragment_max_share, repairs)
     else:  # a closed mesh in shell mode is a thin shell: the shell stage takes its mid-surface
@@ -414,6 +416,42 @@ def retriangulate_zero_area_faces(vertices: np.ndarray, faces: np.ndarray,
     if flat.any():
         repairs.append(f'dropped {plural(int(flat.sum()), "zero-area face")}')
     return faces[~flat]
+
+
+def flip_slivers(vertices: np.ndarray, faces: np.ndarray, repairs: list[str]) -> np.ndarray:
+    """Flip sliver caps (apex within SLIVER_RATIO x the long edge of it) with their neighbour.
+
+    Shell mode: on a 0.8 mm mesh a cap 0.001 mm high, its field gradient out by a thousand,
+    split a wavy vase's turns into 7 branches and laid beads above the maximum height.  The
+    surface moves by the cap's height at most.
+    """
+    eps = 10.0 ** -TOL.merge_digits
+    faces = faces.copy()
+    flipped = 0
+    for _ in range(FLIP_PASSES):
+        caps, apex = sliver_caps(vertices, faces)
+        done = flip_caps(vertices, faces, caps, apex[caps], eps) if len(caps) else 0
+        if done == 0:
+            break
+        flipped += done
+    if flipped:
+        repairs.append(f'flipped {plural(flipped, "sliver face")} with neighbours (apex within '
+                       f'{100.0 * SLIVER_RATIO:g} % of its long edge)')
+    caps, apex = sliver_caps(vertices, faces)  # on the rim: no neighbour; its normal is noise
+    keys = edge_keys(faces, len(vertices))
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    rim = caps[counts[inverse[3 * caps + (apex[caps] + 1) % 3]] == 1]
+    if len(rim):
+        repairs.append(f'dropped {plural(len(rim), "sliver face")} on the rim')
+    return np.delete(faces, rim, axis=0)
+
+
+def sliver_caps(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Find the faces lower than SLIVER_RATIO x their longest edge; also every face's apex."""
+    heights, apex = face_heights(vertices, faces)
+    corners = vertices[faces]
+    longest = np.linalg.norm(corners[:, [1, 2, 0]] - corners[:, [2, 0, 1]], axis=2).max(axis=1)
+    return np.flatnonzero(heights < SLIVER_RATIO * longest), apex
 
 
 def flip_caps(vertices: np.ndarray, faces: np.ndarray, caps: np.ndarray, apex: np.ndarray,

@@ -488,21 +488,25 @@ def band_faces(rows: int, columns: int, closed: bool) -> np.ndarray:
 
 
 def with_defects(mesh: trimesh.Trimesh, share: float = 0.05, seed: int = 0) -> trimesh.Trimesh:
-    """Return a copy with a file's defects: zero-area faces, duplicate vertices, soup order.
+    """Return a copy with a file's defects: degenerate and flipped faces, duplicate vertices.
 
-    ``share`` of the faces get a vertex at their first edge's midpoint, a zero-area face
-    along that edge and the two halves (the neighbour keeps the long edge: a T-junction);
-    every face then gets its own corners (as STL stores them), a share of them moved by less
-    than the loader's merge tolerance.
+    ``share`` of the faces get a vertex at their first edge's midpoint, half of them lifted
+    0.001 mm off it, a face along that edge (zero-area, or a sliver) and the two halves (the
+    neighbour keeps the long edge: a T-junction); ``share`` of all faces are wound the other
+    way; every face then gets its own corners (as STL stores them, in shuffled order), a share
+    of them moved by less than the loader's merge tolerance.
     """
     rng = np.random.default_rng(seed)
     vertices, faces = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces)
     picked = rng.random(len(faces)) < share
     a, b, c = faces[picked].T
     middle = len(vertices) + np.arange(int(picked.sum()))
-    vertices = np.vstack([vertices, 0.5 * (vertices[a] + vertices[b])])
+    lift = 1e-3 * (rng.random(len(middle)) < 0.5)[:, None] * mesh.face_normals[picked]
+    vertices = np.vstack([vertices, 0.5 * (vertices[a] + vertices[b]) + lift])
     faces = np.vstack([faces[~picked], np.column_stack([a, middle, c]),
                        np.column_stack([middle, b, c]), np.column_stack([a, b, middle])])
+    flipped = rng.random(len(faces)) < share
+    faces[flipped] = faces[flipped, ::-1]
     corners = vertices[faces.ravel()]
     corners += (rng.random(corners.shape) < share) * rng.uniform(-2e-7, 2e-7, corners.shape)
     order = rng.permutation(len(faces))
