@@ -169,7 +169,7 @@ def test_several_surfaces_are_walls_printed_in_turn_with_lifted_travel():
 def test_a_surface_that_cannot_be_printed_is_named():
     low = trimesh.Trimesh([[40, 0, 0], [80, 0, 0], [80, 0, 0.15], [40, 0, 0.15]],
                           [[0, 1, 2], [0, 2, 3]])  # 6 mm^2, under half a bead high
-    with pytest.raises(PlanError, match=r'surface 2 of 2 \(6 mm\^2, x 40.0..80.0.*nothing'):
+    with pytest.raises(PlanError, match=r'surface 2 of 2 \(6 mm\^2, x 40.0..80.0.*nothing.*delet'):
         plan_mesh(trimesh.util.concatenate([parts.open_cylinder(height=20.0), low]), SHELL)
 
 

@@ -103,7 +103,8 @@ def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
             low, high = surface.bounds
             raise PlanError(f'surface {number} of {len(pieces)} ({surface.area:.4g} mm^2, '
                             f'x {low[0]:.1f}..{high[0]:.1f}, y {low[1]:.1f}..{high[1]:.1f}, '
-                            f'z {low[2]:.1f}..{high[2]:.1f} mm): {exc}') from None
+                            f'z {low[2]:.1f}..{high[2]:.1f} mm): {exc}; delete it from the file '
+                            'or raise fragment_max_share to drop it') from None
     if len(walls) == 1:  # its branch changes are lifted travel too
         wall = walls[0]
         return ShellPath(toolpath=join_walls([wall.toolpath], config),
