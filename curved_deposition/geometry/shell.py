@@ -47,7 +47,7 @@ LOG = logging.getLogger(__name__)
 
 UPWARD = 0.3       # a rim vertex whose inward surface direction has z above this starts the wall
 DOWNWARD = 0.7     # ... and below minus this ends it (a top; overhanging side edges are not)
-TOP_SHARE = 0.75   # a loop with this share of downward-facing vertices is a top (end boundary)
+TOP_SHARE = 0.75   # a loop with this share of vertices facing down (below -UPWARD) is a top
 LINK = 1.6         # iso-line pieces closer than this x max layer height are stacked; hops
 #                    between branches up to this length deposit, longer ones are travel
 TARGET_SLACK = 0.1  # interpolating to the top may move the mean bead height this much at most
@@ -103,9 +103,12 @@ def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
             low, high = surface.bounds
             raise PlanError(f'surface {number} of {len(pieces)} ({surface.area:.4g} mm^2, '
                             f'x {low[0]:.1f}..{high[0]:.1f}, y {low[1]:.1f}..{high[1]:.1f}, '
-                            f'z {low[2]:.1f}..{high[2]:.1f} mm): {exc}') from None
-    if len(walls) == 1:
-        return walls[0]
+                            f'z {low[2]:.1f}..{high[2]:.1f} mm): {exc}; delete it from the file '
+                            'or raise fragment_max_share to drop it') from None
+    if len(walls) == 1:  # its branch changes are lifted travel too
+        wall = walls[0]
+        return ShellPath(toolpath=join_walls([wall.toolpath], config),
+                         bead_heights=wall.bead_heights, info=wall.info, surface=wall.surface)
     order, conflicts = wall_order([w.toolpath for w in walls], config)
     walls = [walls[i] for i in order]
     info = {'surfaces': len(walls), 'surface_order': [i + 1 for i in order],
@@ -123,19 +126,28 @@ def plan_shell(mesh: trimesh.Trimesh, config) -> ShellPath:
 
 
 def plan_wall(mesh: trimesh.Trimesh, config) -> ShellPath:
-    """Plan one continuous wall over one surface as a climbing spiral."""
+    """Plan one continuous wall over one surface as a climbing spiral.
+
+    Of the candidate fields (``climbing_fields``) the one whose turns split into the fewest
+    branches is printed (the preferred one on a tie).
+    """
     closed = not len(boundary_edges(mesh.faces))
     if closed:
         mesh = mid_surface(mesh, config.mid_surface_max_thickness_mm)
     vertices = np.ascontiguousarray(mesh.vertices, dtype=float)
     faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
     start, end, number, loops = boundary_sets(vertices, faces, str(config.start_boundary))
-    field, turns, interpolated = climbing_field(vertices, faces, start, end, config)
     normals = trimesh.Trimesh(vertices, faces, process=False).face_normals
     step = STEP * config.path_spacing_mm
-    levels = stacked_levels(vertices, faces, normals, field, turns,
-                            config.min_layer_height_mm, step)
-    stacks, rests_on = branches(levels, LINK * config.max_layer_height_mm)
+    tried = []
+    for field, turns, interpolated in climbing_fields(vertices, faces, start, end, config):
+        levels = stacked_levels(vertices, faces, normals, field, turns,
+                                config.min_layer_height_mm, step)
+        tried.append((field, turns, interpolated,
+                      *branches(levels, LINK * config.max_layer_height_mm)))
+        if len(tried[-1][3]) <= 1:
+            break
+    field, turns, interpolated, stacks, rests_on = min(tried, key=lambda t: len(t[3]) or 1e9)
     if not stacks:
         raise PlanError('the surface is lower than half a bead above its start boundary: '
                         'nothing to print')
@@ -228,8 +240,9 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
     Loops are numbered by their lowest point (0 = lowest); ``choice`` is 'lowest' or a number.
     The start is the lowest run of the chosen loop from which the surface rises (inward
     direction up; the whole loop if none does).  The end (top) is every part from which the
-    surface falls steeply, on the start loop and on loops that mostly face down (a hole's lower
-    arc is not a top).
+    surface falls steeply on the start loop, and every part from which it falls at all on loops
+    that mostly fall (a vase's rim leaning in; a hole's lower arc is not a top), but not
+    the start itself (a top rim chosen as the start falls all round).
     """
     loops = sorted(boundary_loops(faces), key=lambda loop: float(vertices[loop, 2].min()))
     if not loops:
@@ -244,10 +257,13 @@ def boundary_sets(vertices: np.ndarray, faces: np.ndarray,
         rise = inward_directions(vertices, faces, loop)[:, 2]
         if i == number:
             start.append(lowest_run(loop, rise > UPWARD, vertices[loop, 2]))
-        if i == number or np.mean(rise < -DOWNWARD) >= TOP_SHARE:
+        if i == number:
             end.append(loop[rise < -DOWNWARD])
-    return (np.unique(np.concatenate(start)), np.unique(np.concatenate(end)).astype(np.int64),
-            number, len(loops))
+        elif np.mean(rise < -UPWARD) >= TOP_SHARE:  # a top rim: wherever it falls at all
+            end.append(loop[rise < 0.0])
+    start = np.unique(np.concatenate(start))
+    return (start, np.setdiff1d(np.concatenate(end), start).astype(np.int64), number,
+            len(loops))
 
 
 def lowest_run(loop: np.ndarray, chosen: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -272,36 +288,55 @@ def face_gradients(vertices: np.ndarray, faces: np.ndarray, field: np.ndarray) -
     return np.reshape(igl.grad(vertices, faces) @ field, (3, len(faces))).T
 
 
-def climbing_field(vertices: np.ndarray, faces: np.ndarray, start: np.ndarray, end: np.ndarray,
-                   config) -> Tuple[np.ndarray, int, bool]:
-    """Return the field F (n,) whose levels k + 1/2 are the turns, and the turn count.
+def climbing_fields(vertices: np.ndarray, faces: np.ndarray, start: np.ndarray,
+                    end: np.ndarray, config) -> List[Tuple[np.ndarray, int, bool]]:
+    """Return the fields F (n,) whose levels k + 1/2 would be the turns, preferred first.
 
-    Also returns whether F interpolates to the top boundary (else it is d0 / layer height).
+    Each comes with its turn count and whether it interpolates to the top boundary (else it
+    is d0 / layer height).  The interpolated field alone when its count is on target; the
+    start distance first and the interpolated field second when that count keeps the beads
+    in their limits but off the target height (``choose_turns``); else the start distance.
     """
     solver = heat_solver(vertices, faces)
-    d0 = solver.compute_distance_multisource(start.tolist())
-    if len(end):
-        d1 = solver.compute_distance_multisource(end.tolist())
-        u = d0 / np.maximum(d0 + d1, 1e-12)
-        span = 1.0 / np.maximum(np.linalg.norm(face_gradients(vertices, faces, u), axis=1),
-                                1e-12)
-        areas = triangle_areas(vertices, faces)
-        turns = choose_turns(span, areas, config)
-        if turns is not None:
-            return u * turns, turns, True
+    d0 = source_distance(solver, start)
+    field = d0 / config.layer_height_mm
+    fallback = [(field, max(1, int(math.floor(field.max() + 0.5))), False)]
+    if not len(end):
+        return fallback
+    d1 = source_distance(solver, end)
+    u = d0 / np.maximum(d0 + d1, 1e-12)
+    span = 1.0 / np.maximum(np.linalg.norm(face_gradients(vertices, faces, u), axis=1), 1e-12)
+    keep = ~np.isin(faces, np.concatenate([start, end])).any(axis=1)
+    keep |= ~keep.any()  # the faces on the start and top rims carry the heat error
+    turns, on_target = choose_turns(span[keep], triangle_areas(vertices, faces)[keep], config)
+    if turns is None or turns > d0.max() / config.min_layer_height_mm + 1:
         LOG.info('no turn count keeps the beads within %g-%g mm up to the top boundary; '
                  'following the start distance', config.min_layer_height_mm,
-                 config.max_layer_height_mm)
-    field = d0 / config.layer_height_mm
-    return field, max(1, int(math.floor(field.max() + 0.5))), False
+                 config.max_layer_height_mm)  # (more turns: u is flat, the top is the start)
+        return fallback
+    interpolated = [(u * turns, turns, True)]
+    return interpolated if on_target else fallback + interpolated
 
 
-def choose_turns(span: np.ndarray, areas: np.ndarray, config) -> Optional[int]:
+def source_distance(solver, sources: np.ndarray) -> np.ndarray:
+    """Heat-method distance (n,) mm from a set of vertices: 0 on them, never below.
+
+    The heat method smooths the distance near a long source: on a 1.5 mm mesh of a wavy vase
+    its values along the start rim spread over -0.7..+0.4 mm, so the first turn's iso-line
+    dipped through the rim and broke into one piece per wave (a travel move each).
+    """
+    distance = np.maximum(solver.compute_distance_multisource(sources.tolist()), 0.0)
+    distance[sources] = 0.0
+    return distance
+
+
+def choose_turns(span: np.ndarray, areas: np.ndarray,
+                 config) -> Tuple[Optional[int], bool]:
     """Return the turn count n keeping every face's bead height span / n in the limits, or None.
 
     span (m,) mm is the local start-to-top extent 1 / |grad u| per face; among the counts that
     fit, the one nearest the target layer height (area-weighted mean span / layer height).
-    None also when that count is more than TARGET_SLACK off the target: then the beads would
+    Also returns whether that count is within TARGET_SLACK of the target: else the beads would
     mostly be thinner or thicker than asked, which the start distance alone avoids.
     """
     low, high = config.min_layer_height_mm, config.max_layer_height_mm
@@ -309,9 +344,9 @@ def choose_turns(span: np.ndarray, areas: np.ndarray, config) -> Optional[int]:
     most = int(math.floor(span.min() / low))
     target = float(np.average(span, weights=areas)) / config.layer_height_mm
     turns = int(np.clip(round(target), fewest, most))
-    if fewest > most or abs(turns - target) > TARGET_SLACK * target:
-        return None
-    return turns
+    if fewest > most:
+        return None, False
+    return turns, abs(turns - target) <= TARGET_SLACK * target
 
 
 def stacked_levels(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
@@ -456,7 +491,10 @@ def walk_stacks(stacks: List[List[Piece]], rests_on: List[set], position: np.nda
             points, labels = spiral(stack, position, step)
             travel, offsets = np.zeros(len(points), dtype=bool), np.zeros(len(points))
         else:
-            points, labels, travel, offsets = passes(stack, position, step, reach, config)
+            exits = [end for i in todo if chosen in rests_on[i]
+                     for end in (stacks[i][0].points[0], stacks[i][0].points[-1])]
+            points, labels, travel, offsets = passes_towards(
+                stack, position, exits, not parts, step, reach, config)
         beads.append(turn_spacing(points, labels, END * config.max_layer_height_mm, step,
                                   ramps=int(config.walls == 1 and stack[0].closed), rim=rim))
         if parts:
@@ -469,6 +507,27 @@ def walk_stacks(stacks: List[List[Piece]], rests_on: List[set], position: np.nda
                 labels=np.concatenate([p[1] for p in parts]).astype(np.int64),
                 extrude=~np.concatenate([p[2] for p in parts]),
                 offsets=np.concatenate([p[3] for p in parts]), bead_heights=np.concatenate(beads))
+
+
+def passes_towards(stack: List[Piece], position: np.ndarray, exits: List[np.ndarray],
+                   free: bool, step: float, reach: float, config) -> Tuple[np.ndarray, ...]:
+    """Walk a stack by ``passes`` from its nearer end, or the farther if that ends nearer an exit.
+
+    The far end is tried when the start is ``free`` or reached by travel anyway: then the
+    last pass may finish next to a branch above (``exits``: its first line's ends), so the hop
+    up to it deposits.
+    """
+    walk = passes(stack, position, step, reach, config)
+    first = stack[0].points
+    if not exits or stack[0].closed or (not free
+                                        and np.linalg.norm(walk[0][0] - position) <= reach):
+        return walk
+    other = first[0] if np.linalg.norm(walk[0][0] - first[-1]) < np.linalg.norm(
+        walk[0][0] - first[0]) else first[-1]
+    flipped = passes(stack, other, step, reach, config)
+    gaps = [float(np.min(np.linalg.norm(np.asarray(exits) - w[0][-1], axis=1)))
+            for w in (walk, flipped)]
+    return flipped if gaps[1] < gaps[0] else walk
 
 
 def join(previous: np.ndarray, points: np.ndarray, labels: np.ndarray, travel: np.ndarray,
