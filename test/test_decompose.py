@@ -43,7 +43,7 @@ def test_split_rings_are_joined_into_one_walk_that_keeps_the_spacing(shape):
     assert sum(len(level) for level in levels) > len(levels)  # the rings do split
     walk = join_rings(levels, SPACING, np.array([0.0, 0.0, 0.0]))
     steps = np.linalg.norm(np.diff(walk.points, axis=0), axis=1)
-    assert not walk.travel.any()
+    assert walk.extrude.all()
     assert walk.longest_bridge_mm <= BRIDGE * SPACING
     assert steps.max() <= BRIDGE * SPACING
     assert steps.sum() * SPACING == pytest.approx(region.area, rel=0.03)
@@ -88,16 +88,16 @@ def test_islands_are_joined_by_counted_travel():
     islands = [Point(-5.0, 0.0).buffer(2.0, 64), Point(5.0, 0.0).buffer(2.0, 64)]
     walk = join_rings(offset_rings(islands, SPACING), SPACING)
     steps = np.linalg.norm(np.diff(walk.points, axis=0), axis=1)
-    assert walk.travel.sum() == 1
-    assert steps[walk.travel[1:]].min() > BRIDGE * SPACING
-    assert steps[~walk.travel[1:]].max() <= BRIDGE * SPACING
+    assert (~walk.extrude).sum() == 1
+    assert steps[~walk.extrude[1:]].min() > BRIDGE * SPACING
+    assert steps[walk.extrude[1:]].max() <= BRIDGE * SPACING
 
 
 def layer(points, index):
     """Return a LayerPath along the given points, all depositing."""
     points = np.asarray(points, dtype=float)
     return LayerPath(points, np.tile([0.0, 0.0, 1.0], (len(points), 1)),
-                     np.zeros(len(points), dtype=bool), np.zeros(len(points), dtype=int), index)
+                     np.ones(len(points), dtype=bool), np.zeros(len(points), dtype=int), index)
 
 
 def test_a_layer_hop_longer_than_a_bridge_is_one_travel_move_with_its_length():

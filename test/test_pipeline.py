@@ -137,8 +137,8 @@ def test_contour_parallel_fill_of_a_disk_is_one_spiral_like_path():
     disk = Point(0.0, 0.0).buffer(5.0, 128)
     flat = join_rings(offset_rings([disk], 0.4), 0.4)
     steps = np.linalg.norm(np.diff(flat.points, axis=0), axis=1)
-    assert not flat.travel.any()
-    assert steps[~flat.travel[1:]].sum() * 0.4 == pytest.approx(disk.area, rel=0.02)
+    assert flat.extrude.all()
+    assert steps[flat.extrude[1:]].sum() * 0.4 == pytest.approx(disk.area, rel=0.02)
     assert flat.ring.max() >= 11  # 5 mm / 0.4 mm rings
 
 

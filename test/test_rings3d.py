@@ -59,7 +59,7 @@ def test_geodesic_rings_on_the_layer_are_one_spacing_apart_in_3d_and_nest():
     polar = [np.median(np.arccos(level[0][:, 2] / 10.0) * 10.0) for level in levels[:10]]
     assert np.allclose(np.diff(polar), -0.4, atol=0.02)          # 0.4 mm apart on the cap
     walk = join_rings(levels, 0.4, lift=lambda points: points)     # rings in 3D already
-    assert not walk.travel.any()
+    assert walk.extrude.all()
 
 
 def test_a_ring_path_on_the_layer_is_continuous_and_stays_on_it():
@@ -69,7 +69,7 @@ def test_a_ring_path_on_the_layer_is_continuous_and_stays_on_it():
     levels = geodesic_rings(mesh.vertices, mesh.faces, 10.0 * np.maximum(rim - polar, 0), 0.4,
                             mesh.vertices)
     path = join_rings(levels, 0.4, mesh.vertices[0], lift=lambda points: points)
-    assert path.points.shape[1] == 3 and not path.travel.any()
+    assert path.points.shape[1] == 3 and path.extrude.all()
     squared = igl.point_mesh_squared_distance(path.points, mesh.vertices, mesh.faces)[0]
     assert np.sqrt(squared).max() < 1e-6
 

@@ -41,13 +41,13 @@ class JoinedPath:
     """A layer's rings joined in the flat domain.
 
     points : (n, 2) float, mm, flat coordinates
-    travel : (n,) bool, the move into point i does not deposit (longer than a bridge)
+    extrude : (n,) bool, the move into point i deposits (it is no longer than a bridge)
     ring : (n,) int, depth of the ring a point lies on (0 = outermost)
     longest_bridge_mm : the longest depositing connection between rings, measured on the layer
     """
 
     points: np.ndarray
-    travel: np.ndarray
+    extrude: np.ndarray
     ring: np.ndarray
     longest_bridge_mm: float
 
@@ -498,8 +498,8 @@ def _assemble(pieces: List[Tuple[np.ndarray, ...]], spacing: float) -> JoinedPat
     tips = np.concatenate([piece[4] for piece in pieces])
     chord = np.concatenate([[0.0], np.linalg.norm(tips[1:, 0] - tips[:-1, 1], axis=1)])
     long = chord > BRIDGE * spacing
-    travel = np.zeros(len(flat), dtype=bool)
-    travel[head] = bridged & long
+    extrude = np.ones(len(flat), dtype=bool)
+    extrude[head] = ~(bridged & long)
     deposited = chord[bridged & ~long]
-    return JoinedPath(points=flat, travel=travel, ring=depth,
+    return JoinedPath(points=flat, extrude=extrude, ring=depth,
                       longest_bridge_mm=float(deposited.max()) if len(deposited) else 0.0)

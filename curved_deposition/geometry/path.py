@@ -88,14 +88,14 @@ ARRIVE_TOLERANCE = 0.025  # x spacing: a walk arrives from where the layer below
 class LayerPath:
     """One layer's mapped path.
 
-    points (k, 3) mm, axes (k, 3) unit, travel (k,) bool flags of the move into each point,
+    points (k, 3) mm, axes (k, 3) unit, extrude (k,) bool: the move into each point deposits,
     ring (k,) int ring depth (0 = outermost), the layer index and the longest depositing
     connection between its rings or pieces (3D chord, mm).
     """
 
     points: np.ndarray
     axes: np.ndarray
-    travel: np.ndarray
+    extrude: np.ndarray
     ring: np.ndarray
     layer: int
     bridge_mm: float = 0.0
@@ -103,16 +103,16 @@ class LayerPath:
     @staticmethod
     def concatenate(pieces: List['LayerPath'], spacing: float) -> 'LayerPath':
         """Join the pieces of one layer; a hop longer than a bridge is travel."""
-        travel = [pieces[0].travel]
+        extrude = [pieces[0].extrude]
         longest = max(p.bridge_mm for p in pieces)
         for before, piece in zip(pieces, pieces[1:]):
-            flags = piece.travel.copy()
+            flags = piece.extrude.copy()
             hop = float(np.linalg.norm(piece.points[0] - before.points[-1]))
-            flags[0] = hop > BRIDGE * spacing
-            longest = longest if flags[0] else max(longest, hop)
-            travel.append(flags)
+            flags[0] = hop <= BRIDGE * spacing
+            longest = max(longest, hop) if flags[0] else longest
+            extrude.append(flags)
         return LayerPath(np.concatenate([p.points for p in pieces]),
-                         np.concatenate([p.axes for p in pieces]), np.concatenate(travel),
+                         np.concatenate([p.axes for p in pieces]), np.concatenate(extrude),
                          np.concatenate([p.ring for p in pieces]), pieces[0].layer, longest)
 
 
@@ -201,30 +201,30 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     """
     spacing = config.path_spacing_mm
     far = BRIDGE * spacing
-    points, axes, layer, travel, hops = [], [], [], [], []
+    points, axes, layer, extrude, hops = [], [], [], [], []
     printed = _Printed(paths, spacing)
     for k, path in enumerate(paths):
         if points:
             start, end = points[-1][-1], path.points[0]
             hops.append(float(np.linalg.norm(end - start)))
-            is_travel = bool(np.linalg.norm(end - start) > far)
+            bridged = bool(np.linalg.norm(end - start) <= far)
             hop_points, hop_axes = _hop(start, end, axes[-1][-1], path.axes[0], spacing,
-                                        printed.lift(start, end, k, config.travel_lift_mm)
-                                        if is_travel else None)
+                                        None if bridged else
+                                        printed.lift(start, end, k, config.travel_lift_mm))
             points.append(hop_points)
             axes.append(hop_axes)
             layer.append(np.full(len(hop_points), path.layer))
-            travel.append(np.full(len(hop_points), is_travel))
-            first = path.travel.copy()
-            first[0] = is_travel
+            extrude.append(np.full(len(hop_points), bridged))
+            first = path.extrude.copy()
+            first[0] = bridged
         else:
-            first = path.travel
+            first = path.extrude
         points.append(path.points)
         axes.append(path.axes)
         layer.append(np.full(len(path.points), path.layer))
-        travel.append(first)
-    all_travel = np.concatenate(travel)
-    all_travel[0] = False
+        extrude.append(first)
+    deposits = np.concatenate(extrude)
+    deposits[0] = True
     points = np.concatenate(points)
     normals = limit_tilt(np.concatenate(axes), config.max_tilt_deg)
     axes = nozzle_axes(points, normals, np.concatenate(layer), config)
@@ -234,7 +234,7 @@ def join_layers(paths: List[LayerPath], config) -> Tuple[Toolpath, List[float]]:
     rows = split_rows(np.hstack([points, axes, normals]), move, fraction)  # one gather, not 3
     return Toolpath(points=rows[:, :3], axes=unit(rows[:, 3:6]),
                     layer=np.concatenate(layer).astype(np.int64)[owner],
-                    extrude=~all_travel[owner], normals=unit(rows[:, 6:])), hops
+                    extrude=deposits[owner], normals=unit(rows[:, 6:])), hops
 
 
 def nozzle_axes(points: np.ndarray, normals: np.ndarray, layer: np.ndarray,
@@ -277,7 +277,7 @@ def fill_layer(pieces: List[LayerPiece], rings: List[Rings], index: int,
                          leaving_to if not todo else None)
         if flat is None:
             continue
-        labels = np.column_stack([flat.travel, flat.ring]).astype(np.int64)
+        labels = np.column_stack([flat.extrude, flat.ring]).astype(np.int64)
         points, labels = clock.run('map', thin, flat.points, labels, CHORD_TOLERANCE * spacing,
                                    THIN_STEP * spacing)
         xyz, axes, labels = clock.run('map', densify, points, labels, spacing, pieces[k].lift)

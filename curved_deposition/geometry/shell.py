@@ -489,23 +489,23 @@ def walk_stacks(stacks: List[List[Piece]], rests_on: List[set], position: np.nda
         stack = stacks[chosen]
         if config.walls == 1 and stack[0].closed:
             points, labels = spiral(stack, position, step)
-            travel, offsets = np.zeros(len(points), dtype=bool), np.zeros(len(points))
+            extrude, offsets = np.ones(len(points), dtype=bool), np.zeros(len(points))
         else:
             exits = [end for i in todo if chosen in rests_on[i]
                      for end in (stacks[i][0].points[0], stacks[i][0].points[-1])]
-            points, labels, travel, offsets = passes_towards(
+            points, labels, extrude, offsets = passes_towards(
                 stack, position, exits, not parts, step, reach, config)
         beads.append(turn_spacing(points, labels, END * config.max_layer_height_mm, step,
                                   ramps=int(config.walls == 1 and stack[0].closed), rim=rim))
         if parts:
-            points, labels, travel, offsets = join(parts[-1][0][-1], points, labels, travel,
-                                                   offsets, step, reach)
-        parts.append((points, labels + stack[0].level, travel, offsets))
+            points, labels, extrude, offsets = join(parts[-1][0][-1], points, labels, extrude,
+                                                    offsets, step, reach)
+        parts.append((points, labels + stack[0].level, extrude, offsets))
         position = points[-1]
         done.add(chosen)
     return Walk(points=np.concatenate([p[0] for p in parts]),
                 labels=np.concatenate([p[1] for p in parts]).astype(np.int64),
-                extrude=~np.concatenate([p[2] for p in parts]),
+                extrude=np.concatenate([p[2] for p in parts]),
                 offsets=np.concatenate([p[3] for p in parts]), bead_heights=np.concatenate(beads))
 
 
@@ -530,17 +530,17 @@ def passes_towards(stack: List[Piece], position: np.ndarray, exits: List[np.ndar
     return flipped if gaps[1] < gaps[0] else walk
 
 
-def join(previous: np.ndarray, points: np.ndarray, labels: np.ndarray, travel: np.ndarray,
+def join(previous: np.ndarray, points: np.ndarray, labels: np.ndarray, extrude: np.ndarray,
          offsets: np.ndarray, step: float, reach: float) -> Tuple[np.ndarray, ...]:
     """Prefix a branch with the hop from ``previous``: deposited when short, else travel."""
-    travel = travel.copy()
+    extrude = extrude.copy()
     if np.linalg.norm(points[0] - previous) > reach:
-        travel[0] = True
-        return points, labels, travel, offsets
+        extrude[0] = False
+        return points, labels, extrude, offsets
     bridge = resample_polyline(np.vstack([previous, points[0]]), step)[1:-1]
     count = len(bridge)
     return (np.vstack([bridge, points]), np.concatenate([np.full(count, labels[0]), labels]),
-            np.concatenate([np.zeros(count, dtype=bool), travel]),
+            np.concatenate([np.ones(count, dtype=bool), extrude]),
             np.concatenate([np.full(count, offsets[0]), offsets]))
 
 
@@ -579,7 +579,7 @@ def spiral(stack: List[Piece], position: np.ndarray,
 
 def passes(stack: List[Piece], position: np.ndarray, step: float, reach: float,
            config) -> Tuple[np.ndarray, ...]:
-    """Points, turn labels, travel flags and normal offsets of a stack walked pass by pass.
+    """Points, turn labels, extrude flags and normal offsets of a stack walked pass by pass.
 
     Each piece is printed ``walls`` times side by side (offsets of one spacing about the
     surface), lines back and forth and loops from the point nearest the previous end; the wall
@@ -588,7 +588,7 @@ def passes(stack: List[Piece], position: np.ndarray, step: float, reach: float,
     """
     walls = config.walls
     side = (np.arange(walls) - 0.5 * (walls - 1)) * config.path_spacing_mm
-    out, labels, travel, offsets = [], [], [], []
+    out, labels, extrude, offsets = [], [], [], []
     for k, piece in enumerate(stack):
         for w in (range(walls) if k % 2 == 0 else range(walls - 1, -1, -1)):
             if piece.closed:
@@ -598,21 +598,21 @@ def passes(stack: List[Piece], position: np.ndarray, step: float, reach: float,
                 if np.linalg.norm(line[-1] - position) < np.linalg.norm(line[0] - position):
                     line = line[::-1]
                 line = resample_polyline(line, step)
-            flags = np.zeros(len(line), dtype=bool)
+            flags = np.ones(len(line), dtype=bool)
             if out:
                 gap = float(np.linalg.norm(line[0] - position))
                 if gap > STACK_HOP * reach:
-                    flags[0] = True
+                    flags[0] = False
                 elif gap > 0:
                     hop = resample_polyline(np.vstack([position, line[0]]), step)[1:-1]
                     line = np.vstack([hop, line])
-                    flags = np.zeros(len(line), dtype=bool)
+                    flags = np.ones(len(line), dtype=bool)
             out.append(line)
             labels.append(np.full(len(line), k))
-            travel.append(flags)
+            extrude.append(flags)
             offsets.append(np.full(len(line), side[w]))
             position = line[-1]
-    return (np.concatenate(out), np.concatenate(labels), np.concatenate(travel),
+    return (np.concatenate(out), np.concatenate(labels), np.concatenate(extrude),
             np.concatenate(offsets))
 
 
