@@ -32,7 +32,8 @@ from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.layers import (ALONE, build_layers, Column, curved_layers,
-                                               Layer, plane_sections, Share, upper_surface)
+                                               Layer, plane_sections, Share, slab_levels,
+                                               step_heights, upper_surface)
 from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 from curved_deposition.geometry.pieces import rimmed_components
 
@@ -84,8 +85,8 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[P
     columns = _columns(mesh, config) if config.layer_method != 'flat' else []
     if len(columns) < 2:
         return _mixed(mesh, config, progress, share)
-    volumes = _stacks([[_flat(z, p) for p in polygons]
-                       for z, polygons in _flat_sections(mesh, columns, config)],
+    volumes = _stacks([[_flat(z, p, t) for p in polygons]
+                       for z, t, polygons in _flat_sections(mesh, columns, config)],
                       _overlaps(config.path_spacing_mm))
     for column, z_f in columns:
         layers, _ = curved_layers(mesh, z_f, config, progress, column=column, share=share)
@@ -113,13 +114,11 @@ def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Prog
     """
     layers, stats = build_layers(mesh, config, progress, share)
     flat = [layer for layer in layers if layer.kind == 'flat']
-    flats = [(layer.height_mm, list(layer.polygons)) for layer in flat]
-    thickness = flat[0].thickness_mm if flat else None
-    volumes = _stacks([[_flat(z, p, thickness) for p in polygons] for z, polygons in flats],
-                      _overlaps(config.path_spacing_mm))
+    volumes = _stacks([[_flat(layer.height_mm, p, layer.thickness_mm) for p in layer.polygons]
+                       for layer in flat], _overlaps(config.path_spacing_mm))
     curved = [layer for layer in layers if layer.kind == 'curved']
     if curved:
-        top = max((z for z, _ in flats), default=None)
+        top = max((layer.height_mm for layer in flat), default=None)
         rests = [v.index for v in volumes if top is not None and v.layers[-1].height_mm == top]
         volumes.extend(_column_stacks(curved, rests, len(volumes), config.layer_height_mm))
     order, conflicts = _print_order(volumes, config) if len(volumes) > 1 else (volumes, 0)
@@ -229,13 +228,17 @@ def _rests(mesh: trimesh.Trimesh, column: Column, z_f: float, config: PlannerCon
 
 
 def _flat_sections(mesh: trimesh.Trimesh, columns: List[Tuple[Column, float]],
-                   config: PlannerConfig) -> List[Tuple[float, List[Polygon]]]:
-    """Flat sections (z, polygons) at (k + 1/2)·h above the bed, outside the columns."""
+                   config: PlannerConfig) -> List[Tuple[float, float, List[Polygon]]]:
+    """Flat sections (z, slab, polygons) mid-slab, outside the columns.
+
+    Slab boundaries fall on the columns' split heights and the part's steps
+    (``layers.slab_levels``).
+    """
     z0, z1 = mesh.bounds[:, 2]
-    h = config.layer_height_mm
-    heights = z0 + (np.arange(int(math.ceil((z1 - z0) / h))) + 0.5) * h
-    return [(float(z), _flat_section(section, z, columns, config))
-            for z, section in zip(heights, plane_sections(mesh, heights))]
+    heights, slabs = slab_levels(z0, z1, config.layer_height_mm, tuple(z for _, z in columns),
+                                 step_heights(mesh, config))
+    return [(float(z), float(t), _flat_section(section, z, columns, config))
+            for z, t, section in zip(heights, slabs, plane_sections(mesh, heights))]
 
 
 def _stacks(levels: List[List[Layer]], supports: Supports, kind: str = 'flat', first: int = 0,

@@ -49,6 +49,7 @@ RING_STRETCH = 4.0 / 3.0  # rings widen at most this much (the thinnest slab of 
 RING_SQUEEZE = 0.9  # and narrow at most this much, to fit a narrow piece's rings to its slab
 OFF_VERTEX = 1e-5   # mm: a section plane this near a vertex's height is cut this much higher
 CLEAR_STEPS = 100   # at most this many such steps (1e-3 mm)
+STEP_LEVEL = 1e-3   # mm: a horizontal face this level is a step that slab boundaries fall on
 
 
 def in_turn(fn: Callable[[Any], Any], jobs: List[Any]) -> List[Any]:
@@ -187,22 +188,63 @@ def top_cap(mesh: trimesh.Trimesh, up: np.ndarray) -> np.ndarray:
     return mask
 
 
-def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> List[Layer]:
+def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig,
+                cuts: Tuple[float, ...] = ()) -> List[Layer]:
     """Planar sections mid-slab above the bed up to ``z_top``, all cut in one pass.
 
-    The slabs split the height evenly (``stack_levels``): a box 3 mm tall gets eight of
-    0.375 mm, not seven of 0.4 mm and a bare top 0.2 mm.
+    Slab boundaries fall on the part's steps and on ``cuts`` (``slab_levels``), and between
+    them the slabs split the height evenly: a box 3 mm tall gets eight of 0.375 mm, not seven
+    of 0.4 mm and a bare top 0.2 mm.
     """
     z0 = mesh.bounds[0, 2]
-    heights, thickness = stack_levels(z_top - z0, config.layer_height_mm)
-    if len(heights) == 0:
-        return []
+    heights, thickness = slab_levels(z0, z_top, config.layer_height_mm, cuts,
+                                     step_heights(mesh, config))
     layers = []
-    for height, polygons in zip(heights, plane_sections(mesh, z0 + heights)):
+    for height, slab, polygons in zip(heights, thickness, plane_sections(mesh, heights)):
         if polygons:
-            layers.append(Layer(index=len(layers), kind='flat', height_mm=float(z0 + height),
-                                polygons=polygons, thickness_mm=thickness))
+            layers.append(Layer(index=len(layers), kind='flat', height_mm=float(height),
+                                polygons=polygons, thickness_mm=float(slab)))
     return layers
+
+
+def step_heights(mesh: trimesh.Trimesh, config: PlannerConfig) -> np.ndarray:
+    """Heights (k,) mm of the part's horizontal upward faces: steps, ledges and flat tops.
+
+    A face counts when it is level (its corners within STEP_LEVEL mm) and faces up; a height
+    counts when such faces there cover at least one bead square.
+    """
+    corners = mesh.vertices[mesh.faces][:, :, 2]
+    level = upper_surface(mesh, config) & (mesh.face_normals[:, 2] >= config.horizontal_normal_z)
+    level &= np.ptp(corners, axis=1) <= STEP_LEVEL
+    if not level.any():
+        return np.zeros(0)
+    heights, group = np.unique(np.round(corners[level, 0] / STEP_LEVEL), return_inverse=True)
+    area = np.bincount(group.ravel(), weights=mesh.area_faces[level])
+    return heights[area >= config.path_spacing_mm ** 2] * STEP_LEVEL
+
+
+def slab_levels(z0: float, z_top: float, h: float, cuts: Tuple[float, ...] = (),
+                steps: np.ndarray = np.zeros(0)) -> Tuple[np.ndarray, np.ndarray]:
+    """Mid-slab heights (k,) mm from z0 to z_top and each slab's thickness (k,) mm.
+
+    Slab boundaries fall on every one of ``cuts`` and on those ``steps`` at least h / 2 from
+    the boundaries taken before them; between boundaries the height splits evenly
+    (``stack_levels``), so a step lands where it is instead of inside a slab.  A slab under
+    h / RING_STRETCH thick over-fills (its rings widen no more), but less than a slab that
+    straddles the step: a 0.23 mm flange under a 20 mm disc's step gave 1.042 x its volume
+    straddled, 1.027 x on a slab of its own.
+    """
+    bounds = [z0, z_top] + [float(z) for z in cuts if z0 < z < z_top]
+    for z in np.sort(steps):
+        if z0 < z < z_top and min(abs(z - b) for b in bounds) >= h / 2.0:
+            bounds.append(float(z))
+    bounds = np.unique(bounds)
+    heights, thickness = [], []
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        levels, slab = stack_levels(hi - lo, h)
+        heights.append(lo + levels)
+        thickness.append(np.full(len(levels), slab))
+    return np.concatenate(heights), np.concatenate(thickness)
 
 
 def stack_levels(total: float, h: float) -> Tuple[np.ndarray, float]:

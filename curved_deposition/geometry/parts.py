@@ -529,6 +529,57 @@ def cone_with_peg(diameter: float = 8.0, length: float = 7.0, peg_diameter: floa
     return finish(mesh.vertices, mesh.faces)
 
 
+def wavy_block(size: float = 30.0, height: float = 6.0, amplitude: float = 0.7,
+               wavelength: float = 15.0, edge_mm: float = 0.5) -> trimesh.Trimesh:
+    """Return a square block whose top is a cos·cos egg crate: peaks, valleys and saddles.
+
+    The top is z = height + amplitude cos(2 pi x / wavelength) cos(2 pi y / wavelength), so
+    its steepest slope is atan(2 pi amplitude / wavelength) (16.3 degrees by default): one
+    smooth upward region with horizontal points inside it.
+    """
+    plane, faces = grid_triangulation(size, size, edge_mm)
+    k = 2.0 * math.pi / wavelength
+    top = height + amplitude * np.cos(k * plane[:, 0]) * np.cos(k * plane[:, 1])
+    return height_field_prism(plane, faces, top, edge_mm)
+
+
+def stepped_disc(diameter: float = 20.0, step_height: float = 3.0, top_diameter: float = 12.0,
+                 top_height: float = 6.0, cap_height: float = 1.5,
+                 edge_mm: float = 0.4) -> trimesh.Trimesh:
+    """Return a disc with a narrower domed disc on it: a horizontal step at ``step_height``.
+
+    The upper disc's wall rises to ``top_height``, its spherical cap ``cap_height`` above.
+    """
+    radius, upper = diameter / 2.0, top_diameter / 2.0
+    sphere_radius = (upper ** 2 + cap_height ** 2) / (2.0 * cap_height)
+    centre = top_height + cap_height - sphere_radius
+    phi = np.linspace(math.asin(upper / sphere_radius), 0.0, PROFILE_SAMPLES)
+    segments = [line((0.0, 0.0), (radius, 0.0)), line((radius, 0.0), (radius, step_height)),
+                line((radius, step_height), (upper, step_height)),
+                line((upper, step_height), (upper, top_height)),
+                np.stack([sphere_radius * np.sin(phi), centre + sphere_radius * np.cos(phi)],
+                         axis=1)]
+    return revolve(segments, edge_mm)
+
+
+def collared_piece(scale: float = 1.0, edge_mm: float = 0.3) -> trimesh.Trimesh:
+    """Return a revolved chess-piece-like part: a sloped collar under a wider crown.
+
+    A base disc (radius 6, 1.5 high), a 35-degree collar up to a stem of radius 2.5, the
+    stem, a crown flaring out at 45 degrees to radius 4.5 and a domed top.  The crown covers
+    the collar's inner half: an upward surface that shows but that something lies above.
+    """
+    sphere_radius = (4.5 ** 2 + 2.0 ** 2) / 4.0
+    phi = np.linspace(math.asin(4.5 / sphere_radius), 0.0, PROFILE_SAMPLES)
+    dome = np.stack([sphere_radius * np.sin(phi), 12.0 + 2.0 - sphere_radius
+                     + sphere_radius * np.cos(phi)], axis=1)
+    collar_top = 1.5 + 3.5 * math.tan(math.radians(35.0))
+    corners = [(0.0, 0.0), (6.0, 0.0), (6.0, 1.5), (2.5, collar_top), (2.5, 9.0),
+               (4.5, 11.0), (4.5, 12.0)]
+    segments = [line(a, b) for a, b in zip(corners[:-1], corners[1:])] + [dome]
+    return revolve([segment * scale for segment in segments], edge_mm)
+
+
 def disk_triangulation(radius: float, edge_mm: float) -> tuple[np.ndarray, np.ndarray]:
     """Triangulate a disk with concentric rings about ``edge_mm`` apart; faces wound CCW."""
     rings, points, start = [], [np.zeros((1, 2))], 1

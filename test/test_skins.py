@@ -1,0 +1,43 @@
+# Copyright 2026 curved_deposition contributors
+# SPDX-License-Identifier: Apache-2.0
+"""Issue 21: curved where it shows (steps where they are, one cap over a smooth top, skins)."""
+
+import numpy as np
+import pytest
+
+from curved_deposition.config import PlannerConfig
+from curved_deposition.geometry import parts
+from curved_deposition.geometry.layers import slab_levels, step_heights
+from curved_deposition.geometry.quality import coverage
+from curved_deposition.pipeline import plan_mesh
+
+CONFIG = PlannerConfig.load()
+H = CONFIG.layer_height_mm
+
+
+@pytest.mark.parametrize('make', [parts.wavy_block, parts.stepped_disc, parts.collared_piece],
+                         ids=lambda f: f.__name__)
+def test_generated_parts_are_closed_outward_solids_on_the_bed(make):
+    mesh = make()
+    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+    assert mesh.bounds[0, 2] == pytest.approx(0.0)
+
+
+def test_slab_boundaries_fall_on_the_steps():
+    mesh = parts.stepped_disc(step_height=2.93)
+    assert step_heights(mesh, CONFIG) == pytest.approx([2.93])
+    heights, slabs = slab_levels(0.0, 6.0, H, (), step_heights(mesh, CONFIG))
+    tops = heights + slabs / 2.0
+    assert np.isclose(tops, 2.93).sum() == 1 and tops[-1] == pytest.approx(6.0)
+    assert np.allclose(heights - slabs / 2.0, np.concatenate([[0.0], tops[:-1]]))
+    assert slabs.min() >= 0.75 * H and slabs.max() <= 4.0 / 3.0 * H
+
+
+@pytest.mark.parametrize('seed', [1, 2])
+def test_a_stepped_disc_deposits_its_volume_with_the_step_at_any_height(seed):
+    step = float(np.random.default_rng(seed).uniform(H, 5.5))
+    mesh = parts.stepped_disc(diameter=24.0, step_height=step, top_diameter=8.0)
+    plan = plan_mesh(mesh, CONFIG)
+    assert abs(plan.summary['volume_ratio'] - 1.0) <= 0.03, (step, plan.summary['volume_ratio'])
+    assert plan.summary['travel_moves'] == 0
+    assert coverage(mesh, plan.toolpath, radius=0.3) >= 0.99
