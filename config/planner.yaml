@@ -15,6 +15,8 @@ planner:
     horizontal_normal_z: 0.999  # faces above this count as flat (no curvature) for mixed layers
     area_tolerance_mm2: 1.0e-6  # faces under this area are dropped (the paper's area tolerance)
     grid_cells_max: 200000      # distance-field samples for level-set layers (step h/4..h)
+    skin_layers: 3              # a top curved layers of one depth would split into islands gets
+    #                             this many layers parallel to it, graded ones below (graded.py)
     # --- flattening ---
     flatten_method: arap        # arap | lscm | isomap | landmark_isomap | smacof
     landmarks: 200              # landmarks for landmark_isomap

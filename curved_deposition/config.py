@@ -95,6 +95,7 @@ class PlannerConfig:
     horizontal_normal_z: float
     area_tolerance_mm2: float
     grid_cells_max: int
+    skin_layers: int
     flatten_method: str
     landmarks: int
     isomap_max_vertices: int

@@ -41,3 +41,34 @@ def test_a_stepped_disc_deposits_its_volume_with_the_step_at_any_height(seed):
     assert abs(plan.summary['volume_ratio'] - 1.0) <= 0.03, (step, plan.summary['volume_ratio'])
     assert plan.summary['travel_moves'] == 0
     assert coverage(mesh, plan.toolpath, radius=0.3) >= 0.99
+
+
+def sub_volume_kinds(plan):
+    """Return the kinds of a plan's sub-volumes in print order."""
+    return [v['kind'] for v in plan.summary['sub_volumes']]
+
+
+def test_a_wavy_top_is_one_curved_cap_over_the_flats_without_travel():
+    mesh = parts.wavy_block(size=20.0, height=4.0, wavelength=10.0, amplitude=0.45)
+    plan = plan_mesh(mesh, CONFIG)
+    summary = plan.summary
+    assert sub_volume_kinds(plan) == ['flat', 'curved'] and summary['graded_skin']
+    assert summary['travel_moves'] == 0
+    assert abs(summary['volume_ratio'] - 1.0) <= 0.03
+    assert coverage(mesh, plan.toolpath, radius=0.3) >= 0.99
+    skin = [layer for layer in plan.layers if layer.kind == 'curved'][-CONFIG.skin_layers:]
+    assert [layer.thickness_mm for layer in skin] == [pytest.approx(H)] * CONFIG.skin_layers
+    assert skin[-1].depth_mm == pytest.approx(H / 2.0)
+    assert np.ptp(skin[-1].vertices[:, 2]) >= 0.9 * 2.0 * 0.45   # it follows the top's relief
+
+
+@pytest.mark.parametrize('seed,shape', [(3, 'block'), (4, 'cylinder'), (5, 'block')])
+def test_random_smooth_tops_plan_in_one_piece_with_their_volume(seed, shape):
+    mesh = parts.smooth_top(seed=seed, shape=shape)
+    plan = plan_mesh(mesh, CONFIG)
+    summary = plan.summary
+    assert summary['travel_moves'] <= len(summary['sub_volumes']) - 1
+    assert summary['travel_moves'] == 0, sub_volume_kinds(plan)
+    assert abs(summary['volume_ratio'] - 1.0) <= 0.03, summary['volume_ratio']
+    assert coverage(mesh, plan.toolpath, radius=0.3) >= 0.99
+    assert summary['curved_layers'] >= CONFIG.skin_layers

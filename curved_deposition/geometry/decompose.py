@@ -110,9 +110,24 @@ def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Prog
 
     The layers are those of :func:`layers.build_layers`; where a flat section falls apart (the
     legs of a letter, separate bodies) each leg is a stack of its own, so it is printed up to
-    where the legs meet before the nozzle moves to the next, instead of once per layer.
+    where the legs meet before the nozzle moves to the next, instead of once per layer.  Where
+    the curved layers fall apart into islands (under the peaks of a top with valleys and
+    saddles), the top gets a graded skin instead (:mod:`graded`) when that gives fewer
+    sub-volumes: one cap over one flat stack.
     """
     layers, stats = build_layers(mesh, config, progress, share)
+    volumes = _mixed_volumes(layers, config)
+    if sum(v.kind == 'curved' for v in volumes) > 1 and config.layer_method == 'level_set':
+        graded, graded_stats = build_layers(mesh, config, progress, share, graded=True)
+        graded_volumes = _mixed_volumes(graded, config)
+        if len(graded_volumes) < len(volumes):
+            volumes, stats = graded_volumes, graded_stats
+    order, conflicts = _print_order(volumes, config) if len(volumes) > 1 else (volumes, 0)
+    return _in_order(order) + (dict(stats, clearance_conflicts=conflicts),)
+
+
+def _mixed_volumes(layers: List[Layer], config: PlannerConfig) -> List[SubVolume]:
+    """Group mixed layers into sub-volumes: stacks of flat pieces, then the curved ones."""
     flat = [layer for layer in layers if layer.kind == 'flat']
     volumes = _stacks([[_flat(layer.height_mm, p, layer.thickness_mm) for p in layer.polygons]
                        for layer in flat], _overlaps(config.path_spacing_mm))
@@ -121,8 +136,7 @@ def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Prog
         top = max((layer.height_mm for layer in flat), default=None)
         rests = [v.index for v in volumes if top is not None and v.layers[-1].height_mm == top]
         volumes.extend(_column_stacks(curved, rests, len(volumes), config.layer_height_mm))
-    order, conflicts = _print_order(volumes, config) if len(volumes) > 1 else (volumes, 0)
-    return _in_order(order) + (dict(stats, clearance_conflicts=conflicts),)
+    return volumes
 
 
 def _in_order(order: List[SubVolume]) -> Tuple[List[Layer], List[dict]]:

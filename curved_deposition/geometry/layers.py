@@ -20,7 +20,7 @@ Both give layers that are equidistant along their normal, which is what makes pa
 × layer height equal the part volume.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import logging
 import math
 from typing import Any, Callable, List, Optional, Tuple
@@ -37,6 +37,7 @@ import trimesh
 
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.graded import Skin, skin_for
 from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 
 LOG = logging.getLogger(__name__)
@@ -669,19 +670,30 @@ def _box(mesh: trimesh.Trimesh, z_f: float, column: Optional[Column]) -> np.ndar
 
 
 def distance_grid(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float, phi_max: float,
-                  config: PlannerConfig, column: Optional[Column] = None) -> DistanceGrid:
+                  config: PlannerConfig, column: Optional[Column] = None,
+                  reach: Optional[float] = None) -> DistanceGrid:
     """Sample the distance to the upper surface over the region above z_f, bounded in size.
 
     The step is at most one slab (``stack_levels``): the distance is unsigned, so an iso-level
     nearer the upper surface than half a step tears where the field's V is under-sampled.
+    Distances are sampled up to ``reach`` (default ``phi_max``).
     """
     lo, hi = _box(mesh, z_f, column)
     extent = hi - lo
     levels, slab = stack_levels(phi_max, config.layer_height_mm)
     step = _grid_step(extent, config.grid_cells_max, slab)
-    grid = _sampled_grid(mesh, to_upper, (lo, hi), step, cap=phi_max + 2 * step)
+    reach = phi_max if reach is None else reach
+    grid = _sampled_grid(mesh, to_upper, (lo, hi), step, cap=reach + 2 * step)
     _nudge_off_levels(grid.values, levels, step)
     return grid
+
+
+def graded_grid(grid: DistanceGrid, skin: Skin,
+                levels: np.ndarray) -> Tuple[DistanceGrid, np.ndarray]:
+    """Return the grid of the graded field (``graded``) and phi at z_f per vertical line."""
+    floor = skin.floor(grid.values, grid.origin, grid.step)
+    values = _nudge_off_levels(skin.remap(grid.values, floor), levels, grid.step)
+    return replace(grid, values=values), floor
 
 
 def _grid_step(extent: np.ndarray, cells_max: int, slab: float) -> float:
@@ -800,13 +812,14 @@ def _face_normals(corners: np.ndarray) -> np.ndarray:
 
 def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
                   progress: Optional[Progress] = None, first_index: int = 0,
-                  column: Optional[Column] = None,
-                  share: Share = ALONE) -> Tuple[List[Layer], dict]:
+                  column: Optional[Column] = None, share: Share = ALONE,
+                  skin: Optional[Skin] = None) -> Tuple[List[Layer], dict]:
     """Curved layers above z_f, deepest first (print order); plus build statistics.
 
-    With a ``column`` the layers follow that region only and stay inside its footprint.  The
-    level sets are meshed, clipped and oriented in ``share.width`` shares of the depths, each in
-    a process of its own when there are several (``level_set_layers``).
+    With a ``column`` the layers follow that region only and stay inside its footprint.  With
+    a ``skin`` (level sets only) they are the graded cap of :mod:`graded`, z_f its split
+    height.  The level sets are meshed, clipped and oriented in ``share.width`` shares of the
+    depths, each in a process of its own when there are several (``level_set_layers``).
     """
     up = upper_surface(mesh, config) if column is None else column.faces.copy()
     up &= mesh.vertices[mesh.faces][:, :, 2].max(axis=1) > z_f
@@ -815,16 +828,22 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
     to_upper, to_part = SurfaceDistance(upper), SurfaceDistance(mesh)
-    phi_max = (_grid_phi_max(mesh, to_upper, to_part, z_f, config)
-               if config.layer_method == 'level_set' and column is None
-               else _phi_max(mesh, to_upper, z_f, to_part.inside, column))
+    if skin is not None:
+        phi_max = skin.depth_mm
+    elif config.layer_method == 'level_set' and column is None:
+        phi_max = _grid_phi_max(mesh, to_upper, to_part, z_f, config)
+    else:
+        phi_max = _phi_max(mesh, to_upper, z_f, to_part.inside, column)
     depths, thickness = stack_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)
-    grid, surfaces = None, []
+    grid, surfaces, floor = None, [], None
     method = 'propagation' if config.layer_method == 'propagation' else 'level_set'
     if method == 'level_set' and len(depths):
-        grid = distance_grid(mesh, to_upper, z_f, phi_max, config, column)
+        grid = distance_grid(mesh, to_upper, z_f, phi_max, config, column,
+                             None if skin is None else skin.reach_mm)
+        if skin is not None:
+            grid, floor = graded_grid(grid, skin, depths)
         surfaces = level_set_layers(to_part, grid, depths[::-1], z_f, config, column, share)
     layers, folded_layers = [], 0
     for i, depth in enumerate(depths[::-1]):
@@ -847,9 +866,11 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
             continue
         if method == 'propagation':
             faces, normals = orient_layer(verts, faces, None)
+        slab = thickness if floor is None else skin.slab(
+            floor, grid.origin, grid.step, verts, faces, depth, thickness)
         layers.append(Layer(index=first_index + len(layers), kind='curved', depth_mm=float(depth),
                             vertices=verts, faces=faces, normals=normals, method=method,
-                            thickness_mm=thickness))
+                            thickness_mm=slab))
     return layers, {'curved_method': config.layer_method, 'folded_layers': folded_layers,
                     'max_depth_mm': phi_max,
                     'grid_step_mm': None if grid is None else grid.step}
@@ -901,19 +922,31 @@ def _thin_remainder(grid: DistanceGrid, z_f: float, depths: np.ndarray, vertices
 
 
 def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,
-                 progress: Optional[Progress] = None,
-                 share: Share = ALONE) -> Tuple[List[Layer], dict]:
-    """All layers of the part in print order: flat ones up to z_f, then curved ones."""
+                 progress: Optional[Progress] = None, share: Share = ALONE,
+                 graded: bool = False) -> Tuple[List[Layer], dict]:
+    """All layers of the part in print order: flat ones up to z_f, then curved ones.
+
+    ``graded``: the top cap is finished by a graded skin (:mod:`graded`, level sets only).
+    """
     if config.layer_method not in ('level_set', 'propagation', 'flat'):
         raise PlanError(f'unknown layer_method {config.layer_method!r}: '
                         'use level_set, propagation or flat')
     up = upper_surface(mesh, config)
-    z_f = split_height(mesh, up, config)
+    skin = graded_skin(mesh, up, config) if graded else None
+    z_f = split_height(mesh, up, config) if skin is None else skin.z_f
     flats = flat_layers(mesh, z_f, config)
     curved, stats = curved_layers(mesh, z_f, config, progress, first_index=len(flats),
-                                  share=share)
+                                  share=share, skin=skin)
     stats['split_height_mm'] = z_f
+    stats['graded_skin'] = skin is not None
     layers = flats + curved
     if not layers:
         raise PlanError('the part yields no layers: is it thinner than one layer height?')
     return layers, stats
+
+
+def graded_skin(mesh: trimesh.Trimesh, up: np.ndarray, config: PlannerConfig) -> Skin:
+    """Return the graded skin (``graded.skin_for``) of the top cap's height span."""
+    z = mesh.vertices[mesh.faces[top_cap(mesh, up)]][:, :, 2]
+    return skin_for(float(z.min()), float(z.max()), float(mesh.bounds[0, 2]),
+                    config.layer_height_mm, config.skin_layers, RING_STRETCH)

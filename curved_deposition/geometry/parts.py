@@ -543,6 +543,31 @@ def wavy_block(size: float = 30.0, height: float = 6.0, amplitude: float = 0.7,
     return height_field_prism(plane, faces, top, edge_mm)
 
 
+def smooth_top(seed: int = 0, shape: str = 'block', size: float = 16.0, height: float = 4.0,
+               relief: float = 1.2, max_slope_deg: float = 20.0,
+               edge_mm: float = 0.5) -> trimesh.Trimesh:
+    """Return a block or cylinder (``shape``) with a random smooth top, for property tests.
+
+    The top is ``height`` plus a sum of four plane waves of random direction, phase and
+    wavelength (a third to all of ``size``), scaled to ``relief`` from lowest to highest
+    point or less, so that no slope exceeds ``max_slope_deg``.
+    """
+    rng = np.random.default_rng(seed)
+    if shape == 'block':
+        plane, faces = grid_triangulation(size, size, edge_mm)
+    else:
+        plane, faces = disk_triangulation(size / 2.0, edge_mm)
+    angle = rng.uniform(0.0, math.pi, 4)
+    wave = 2.0 * math.pi / rng.uniform(size / 3.0, size, 4)
+    k = np.stack([np.cos(angle), np.sin(angle)], axis=1) * wave[:, None]
+    phase = plane @ k.T + rng.uniform(0.0, 2.0 * math.pi, 4)
+    weight = rng.uniform(0.5, 1.0, 4)
+    field = np.cos(phase) @ weight
+    slope = np.linalg.norm(-np.sin(phase) @ (weight[:, None] * k), axis=1).max()
+    scale = min(relief / np.ptp(field), math.tan(math.radians(max_slope_deg)) / slope)
+    return height_field_prism(plane, faces, height + scale * (field - field.min()), edge_mm)
+
+
 def stepped_disc(diameter: float = 20.0, step_height: float = 3.0, top_diameter: float = 12.0,
                  top_height: float = 6.0, cap_height: float = 1.5,
                  edge_mm: float = 0.4) -> trimesh.Trimesh:
