@@ -72,3 +72,19 @@ def test_random_smooth_tops_plan_in_one_piece_with_their_volume(seed, shape):
     assert abs(summary['volume_ratio'] - 1.0) <= 0.03, summary['volume_ratio']
     assert coverage(mesh, plan.toolpath, radius=0.3) >= 0.99
     assert summary['curved_layers'] >= CONFIG.skin_layers
+
+
+def test_a_collar_under_a_wider_crown_gets_a_skin_parallel_to_it():
+    mesh = parts.collared_piece(scale=0.75, edge_mm=0.4)
+    plan = plan_mesh(mesh, CONFIG)
+    summary = plan.summary
+    assert summary['travel_moves'] <= len(summary['sub_volumes']) - 1
+    assert abs(summary['volume_ratio'] - 1.0) <= 0.03, summary['volume_ratio']
+    assert coverage(mesh, plan.toolpath, radius=0.3) >= 0.99
+    collar = [layer for layer in plan.layers if layer.kind == 'curved'
+              and layer.vertices[:, 2].max() < 0.75 * 9.0]   # under the stem's top
+    assert len(collar) == CONFIG.skin_layers
+    tilt = np.degrees(np.arccos(np.clip(collar[-1].normals[:, 2], -1.0, 1.0)))
+    assert np.median(tilt) == pytest.approx(35.0, abs=5.0)   # parallel to the 35° collar
+    radius = np.linalg.norm(collar[-1].vertices[:, :2], axis=1)
+    assert radius.min() >= 0.75 * 2.5 - 0.05 and radius.max() <= 0.75 * 6.0 + 0.05

@@ -4,12 +4,15 @@
 Stage 2: split the part into printable sub-volumes, each with its own layers, in print order.
 
 This generalises the paper's mixed layers.  The upward regions of the part's surface (connected
-faces that face up, are not horizontal and that the nozzle can follow, within ``max_tilt_deg``)
-are found.  A part with at most one such region gets the mixed layers of :mod:`layers` (flat up
-to the top cap, curved above).  With several, each region whose XY footprint nothing else
-covers and whose base rests on the part gets a column of curved layers following that region
-alone, above its lowest point; the rest of the part is sliced flat, and the flat pieces are
-grouped into stacks (sub-volumes) that split or merge only where the sections do.  Sub-volumes
+faces that face up and that the nozzle can follow, within ``max_tilt_deg``; horizontal faces
+inside them, a peak's, a valley's or a saddle's, do not split them) are found.  A part with at
+most one such region gets the mixed layers of :mod:`layers` (flat up to the top cap, curved
+above; a graded skin, :mod:`graded`, where those would fall apart).  With several, each region
+whose base rests on the part gets a column of curved layers following that region alone:
+above its lowest point where nothing else of the part covers it, a skin under it where
+something does (:mod:`covered`); the rest of the part is sliced flat, and the flat pieces are
+grouped into stacks (sub-volumes) that split or merge only where the sections do, or end
+where a skin is printed.  Sub-volumes
 are printed depth first: after one, the next is one that rests on what is printed, preferring
 one that rests on the last, and whose printing would not bring the nozzle (a cone up to the
 holder, then a cylinder: ``nozzle_cone_deg``, ``nozzle_length_mm``, ``holder_radius_mm``) into
@@ -31,6 +34,7 @@ import trimesh
 from curved_deposition.config import PlannerConfig
 from curved_deposition.errors import PlanError
 from curved_deposition.geometry.connect import BRIDGE
+from curved_deposition.geometry.covered import Ceiling
 from curved_deposition.geometry.layers import (ALONE, build_layers, Column, curved_layers,
                                                Layer, plane_sections, Share, slab_levels,
                                                step_heights, upper_surface)
@@ -50,6 +54,8 @@ SAMPLES = 1500            # points per sub-volume for the nozzle clearance check
 GRID_CELLS = 120          # cells along the longer side of the clearance height map (>= 1 mm)
 LOOKAHEAD = 4             # candidates tried for not blocking the next ones
 CONTACT = 0.1             # a curved piece rests on one under it holding this share of it
+SKIN_STACKS = 4           # skins that cut the flat part into more stacks than this many per
+#                           skin (and one) are given up: the 94k-face ball's six gave 260
 
 
 @dataclass
@@ -85,16 +91,29 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[P
     columns = _columns(mesh, config) if config.layer_method != 'flat' else []
     if len(columns) < 2:
         return _mixed(mesh, config, progress, share)
-    volumes = _stacks([[_flat(z, p, t) for p in polygons]
-                       for z, t, polygons in _flat_sections(mesh, columns, config)],
-                      _overlaps(config.path_spacing_mm))
+    volumes = _flat_volumes(mesh, columns, config)
+    skins = sum(column.ceiling is not None for column, _ in columns)
+    if skins and len(volumes) > SKIN_STACKS * (skins + 1):
+        LOG.info('%d flat stacks around %d skins: the covered regions are sliced flat',
+                 len(volumes), skins)
+        columns = [(c, z) for c, z in columns if c.ceiling is None]
+        if len(columns) < 2:
+            return _mixed(mesh, config, progress, share)
+        volumes = _flat_volumes(mesh, columns, config)
     for column, z_f in columns:
         layers, _ = curved_layers(mesh, z_f, config, progress, column=column, share=share)
         layers = [kept for kept in (_without_specks(layer, config) for layer in layers)
                   if kept is not None]
         rests = [v.index for v in volumes
                  if v.kind == 'flat' and _under(v, column, z_f, config.layer_height_mm)]
-        volumes.extend(_column_stacks(layers, rests, len(volumes), config.layer_height_mm))
+        if column.ceiling is not None:   # a skin rests on the flat layers it ends on
+            rests = [v.index for v in volumes if v.kind == 'flat' and any(
+                z_f - config.layer_height_mm <= layer.height_mm < column.ceiling.top
+                and layer.polygons[0].intersects(column.footprint) for layer in v.layers)]
+        stacks = _column_stacks(layers, rests, len(volumes), config.layer_height_mm)
+        if column.ceiling is not None:
+            _rest_over(volumes, stacks, column, config.layer_height_mm)
+        volumes.extend(stacks)
     order, conflicts = _print_order(volumes, config)
     layers, rows = _in_order(order)
     if not layers:
@@ -102,6 +121,14 @@ def decompose(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[P
     return layers, rows, {'split_height_mm': min(z for _, z in columns),
                           'curved_method': config.layer_method,
                           'clearance_conflicts': conflicts}
+
+
+def _flat_volumes(mesh: trimesh.Trimesh, columns: List[Tuple[Column, float]],
+                  config: PlannerConfig) -> List[SubVolume]:
+    """Return the flat stacks of the part outside its columns (and skins)."""
+    return _stacks([[_flat(z, p, t) for p in polygons]
+                    for z, t, polygons in _flat_sections(mesh, columns, config)],
+                   _overlaps(config.path_spacing_mm), breaks=_breaks(columns))
 
 
 def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progress],
@@ -153,30 +180,84 @@ def _in_order(order: List[SubVolume]) -> Tuple[List[Layer], List[dict]]:
 def _columns(mesh: trimesh.Trimesh, config: PlannerConfig) -> List[Tuple[Column, float]]:
     """Upward regions that get curved layers: (column, z_f), lowest first.
 
-    A region qualifies when it is large enough, nothing else of the part lies above it and it
-    rests on the part (most of its footprint is solid just below its lowest point).
+    A region qualifies when it is large enough and it rests on the part (most of its
+    footprint is solid just below its lowest point).  One that something else of the part
+    lies above gets a ceiling (:mod:`covered`): its layers stay under it.  Two whose
+    footprints overlap are both left flat unless one lies wholly under the other.
     """
     nz = mesh.face_normals[:, 2]
     steep = math.cos(math.radians(config.max_tilt_deg))
-    candidate = upper_surface(mesh, config) & (nz < config.horizontal_normal_z) & (nz >= steep)
+    candidate = upper_surface(mesh, config) & (nz >= steep)
     if not candidate.any():
         return []
     index, labels = face_components(mesh, candidate)
     regions = [index[labels == label] for label in np.unique(labels)]
     bead = config.path_spacing_mm ** 2
-    regions = [r for r in regions if mesh.area_faces[r].sum() >= MIN_REGION_BEADS * bead]
+    curved = np.where(nz < config.horizontal_normal_z, mesh.area_faces, 0.0)
+    regions = [r for r in regions if curved[r].sum() >= MIN_REGION_BEADS * bead]
     if len(regions) < 2:
         return [(None, 0.0)] * len(regions)
     columns = []
     for faces in regions:
         column, z_f = _column(mesh, faces, config)
-        if column is not None and _clear_above(mesh, faces, column) and \
-                _rests(mesh, column, z_f, config):
-            columns.append((column, z_f))
+        if column is None or not _rests(mesh, column, z_f, config):
+            continue
+        if not _clear_above(mesh, faces, column):
+            if not _skin_fits(mesh, faces, column, config):
+                continue
+            column, z_f = _covered(mesh, faces, column, config)
+        columns.append((column, z_f))
     columns = [(c, z) for c, z in columns
                if not any(c is not d and c.footprint.intersection(d.footprint).area > bead
-                          for d, _ in columns)]
+                          and not _under_other(c, z, d, e) for d, e in columns)]
     return sorted(_grown(columns, GROW * config.path_spacing_mm), key=lambda cz: cz[1])
+
+
+def _covered(mesh: trimesh.Trimesh, faces: np.ndarray, column: Column,
+             config: PlannerConfig) -> Tuple[Column, float]:
+    """Return a covered region's column: a skin of ``skin_layers`` under its ceiling.
+
+    Its split height is the skin's lowest point (no slab boundary: the flat layers end
+    along the skin's floor, ``Ceiling.taken``).
+    """
+    ceiling = Ceiling(mesh.vertices[mesh.faces[faces]],
+                      config.skin_layers * config.layer_height_mm)
+    return replace(column, ceiling=ceiling), max(ceiling.bottom, float(mesh.bounds[0, 2]))
+
+
+def _skin_fits(mesh: trimesh.Trimesh, faces: np.ndarray, column: Column,
+               config: PlannerConfig) -> bool:
+    """Tell whether a covered region wants a skin and is wide enough for one.
+
+    It wants one when most of its area is not horizontal (flat layers finish a level ledge
+    exactly, as the slab under two bosses); it is wide enough when twice the footprint's area
+    over its perimeter is at least twice the skin's depth (the 3.3 mm queen's collar, 0.9 mm
+    wide, is not).
+    """
+    area = mesh.area_faces[faces]
+    sloped = area[mesh.face_normals[faces, 2] < config.horizontal_normal_z].sum()
+    footprint = column.footprint
+    width = 2.0 * footprint.area / max(footprint.length, 1e-12)
+    return sloped >= 0.5 * area.sum() and \
+        width >= 2.0 * config.skin_layers * config.layer_height_mm
+
+
+def _under_other(column: Column, z_f: float, other: Column, other_z_f: float) -> bool:
+    """Tell whether one of two columns lies wholly under the other's split height."""
+    return (column.ceiling is not None and column.ceiling.top <= other_z_f) or \
+        (other.ceiling is not None and other.ceiling.top <= z_f)
+
+
+def _breaks(columns: List[Tuple[Column, float]], all_z_f: bool = False) -> Tuple[float, ...]:
+    """Heights where flat stacks end: a covered column's ceiling top.
+
+    There its skin is printed between the flat layers under and beside it and those above
+    it, which would otherwise be one stack printed before it (the nozzle then hits the part
+    above the skin).  With ``all_z_f`` also the open columns' split heights (where slabs
+    must end as well).
+    """
+    return tuple(column.ceiling.top if column.ceiling is not None else z_f
+                 for column, z_f in columns if all_z_f or column.ceiling is not None)
 
 
 def _grown(columns: List[Tuple[Column, float]], by: float) -> List[Tuple[Column, float]]:
@@ -185,13 +266,17 @@ def _grown(columns: List[Tuple[Column, float]], by: float) -> List[Tuple[Column,
     The footprints grow in GROW_STEPS equal steps, each into what no other holds yet, so where
     two columns' bands meet they split the gap between them about midway instead of leaving a
     sliver of flat layers (one more sub-volume and travel move) between the two.
+    Covered columns keep their footprint (their rim band is the part above them).
     """
     footprints = [c.footprint for c, _ in columns]
+    open_ = [c.ceiling is None for c, _ in columns]
     for _ in range(GROW_STEPS):
-        footprints = [_largest(footprint.buffer(by / GROW_STEPS).difference(shapely.union_all(
-            [f for j, f in enumerate(footprints) if j != i])).union(footprint).buffer(0))
+        footprints = [footprint if not open_[i] else _largest(
+            footprint.buffer(by / GROW_STEPS).difference(shapely.union_all(
+                [f for j, f in enumerate(footprints) if j != i and open_[j]])).union(
+                    footprint).buffer(0))
             for i, footprint in enumerate(footprints)]
-    return [(Column(faces=column.faces, footprint=footprint), z_f)
+    return [(replace(column, footprint=footprint), z_f)
             for (column, z_f), footprint in zip(columns, footprints)]
 
 
@@ -245,18 +330,18 @@ def _flat_sections(mesh: trimesh.Trimesh, columns: List[Tuple[Column, float]],
                    config: PlannerConfig) -> List[Tuple[float, float, List[Polygon]]]:
     """Flat sections (z, slab, polygons) mid-slab, outside the columns.
 
-    Slab boundaries fall on the columns' split heights and the part's steps
-    (``layers.slab_levels``).
+    Slab boundaries fall on the columns' split heights, covered columns' ceiling tops and the
+    part's steps (``layers.slab_levels``).
     """
     z0, z1 = mesh.bounds[:, 2]
-    heights, slabs = slab_levels(z0, z1, config.layer_height_mm, tuple(z for _, z in columns),
+    heights, slabs = slab_levels(z0, z1, config.layer_height_mm, _breaks(columns, all_z_f=True),
                                  step_heights(mesh, config))
     return [(float(z), float(t), _flat_section(section, z, columns, config))
             for z, t, section in zip(heights, slabs, plane_sections(mesh, heights))]
 
 
 def _stacks(levels: List[List[Layer]], supports: Supports, kind: str = 'flat', first: int = 0,
-            forks_continue: bool = False) -> List[SubVolume]:
+            forks_continue: bool = False, breaks: Tuple[float, ...] = ()) -> List[SubVolume]:
     """Group layer pieces, bottom up, into stacks that split or merge only at their ends.
 
     levels : per layer, its pieces (one-piece layers); numbering starts at ``first``.
@@ -264,13 +349,17 @@ def _stacks(levels: List[List[Layer]], supports: Supports, kind: str = 'flat', f
     rests on one piece only continues that piece's stack when nothing else rests on it, or,
     with ``forks_continue``, when of the pieces resting on it alone it rests on it most (a
     column's main layer goes on past the rim sliver that forks off it); any other piece starts
-    a new stack resting on those under it.
+    a new stack resting on those under it; so does every piece of the first level above one
+    of the heights ``breaks`` (flat levels only).
     """
     stacks: List[SubVolume] = []
     previous: List[Tuple[Layer, int]] = []
     for pieces in levels:
         below = [supports(q, [p for p, _ in previous]) for q in pieces]
         heirs = _heirs(below, len(previous), forks_continue)
+        if pieces and previous and any(previous[0][0].height_mm < b <= pieces[0].height_mm
+                                       for b in breaks):
+            heirs = {}
         current = []
         for i, (layer, under) in enumerate(zip(pieces, below)):
             if i in heirs:
@@ -375,7 +464,8 @@ def _flat_section(polygons: Tuple[Polygon, ...], z: float,
     section = shapely.union_all(polygons)
     for column, z_f in columns:
         if z > z_f:
-            section = section.difference(column.footprint)
+            section = section.difference(column.footprint if column.ceiling is None
+                                         else column.ceiling.taken(z))
     parts = getattr(section, 'geoms', [section])
     return [p for p in parts if p.geom_type == 'Polygon' and not p.is_empty
             and not p.buffer(-0.5 * SLIVER * config.path_spacing_mm).is_empty]
@@ -406,6 +496,17 @@ def _without_specks(layer: Layer, config: PlannerConfig) -> Optional[Layer]:
     if not keep.any():
         return None
     return replace(layer, faces=layer.faces[keep])
+
+
+def _rest_over(volumes: List[SubVolume], stacks: List[SubVolume], column: Column,
+               h: float) -> None:
+    """Make the flat stacks that start on a covered column's top rest on its stacks."""
+    top, near = column.ceiling.top, column.footprint.buffer(h)
+    for volume in volumes:
+        first = volume.layers[0]
+        if volume.kind == 'flat' and top < first.height_mm <= top + h and \
+                first.polygons[0].intersects(near):
+            volume.rests_on = sorted(set(volume.rests_on) | {s.index for s in stacks})
 
 
 def _under(volume: SubVolume, column: Column, z_f: float, h: float) -> bool:

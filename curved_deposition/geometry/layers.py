@@ -37,6 +37,7 @@ import trimesh
 
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.covered import Ceiling
 from curved_deposition.geometry.graded import Skin, skin_for
 from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 
@@ -128,10 +129,13 @@ class Column:
 
     faces : (m,) bool mask of the region's faces in the part mesh
     footprint : the region's XY shadow; its curved layers are clipped to the prism over it
+    ceiling : for a region that something of the part lies above (:mod:`covered`), the region
+        seen from below; its curved layers are a skin under it
     """
 
     faces: np.ndarray
     footprint: Polygon
+    ceiling: Optional[Ceiling] = None
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         """Tell which points (k, 2 or 3) lie inside the footprint, seen from above: (k,) bool.
@@ -146,10 +150,21 @@ class Column:
         """Return how far points (k, 2 or 3) lie from the footprint's edge in XY: (k,) mm."""
         return shapely.distance(self.footprint.boundary, shapely.points(points[:, :2]))
 
+    def holds(self, points: np.ndarray) -> np.ndarray:
+        """Tell which points (k, 3) lie in the column: in the footprint, under any ceiling."""
+        inside = self.inside(points)
+        if self.ceiling is not None:
+            inside[inside] = self.ceiling.headroom(points[inside]) > 0
+        return inside
+
     def box(self, mesh: trimesh.Trimesh, z_f: float) -> np.ndarray:
-        """Bounds (2, 3) of the column: the footprint's box from z_f to the part's top."""
+        """Bounds (2, 3) of the column: the footprint's box from z_f to the part's top.
+
+        A covered column's box ends at its ceiling's top.
+        """
         x0, y0, x1, y1 = self.footprint.bounds
-        return np.array([[x0, y0, max(z_f, mesh.bounds[0, 2])], [x1, y1, mesh.bounds[1, 2]]])
+        top = mesh.bounds[1, 2] if self.ceiling is None else self.ceiling.top
+        return np.array([[x0, y0, max(z_f, mesh.bounds[0, 2])], [x1, y1, top]])
 
 
 def upper_surface(mesh: trimesh.Trimesh, config: PlannerConfig) -> np.ndarray:
@@ -240,7 +255,7 @@ def slab_levels(z0: float, z_top: float, h: float, cuts: Tuple[float, ...] = (),
         if z0 < z < z_top and min(abs(z - b) for b in bounds) >= h / 2.0:
             bounds.append(float(z))
     bounds = np.unique(bounds)
-    heights, thickness = [], []
+    heights, thickness = [np.zeros(0)], [np.zeros(0)]
     for lo, hi in zip(bounds[:-1], bounds[1:]):
         levels, slab = stack_levels(hi - lo, h)
         heights.append(lo + levels)
@@ -485,6 +500,8 @@ def _clip_to_region(to_part: SurfaceDistance, vertices: np.ndarray, faces: np.nd
     if len(faces) and column is not None:
         vertices, faces = clip_mesh(vertices, faces, signed_field(
             column.inside(vertices), faces, vertices, column.distance))
+    if len(faces) and column is not None and column.ceiling is not None:
+        vertices, faces = clip_mesh(vertices, faces, column.ceiling.headroom(vertices))
     if len(faces) == 0:
         return vertices, faces
     vertices, faces = clip_mesh(vertices, faces,
@@ -544,7 +561,7 @@ def _phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
     for _ in range(4):
         keep = (candidates[:, 2] >= z_f) & inside(candidates)
         if column is not None:
-            keep &= column.inside(candidates)
+            keep &= column.holds(candidates)
         pts = candidates[keep]
         if best is not None:
             pts = np.concatenate([pts, best[None]])
@@ -830,6 +847,8 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     to_upper, to_part = SurfaceDistance(upper), SurfaceDistance(mesh)
     if skin is not None:
         phi_max = skin.depth_mm
+    elif column is not None and column.ceiling is not None:
+        phi_max = column.ceiling.skin_mm
     elif config.layer_method == 'level_set' and column is None:
         phi_max = _grid_phi_max(mesh, to_upper, to_part, z_f, config)
     else:

@@ -529,12 +529,12 @@ def cone_with_peg(diameter: float = 8.0, length: float = 7.0, peg_diameter: floa
     return finish(mesh.vertices, mesh.faces)
 
 
-def wavy_block(size: float = 30.0, height: float = 6.0, amplitude: float = 0.7,
-               wavelength: float = 15.0, edge_mm: float = 0.5) -> trimesh.Trimesh:
+def wavy_block(size: float = 30.0, height: float = 6.0, amplitude: float = 1.0,
+               wavelength: float = 20.0, edge_mm: float = 0.5) -> trimesh.Trimesh:
     """Return a square block whose top is a cos·cos egg crate: peaks, valleys and saddles.
 
     The top is z = height + amplitude cos(2 pi x / wavelength) cos(2 pi y / wavelength), so
-    its steepest slope is atan(2 pi amplitude / wavelength) (16.3 degrees by default): one
+    its steepest slope is atan(2 pi amplitude / wavelength) (17.4 degrees by default): one
     smooth upward region with horizontal points inside it.
     """
     plane, faces = grid_triangulation(size, size, edge_mm)
