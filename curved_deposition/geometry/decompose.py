@@ -37,7 +37,8 @@ from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.covered import Ceiling
 from curved_deposition.geometry.layers import (ALONE, build_layers, Column, curved_layers,
                                                Layer, plane_sections, Share, slab_levels,
-                                               step_heights, upper_surface)
+                                               step_heights, STEP_LEVEL, top_cap,
+                                               upper_surface)
 from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 from curved_deposition.geometry.pieces import rimmed_components
 
@@ -54,6 +55,8 @@ SAMPLES = 1500            # points per sub-volume for the nozzle clearance check
 GRID_CELLS = 120          # cells along the longer side of the clearance height map (>= 1 mm)
 LOOKAHEAD = 4             # candidates tried for not blocking the next ones
 CONTACT = 0.1             # a curved piece rests on one under it holding this share of it
+SHALLOW = 0.65            # curved layers less deep than this x the top cap's span: graded
+SOLID = 0.9               # ... and the section under it covers this share of its shadow
 SKIN_STACKS = 4           # skins that cut the flat part into more stacks than this many per
 #                           skin (and one) are given up: the 94k-face ball's six gave 260
 
@@ -140,17 +143,35 @@ def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Prog
     where the legs meet before the nozzle moves to the next, instead of once per layer.  Where
     the curved layers fall apart into islands (under the peaks of a top with valleys and
     saddles), the top gets a graded skin instead (:mod:`graded`) when that gives fewer
-    sub-volumes: one cap over one flat stack.
+    sub-volumes: one cap over one flat stack; so it does, with as many, where they reach less
+    than SHALLOW of the top cap's height span deep (bumps and dips on a plateau: one layer
+    under the plateau, the dips filled flat).
     """
     layers, stats = build_layers(mesh, config, progress, share)
     volumes = _mixed_volumes(layers, config)
-    if sum(v.kind == 'curved' for v in volumes) > 1 and config.layer_method == 'level_set':
+    split = sum(v.kind == 'curved' for v in volumes) > 1
+    shallow = 'max_depth_mm' in stats and _shallow(mesh, config, stats)
+    if (split or shallow) and config.layer_method == 'level_set':
         graded, graded_stats = build_layers(mesh, config, progress, share, graded=True)
         graded_volumes = _mixed_volumes(graded, config)
-        if len(graded_volumes) < len(volumes):
+        if len(graded_volumes) < len(volumes) + shallow:
             volumes, stats = graded_volumes, graded_stats
     order, conflicts = _print_order(volumes, config) if len(volumes) > 1 else (volumes, 0)
     return _in_order(order) + (dict(stats, clearance_conflicts=conflicts),)
+
+
+def _shallow(mesh: trimesh.Trimesh, config: PlannerConfig, stats: dict) -> bool:
+    """Tell whether the mixed curved layers are shallow under a solid top cap.
+
+    Shallow: less deep than SHALLOW x the cap's height span.  Solid: the section under the
+    split height covers the cap's shadow (not a shell's dome over its cavity).
+    """
+    cap = top_cap(mesh, upper_surface(mesh, config))
+    if stats['max_depth_mm'] >= SHALLOW * np.ptp(mesh.vertices[mesh.faces[cap]][:, :, 2]):
+        return False
+    shadow = float((mesh.area_faces[cap] * mesh.face_normals[cap, 2]).sum())
+    below = plane_sections(mesh, [stats['split_height_mm'] - 0.5 * config.layer_height_mm])
+    return sum(p.area for p in below[0]) >= SOLID * shadow
 
 
 def _mixed_volumes(layers: List[Layer], config: PlannerConfig) -> List[SubVolume]:
@@ -180,14 +201,19 @@ def _in_order(order: List[SubVolume]) -> Tuple[List[Layer], List[dict]]:
 def _columns(mesh: trimesh.Trimesh, config: PlannerConfig) -> List[Tuple[Column, float]]:
     """Upward regions that get curved layers: (column, z_f), lowest first.
 
-    A region qualifies when it is large enough and it rests on the part (most of its
+    Regions keep their near-horizontal faces (a peak's, a valley's, a saddle's) but not
+    level ones (a plateau or a step, which flat layers finish exactly and which would join
+    the bosses standing on a slab into one region).  A region qualifies when it is large
+    enough and it rests on the part (most of its
     footprint is solid just below its lowest point).  One that something else of the part
     lies above gets a ceiling (:mod:`covered`): its layers stay under it.  Two whose
     footprints overlap are both left flat unless one lies wholly under the other.
     """
     nz = mesh.face_normals[:, 2]
     steep = math.cos(math.radians(config.max_tilt_deg))
-    candidate = upper_surface(mesh, config) & (nz >= steep)
+    level = (nz >= config.horizontal_normal_z) & (
+        np.ptp(mesh.vertices[mesh.faces][:, :, 2], axis=1) <= STEP_LEVEL)
+    candidate = upper_surface(mesh, config) & (nz >= steep) & ~level
     if not candidate.any():
         return []
     index, labels = face_components(mesh, candidate)
