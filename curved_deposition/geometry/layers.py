@@ -20,7 +20,7 @@ Both give layers that are equidistant along their normal, which is what makes pa
 × layer height equal the part volume.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import logging
 import math
 from typing import Any, Callable, List, Optional, Tuple
@@ -37,6 +37,8 @@ import trimesh
 
 from curved_deposition.config import PlannerConfig, TOL
 from curved_deposition.errors import PlanError
+from curved_deposition.geometry.covered import Ceiling
+from curved_deposition.geometry.graded import Skin, skin_for
 from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 
 LOG = logging.getLogger(__name__)
@@ -49,6 +51,7 @@ RING_STRETCH = 4.0 / 3.0  # rings widen at most this much (the thinnest slab of 
 RING_SQUEEZE = 0.9  # and narrow at most this much, to fit a narrow piece's rings to its slab
 OFF_VERTEX = 1e-5   # mm: a section plane this near a vertex's height is cut this much higher
 CLEAR_STEPS = 100   # at most this many such steps (1e-3 mm)
+STEP_LEVEL = 1e-3   # mm: a horizontal face this level is a step that slab boundaries fall on
 
 
 def in_turn(fn: Callable[[Any], Any], jobs: List[Any]) -> List[Any]:
@@ -126,10 +129,13 @@ class Column:
 
     faces : (m,) bool mask of the region's faces in the part mesh
     footprint : the region's XY shadow; its curved layers are clipped to the prism over it
+    ceiling : for a region that something of the part lies above (:mod:`covered`), the region
+        seen from below; its curved layers are a skin under it
     """
 
     faces: np.ndarray
     footprint: Polygon
+    ceiling: Optional[Ceiling] = None
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         """Tell which points (k, 2 or 3) lie inside the footprint, seen from above: (k,) bool.
@@ -144,10 +150,21 @@ class Column:
         """Return how far points (k, 2 or 3) lie from the footprint's edge in XY: (k,) mm."""
         return shapely.distance(self.footprint.boundary, shapely.points(points[:, :2]))
 
+    def holds(self, points: np.ndarray) -> np.ndarray:
+        """Tell which points (k, 3) lie in the column: in the footprint, under any ceiling."""
+        inside = self.inside(points)
+        if self.ceiling is not None:
+            inside[inside] = self.ceiling.headroom(points[inside]) > 0
+        return inside
+
     def box(self, mesh: trimesh.Trimesh, z_f: float) -> np.ndarray:
-        """Bounds (2, 3) of the column: the footprint's box from z_f to the part's top."""
+        """Bounds (2, 3) of the column: the footprint's box from z_f to the part's top.
+
+        A covered column's box ends at its ceiling's top.
+        """
         x0, y0, x1, y1 = self.footprint.bounds
-        return np.array([[x0, y0, max(z_f, mesh.bounds[0, 2])], [x1, y1, mesh.bounds[1, 2]]])
+        top = mesh.bounds[1, 2] if self.ceiling is None else self.ceiling.top
+        return np.array([[x0, y0, max(z_f, mesh.bounds[0, 2])], [x1, y1, top]])
 
 
 def upper_surface(mesh: trimesh.Trimesh, config: PlannerConfig) -> np.ndarray:
@@ -187,22 +204,63 @@ def top_cap(mesh: trimesh.Trimesh, up: np.ndarray) -> np.ndarray:
     return mask
 
 
-def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig) -> List[Layer]:
+def flat_layers(mesh: trimesh.Trimesh, z_top: float, config: PlannerConfig,
+                cuts: Tuple[float, ...] = ()) -> List[Layer]:
     """Planar sections mid-slab above the bed up to ``z_top``, all cut in one pass.
 
-    The slabs split the height evenly (``stack_levels``): a box 3 mm tall gets eight of
-    0.375 mm, not seven of 0.4 mm and a bare top 0.2 mm.
+    Slab boundaries fall on the part's steps and on ``cuts`` (``slab_levels``), and between
+    them the slabs split the height evenly: a box 3 mm tall gets eight of 0.375 mm, not seven
+    of 0.4 mm and a bare top 0.2 mm.
     """
     z0 = mesh.bounds[0, 2]
-    heights, thickness = stack_levels(z_top - z0, config.layer_height_mm)
-    if len(heights) == 0:
-        return []
+    heights, thickness = slab_levels(z0, z_top, config.layer_height_mm, cuts,
+                                     step_heights(mesh, config))
     layers = []
-    for height, polygons in zip(heights, plane_sections(mesh, z0 + heights)):
+    for height, slab, polygons in zip(heights, thickness, plane_sections(mesh, heights)):
         if polygons:
-            layers.append(Layer(index=len(layers), kind='flat', height_mm=float(z0 + height),
-                                polygons=polygons, thickness_mm=thickness))
+            layers.append(Layer(index=len(layers), kind='flat', height_mm=float(height),
+                                polygons=polygons, thickness_mm=float(slab)))
     return layers
+
+
+def step_heights(mesh: trimesh.Trimesh, config: PlannerConfig) -> np.ndarray:
+    """Heights (k,) mm of the part's horizontal upward faces: steps, ledges and flat tops.
+
+    A face counts when it is level (its corners within STEP_LEVEL mm) and faces up; a height
+    counts when such faces there cover at least one bead square.
+    """
+    corners = mesh.vertices[mesh.faces][:, :, 2]
+    level = upper_surface(mesh, config) & (mesh.face_normals[:, 2] >= config.horizontal_normal_z)
+    level &= np.ptp(corners, axis=1) <= STEP_LEVEL
+    if not level.any():
+        return np.zeros(0)
+    heights, group = np.unique(np.round(corners[level, 0] / STEP_LEVEL), return_inverse=True)
+    area = np.bincount(group.ravel(), weights=mesh.area_faces[level])
+    return heights[area >= config.path_spacing_mm ** 2] * STEP_LEVEL
+
+
+def slab_levels(z0: float, z_top: float, h: float, cuts: Tuple[float, ...] = (),
+                steps: np.ndarray = np.zeros(0)) -> Tuple[np.ndarray, np.ndarray]:
+    """Mid-slab heights (k,) mm from z0 to z_top and each slab's thickness (k,) mm.
+
+    Slab boundaries fall on every one of ``cuts`` and on those ``steps`` at least h / 2 from
+    the boundaries taken before them; between boundaries the height splits evenly
+    (``stack_levels``), so a step lands where it is instead of inside a slab.  A slab under
+    h / RING_STRETCH thick over-fills (its rings widen no more), but less than a slab that
+    straddles the step: a 0.23 mm flange under a 20 mm disc's step gave 1.042 x its volume
+    straddled, 1.027 x on a slab of its own.
+    """
+    bounds = [z0, z_top] + [float(z) for z in cuts if z0 < z < z_top]
+    for z in np.sort(steps):
+        if z0 < z < z_top and min(abs(z - b) for b in bounds) >= h / 2.0:
+            bounds.append(float(z))
+    bounds = np.unique(bounds)
+    heights, thickness = [np.zeros(0)], [np.zeros(0)]
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        levels, slab = stack_levels(hi - lo, h)
+        heights.append(lo + levels)
+        thickness.append(np.full(len(levels), slab))
+    return np.concatenate(heights), np.concatenate(thickness)
 
 
 def stack_levels(total: float, h: float) -> Tuple[np.ndarray, float]:
@@ -442,6 +500,8 @@ def _clip_to_region(to_part: SurfaceDistance, vertices: np.ndarray, faces: np.nd
     if len(faces) and column is not None:
         vertices, faces = clip_mesh(vertices, faces, signed_field(
             column.inside(vertices), faces, vertices, column.distance))
+    if len(faces) and column is not None and column.ceiling is not None:
+        vertices, faces = clip_mesh(vertices, faces, column.ceiling.headroom(vertices))
     if len(faces) == 0:
         return vertices, faces
     vertices, faces = clip_mesh(vertices, faces,
@@ -501,7 +561,7 @@ def _phi_max(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float,
     for _ in range(4):
         keep = (candidates[:, 2] >= z_f) & inside(candidates)
         if column is not None:
-            keep &= column.inside(candidates)
+            keep &= column.holds(candidates)
         pts = candidates[keep]
         if best is not None:
             pts = np.concatenate([pts, best[None]])
@@ -627,19 +687,30 @@ def _box(mesh: trimesh.Trimesh, z_f: float, column: Optional[Column]) -> np.ndar
 
 
 def distance_grid(mesh: trimesh.Trimesh, to_upper: SurfaceDistance, z_f: float, phi_max: float,
-                  config: PlannerConfig, column: Optional[Column] = None) -> DistanceGrid:
+                  config: PlannerConfig, column: Optional[Column] = None,
+                  reach: Optional[float] = None) -> DistanceGrid:
     """Sample the distance to the upper surface over the region above z_f, bounded in size.
 
     The step is at most one slab (``stack_levels``): the distance is unsigned, so an iso-level
     nearer the upper surface than half a step tears where the field's V is under-sampled.
+    Distances are sampled up to ``reach`` (default ``phi_max``).
     """
     lo, hi = _box(mesh, z_f, column)
     extent = hi - lo
     levels, slab = stack_levels(phi_max, config.layer_height_mm)
     step = _grid_step(extent, config.grid_cells_max, slab)
-    grid = _sampled_grid(mesh, to_upper, (lo, hi), step, cap=phi_max + 2 * step)
+    reach = phi_max if reach is None else reach
+    grid = _sampled_grid(mesh, to_upper, (lo, hi), step, cap=reach + 2 * step)
     _nudge_off_levels(grid.values, levels, step)
     return grid
+
+
+def graded_grid(grid: DistanceGrid, skin: Skin,
+                levels: np.ndarray) -> Tuple[DistanceGrid, np.ndarray]:
+    """Return the grid of the graded field (``graded``) and phi at z_f per vertical line."""
+    floor = skin.floor(grid.values, grid.origin, grid.step)
+    values = _nudge_off_levels(skin.remap(grid.values, floor), levels, grid.step)
+    return replace(grid, values=values), floor
 
 
 def _grid_step(extent: np.ndarray, cells_max: int, slab: float) -> float:
@@ -758,13 +829,14 @@ def _face_normals(corners: np.ndarray) -> np.ndarray:
 
 def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
                   progress: Optional[Progress] = None, first_index: int = 0,
-                  column: Optional[Column] = None,
-                  share: Share = ALONE) -> Tuple[List[Layer], dict]:
+                  column: Optional[Column] = None, share: Share = ALONE,
+                  skin: Optional[Skin] = None) -> Tuple[List[Layer], dict]:
     """Curved layers above z_f, deepest first (print order); plus build statistics.
 
-    With a ``column`` the layers follow that region only and stay inside its footprint.  The
-    level sets are meshed, clipped and oriented in ``share.width`` shares of the depths, each in
-    a process of its own when there are several (``level_set_layers``).
+    With a ``column`` the layers follow that region only and stay inside its footprint.  With
+    a ``skin`` (level sets only) they are the graded cap of :mod:`graded`, z_f its split
+    height.  The level sets are meshed, clipped and oriented in ``share.width`` shares of the
+    depths, each in a process of its own when there are several (``level_set_layers``).
     """
     up = upper_surface(mesh, config) if column is None else column.faces.copy()
     up &= mesh.vertices[mesh.faces][:, :, 2].max(axis=1) > z_f
@@ -773,16 +845,24 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
     if z_f >= mesh.bounds[1, 2] or len(upper.faces) == 0:
         return [], {'curved_method': 'none', 'folded_layers': 0}
     to_upper, to_part = SurfaceDistance(upper), SurfaceDistance(mesh)
-    phi_max = (_grid_phi_max(mesh, to_upper, to_part, z_f, config)
-               if config.layer_method == 'level_set' and column is None
-               else _phi_max(mesh, to_upper, z_f, to_part.inside, column))
+    if skin is not None:
+        phi_max = skin.depth_mm
+    elif column is not None and column.ceiling is not None:
+        phi_max = column.ceiling.skin_mm
+    elif config.layer_method == 'level_set' and column is None:
+        phi_max = _grid_phi_max(mesh, to_upper, to_part, z_f, config)
+    else:
+        phi_max = _phi_max(mesh, to_upper, z_f, to_part.inside, column)
     depths, thickness = stack_levels(phi_max, config.layer_height_mm)
     directions = (eq1_directions(upper.vertices, upper.faces)
                   if config.layer_method == 'propagation' else None)
-    grid, surfaces = None, []
+    grid, surfaces, floor = None, [], None
     method = 'propagation' if config.layer_method == 'propagation' else 'level_set'
     if method == 'level_set' and len(depths):
-        grid = distance_grid(mesh, to_upper, z_f, phi_max, config, column)
+        grid = distance_grid(mesh, to_upper, z_f, phi_max, config, column,
+                             None if skin is None else skin.reach_mm)
+        if skin is not None:
+            grid, floor = graded_grid(grid, skin, depths)
         surfaces = level_set_layers(to_part, grid, depths[::-1], z_f, config, column, share)
     layers, folded_layers = [], 0
     for i, depth in enumerate(depths[::-1]):
@@ -805,9 +885,11 @@ def curved_layers(mesh: trimesh.Trimesh, z_f: float, config: PlannerConfig,
             continue
         if method == 'propagation':
             faces, normals = orient_layer(verts, faces, None)
+        slab = thickness if floor is None else skin.slab(
+            floor, grid.origin, grid.step, verts, faces, depth, thickness)
         layers.append(Layer(index=first_index + len(layers), kind='curved', depth_mm=float(depth),
                             vertices=verts, faces=faces, normals=normals, method=method,
-                            thickness_mm=thickness))
+                            thickness_mm=slab))
     return layers, {'curved_method': config.layer_method, 'folded_layers': folded_layers,
                     'max_depth_mm': phi_max,
                     'grid_step_mm': None if grid is None else grid.step}
@@ -859,19 +941,31 @@ def _thin_remainder(grid: DistanceGrid, z_f: float, depths: np.ndarray, vertices
 
 
 def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,
-                 progress: Optional[Progress] = None,
-                 share: Share = ALONE) -> Tuple[List[Layer], dict]:
-    """All layers of the part in print order: flat ones up to z_f, then curved ones."""
+                 progress: Optional[Progress] = None, share: Share = ALONE,
+                 graded: bool = False) -> Tuple[List[Layer], dict]:
+    """All layers of the part in print order: flat ones up to z_f, then curved ones.
+
+    ``graded``: the top cap is finished by a graded skin (:mod:`graded`, level sets only).
+    """
     if config.layer_method not in ('level_set', 'propagation', 'flat'):
         raise PlanError(f'unknown layer_method {config.layer_method!r}: '
                         'use level_set, propagation or flat')
     up = upper_surface(mesh, config)
-    z_f = split_height(mesh, up, config)
+    skin = graded_skin(mesh, up, config) if graded else None
+    z_f = split_height(mesh, up, config) if skin is None else skin.z_f
     flats = flat_layers(mesh, z_f, config)
     curved, stats = curved_layers(mesh, z_f, config, progress, first_index=len(flats),
-                                  share=share)
+                                  share=share, skin=skin)
     stats['split_height_mm'] = z_f
+    stats['graded_skin'] = skin is not None
     layers = flats + curved
     if not layers:
         raise PlanError('the part yields no layers: is it thinner than one layer height?')
     return layers, stats
+
+
+def graded_skin(mesh: trimesh.Trimesh, up: np.ndarray, config: PlannerConfig) -> Skin:
+    """Return the graded skin (``graded.skin_for``) of the top cap's height span."""
+    z = mesh.vertices[mesh.faces[top_cap(mesh, up)]][:, :, 2]
+    return skin_for(float(z.min()), float(z.max()), float(mesh.bounds[0, 2]),
+                    config.layer_height_mm, config.skin_layers, RING_STRETCH)
