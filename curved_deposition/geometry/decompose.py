@@ -36,8 +36,8 @@ from curved_deposition.errors import PlanError
 from curved_deposition.geometry.connect import BRIDGE
 from curved_deposition.geometry.covered import Ceiling
 from curved_deposition.geometry.layers import (ALONE, build_layers, Column, curved_layers,
-                                               Layer, plane_sections, Share, slab_levels,
-                                               step_heights, STEP_LEVEL, top_cap,
+                                               graded_skin, Layer, plane_sections, Share,
+                                               slab_levels, step_heights, STEP_LEVEL, top_cap,
                                                upper_surface)
 from curved_deposition.geometry.meshtools import boundary_edges, face_components, triangle_areas
 from curved_deposition.geometry.pieces import rimmed_components
@@ -151,8 +151,10 @@ def _mixed(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Prog
     volumes = _mixed_volumes(layers, config)
     split = sum(v.kind == 'curved' for v in volumes) > 1
     shallow = 'max_depth_mm' in stats and _shallow(mesh, config, stats)
-    if (split or shallow) and config.layer_method == 'level_set':
-        graded, graded_stats = build_layers(mesh, config, progress, share, graded=True)
+    skin = graded_skin(mesh, config) if (split or shallow) and \
+        config.layer_method == 'level_set' else None
+    if skin is not None:
+        graded, graded_stats = build_layers(mesh, config, progress, share, skin)
         graded_volumes = _mixed_volumes(graded, config)
         if len(graded_volumes) < len(volumes) + shallow:
             volumes, stats = graded_volumes, graded_stats

@@ -19,6 +19,7 @@ z_f lies low enough that its thickness stays within ``stretch`` of its mean eith
 
 from dataclasses import dataclass
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -69,13 +70,15 @@ class Skin:
 
 
 def skin_for(top_low: float, top_high: float, bed: float, h: float, layers: int,
-             stretch: float) -> Skin:
+             stretch: float) -> Optional[Skin]:
     """Return the graded cap of a top spanning ``top_low``..``top_high`` above the ``bed``, mm.
 
     The skin is ``layers`` layers of h; below it the graded band is at least relief /
     (stretch - 1 / stretch) and one layer deep at the top's lowest point, so that its slabs
     vary by at most ``stretch`` squared; z_f lies whole layers of h below the top's middle
-    height, so that the graded slabs are about h thick on average.
+    height, so that the graded slabs are about h thick on average.  None when the part is
+    too low for that band (the 50 mm ribbed dome, 11 mm of relief on a 2 mm base, deposited
+    0.92 x its volume graded from the bed).
     """
     relief = top_high - top_low
     skin = layers * h
@@ -83,6 +86,9 @@ def skin_for(top_low: float, top_high: float, bed: float, h: float, layers: int,
     middle = 0.5 * (top_low + top_high)
     count = max(1, int(math.ceil((middle - top_low + band) / h - 1e-9)))
     z_f = max(middle - skin - count * h, bed)
+    low = top_low - skin - z_f
+    if low <= 0.0 or (low + relief) / low > stretch ** 2:
+        return None
     count = max(1, int(round((middle - skin - z_f) / h)))
     return Skin(skin_mm=skin, depth_mm=skin + count * h, z_f=float(z_f),
                 reach_mm=float(top_high - z_f + h))

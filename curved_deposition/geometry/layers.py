@@ -942,16 +942,16 @@ def _thin_remainder(grid: DistanceGrid, z_f: float, depths: np.ndarray, vertices
 
 def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,
                  progress: Optional[Progress] = None, share: Share = ALONE,
-                 graded: bool = False) -> Tuple[List[Layer], dict]:
+                 skin: Optional[Skin] = None) -> Tuple[List[Layer], dict]:
     """All layers of the part in print order: flat ones up to z_f, then curved ones.
 
-    ``graded``: the top cap is finished by a graded skin (:mod:`graded`, level sets only).
+    With a ``skin`` the top cap is finished by that graded skin (:mod:`graded`, level sets
+    only; ``graded_skin``).
     """
     if config.layer_method not in ('level_set', 'propagation', 'flat'):
         raise PlanError(f'unknown layer_method {config.layer_method!r}: '
                         'use level_set, propagation or flat')
     up = upper_surface(mesh, config)
-    skin = graded_skin(mesh, up, config) if graded else None
     z_f = split_height(mesh, up, config) if skin is None else skin.z_f
     flats = flat_layers(mesh, z_f, config)
     curved, stats = curved_layers(mesh, z_f, config, progress, first_index=len(flats),
@@ -964,8 +964,8 @@ def build_layers(mesh: trimesh.Trimesh, config: PlannerConfig,
     return layers, stats
 
 
-def graded_skin(mesh: trimesh.Trimesh, up: np.ndarray, config: PlannerConfig) -> Skin:
-    """Return the graded skin (``graded.skin_for``) of the top cap's height span."""
-    z = mesh.vertices[mesh.faces[top_cap(mesh, up)]][:, :, 2]
+def graded_skin(mesh: trimesh.Trimesh, config: PlannerConfig) -> Optional[Skin]:
+    """Return the graded skin (``graded.skin_for``) of the top cap's height span, if any."""
+    z = mesh.vertices[mesh.faces[top_cap(mesh, upper_surface(mesh, config))]][:, :, 2]
     return skin_for(float(z.min()), float(z.max()), float(mesh.bounds[0, 2]),
                     config.layer_height_mm, config.skin_layers, RING_STRETCH)
