@@ -7,9 +7,10 @@ For every part analog (the bundled domed star STL and the generated sphere, icos
 spinning top, queen and 20 mm flat-top dome; issue 25's families: a 12 mm star with a 25 deg
 top, a 10 mm icosahedron, a 30 mm flat-top dome, a 20 mm queen standing Z up and lying Y up)
 it plans the path at the default settings, then the UR5, the UR10 and the hexapod at their
-default placements, and prints: the bead length, the motion time, the motion time over
-CuraEngine's estimate at the same print speed (``/cura``), the bead rate over the print speed
-(``print_speed_ratio``), the share of the bead laid within +-5 % of the print speed,
+default placements, and prints: the bead length, the motion time along the path (the print;
+the approach from home and the retreat, like a printer's homing, apart in ``+moves``), that
+time over CuraEngine's estimate at the same print speed (``/cura``), the bead rate over the
+print speed (``print_speed_ratio``), the share of the bead laid within +-5 % of the print speed,
 the axis deviation from the layer normal (max, p95), the limit that binds where the nozzle is
 slow (in which joint, and what that joint would need at the print speed over its limit); and
 CuraEngine 4.13's print-time estimate (``;TIME_ELAPSED``) for the
@@ -92,7 +93,7 @@ def main() -> None:
     robots = {(name, method): load_robot(name, timing_jerk_method=method)
               for name in args.robots.split(',') for method in methods}
     print(f'{"part":12} {"robot":8} {"jerk":6} {"usage":>5} {"time s":>6} {"bead mm":>8} '
-          f'{"motion s":>9} {"/cura":>6} {"ratio":>6} {"at 20":>6} '
+          f'{"motion s":>9} {"+moves":>6} {"/cura":>6} {"ratio":>6} {"at 20":>6} '
           f'{"axis max/p95 deg":>16} {"binds where slow":>34} {"plan s":>7} {"cura s":>7} '
           f'{"cura@20 s":>9}')
     with tempfile.TemporaryDirectory() as tmp:
@@ -107,6 +108,7 @@ def main() -> None:
                 start = time.perf_counter()
                 s = plan_joints(toolpath, robot).summary()
                 worst = max(s['limit_usage'].values())
+                print_s = s['path_duration_s']
                 binding = s['binding']
                 where = (f'{binding["limit"]} {binding["joint"]} '
                          f'({binding["share_of_slow_time"]:.0%}, layers {binding["layers"]}, '
@@ -114,8 +116,8 @@ def main() -> None:
                          if 'limit' in binding else '-')
                 print(f'{name:12} {robot_name:8} {robot.config.timing_jerk_method:6} '
                       f'{worst:5.3f} {s["parameterisation_seconds"]:6.1f} {s["bead_mm"]:8.1f} '
-                      f'{s["duration_s"]:9.1f} '
-                      f'{"-" if cura[1] is None else format(s["duration_s"] / cura[1], ".2f"):>6} '
+                      f'{print_s:9.1f} {s["duration_s"] - print_s:6.1f} '
+                      f'{"-" if cura[1] is None else format(print_s / cura[1], ".2f"):>6} '
                       f'{s["print_speed_ratio"]:6.3f} {s["bead_share_at_print_speed"]:6.2f} '
                       f'{s["axis_deviation_max_deg"]:7.1f}/{s["axis_deviation_p95_deg"]:<8.1f} '
                       f'{where:>34} {time.perf_counter() - start:7.1f} '
