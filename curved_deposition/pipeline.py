@@ -26,7 +26,8 @@ from curved_deposition.geometry.decompose import decompose
 from curved_deposition.geometry.layers import Layer, Share
 from curved_deposition.geometry.mesh import load_part, validate_mesh
 from curved_deposition.geometry.path import (
-    fill_layer, fill_layers, FillJob, fitted_rings, join_layers, LayerPath, skin_layers, Toolpath)
+    fill_layer, fill_layers, FillJob, fitted_rings, join_layers, LayerPath, showing_layers,
+    Toolpath)
 from curved_deposition.geometry.pieces import layer_pieces
 from curved_deposition.geometry.shell import plan_shell, ShellPath
 from curved_deposition.geometry.surface_error import (layer_bead_sizes, toolpath_beads,
@@ -106,7 +107,7 @@ def _plan(mesh: trimesh.Trimesh, config: PlannerConfig, progress: Optional[Progr
     with parallel.Pool(layer_workers(mesh, config), PRELOAD) as pool:
         share = Share(lambda fn, jobs: pool.run(fn, jobs, lambda _: None), pool.width)
         layers, volumes, layer_info = clock.run('layers', decompose, mesh, config, notify, share)
-        skins = skin_layers(layers, mesh, config.layer_height_mm)
+        skins = showing_layers(layers, mesh, config)
         stats, candidates, sizes = all_rings(layers, config, clock, notify, pool, skins)
         paths = fill_layers(layers, candidates, sizes, config, clock, notify,
                             LayerFill(pool, layers, config, clock, skins), ahead=pool.shared)

@@ -10,7 +10,7 @@ from shapely.ops import unary_union
 from curved_deposition.config import PlannerConfig
 from curved_deposition.geometry import parts
 from curved_deposition.geometry.fill import offset_rings, polygon_edges, tip_spurs
-from curved_deposition.geometry.path import skin_layers
+from curved_deposition.geometry.path import showing_layers
 from curved_deposition.pipeline import plan_mesh
 
 SPACING = 0.4
@@ -72,7 +72,7 @@ def test_a_flat_star_top_is_its_last_layer_and_has_no_medial_axis_holes():
     mesh = parts.height_field_prism(plane, faces, np.full(len(plane), 2.0), 0.35)
     config = PlannerConfig.load()
     plan = plan_mesh(mesh, config)
-    skins = skin_layers(plan.layers, plan.part, config.layer_height_mm)
+    skins = showing_layers(plan.layers, plan.part, config)
     assert skins == [False] * (len(plan.layers) - 1) + [True]
     assert plan.summary['top_surface']['mean'] <= 0.025, plan.summary['top_surface']
     assert abs(plan.summary['volume_ratio'] - 1.0) <= 0.03

@@ -16,7 +16,7 @@ from curved_deposition.geometry.axis import (
     MAX_TURN_DEG, smooth_axes, split_rows, turn_splits, unit, Z)
 from curved_deposition.geometry.axis_fit import least_acceleration_axes
 from curved_deposition.geometry.connect import BRIDGE, Rings, walk_end
-from curved_deposition.geometry.layers import Layer, RING_SQUEEZE, RING_STRETCH
+from curved_deposition.geometry.layers import Layer, RING_SQUEEZE, RING_STRETCH, step_heights
 from curved_deposition.geometry.mapping import densify, thin
 from curved_deposition.geometry.meshtools import split_segments
 from curved_deposition.geometry.pieces import LayerPiece
@@ -76,7 +76,6 @@ class Toolpath:
 
 MAX_SEAMS = 256  # candidate start points per layer for the seam search
 SPACING_TRIES = 5  # ring spacings tried across the bead's spread when fitting a piece's rings
-HORIZONTAL = 0.999  # an upward face with a larger normal z is a horizontal top
 FIT_TOLERANCE = 0.03  # a piece whose rings miss its slab volume by more has its spacing fitted
 CHORD_TOLERANCE = 0.025  # x spacing: how far a thinned walk may stray from its samples
 THIN_STEP = 0.95  # x spacing: the longest move thinning makes (densify splits longer ones)
@@ -371,15 +370,16 @@ def _same(job: FillJob, other: FillJob) -> bool:
                for a, b in zip(job, other))
 
 
-def skin_layers(layers: List[Layer], mesh: trimesh.Trimesh, height: float) -> List[bool]:
-    """Tell which layers are top skins: a layer's rings get tip spurs there (``tip_spurs``).
+def showing_layers(layers: List[Layer], mesh: trimesh.Trimesh,
+                   config: PlannerConfig) -> List[bool]:
+    """Tell which layers show at the top: a layer's rings get tip spurs there (``tip_spurs``).
 
     The bare wedges beyond sharp ring tips are holes in the top surface where a layer shows,
     and only there are they worth their bead: a curved layer within its slab of the surface,
-    or a flat layer whose slab reaches a horizontal upward face of the part.
+    or a flat layer whose slab reaches a horizontal upward face of the part (``step_heights``).
     """
-    normals = mesh.face_normals
-    tops = np.sort(mesh.triangles_center[normals[:, 2] >= HORIZONTAL, 2])
+    height = config.layer_height_mm
+    tops = np.sort(step_heights(mesh, config))
     skins = []
     for layer in layers:
         slab = layer.slab_mm(height)
